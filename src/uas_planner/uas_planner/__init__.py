@@ -1,0 +1,1 @@
+"""Corridor decomposition, waypoint assignment, coverage decay and the planner node."""

@@ -1,0 +1,1 @@
+"""Zonotopes, intervals, linear and nonlinear reachability, tube collision checks and the reach node."""

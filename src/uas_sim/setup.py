@@ -1,0 +1,27 @@
+"""ament_python package uas_sim; also pip-installable (editable) into the project venv."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "uas_sim"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={PACKAGE: ["config/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob(f"{PACKAGE}/config/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    description="Quadrotor dynamics, flatness tracking controller, disturbances, vehicle backends (sim, MAVLink), piloted-aircraft traffic, scenarios, launcher and reports.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""Quadrotor dynamics, flatness tracking controller, disturbances, vehicle backends (sim, MAVLink), piloted-aircraft traffic, scenarios, launcher and reports."""
