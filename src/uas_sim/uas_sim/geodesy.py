@@ -1,14 +1,20 @@
 """WGS84 geodetic <-> local ENU tangent plane, with the exact ellipsoid formulas.
 
-Why: ADS-B and MAVLink give latitude/longitude/altitude; the stack works in a local ENU frame (x east, y north,
+Why: ADS-B and MAVLink give latitude/longitude/altitude; the stack works in a local ENU frame (x east, y
+north,
 z up) whose geodetic origin comes from the scenario (DESIGN.md, Conventions). The forward path
-(geodetic -> ECEF -> ENU) is closed form; the inverse uses Bowring's ECEF -> geodetic iteration, which converges
-to < 1e-12 rad in 3 passes anywhere outside the Earth's core. Tested against pyproj (EPSG:4979 -> EPSG:4978) and
+(geodetic -> ECEF -> ENU) is closed form; the inverse uses Bowring's ECEF -> geodetic iteration, which
+converges
+to < 1e-12 rad in 3 passes anywhere outside the Earth's core. Tested against pyproj (EPSG:4979 -> EPSG:4978)
+and
 against known points in tests/unit/uas_sim/test_geodesy.py.
 
-Altitudes: ADS-B reports barometric or GNSS altitude above mean sea level, not ellipsoidal height. Over a scenario a
-few tens of km wide the geoid undulation is nearly constant, so giving the origin altitude in the same datum as the
-aircraft altitudes cancels it to well under a metre; the frame is then "ENU with up = altitude above the origin".
+Altitudes: ADS-B reports barometric or GNSS altitude above mean sea level, not ellipsoidal height. Over a
+scenario a
+few tens of km wide the geoid undulation is nearly constant, so giving the origin altitude in the same datum
+as the
+aircraft altitudes cancels it to well under a metre; the frame is then "ENU with up = altitude above the
+origin".
 
 All functions take scalars or numpy arrays (broadcast) in degrees and metres.
 """
@@ -94,7 +100,8 @@ class LocalTangentPlane:
     def local_to_enu_velocity(self, lat_deg, lon_deg, v_local) -> np.ndarray:
         """Velocity in the ENU frame AT (lat, lon) -> velocity in this plane's ENU frame, shape (..., 3).
 
-        Exact rotation through ECEF, so meridian convergence (about 0.4 deg per 50 km east at 45 deg N) is handled.
+        Exact rotation through ECEF, so meridian convergence (about 0.4 deg per 50 km east at 45 deg N) is
+        handled.
         """
         return np.einsum("...ij,...j->...i", self.rotation @ _enu_basis(lat_deg, lon_deg).swapaxes(-1, -2), v_local)
 

@@ -1,9 +1,12 @@
-"""The flight library: runway departures, approaches, traffic-pattern circuits, crossers, low-level helicopters.
+"""The flight library: runway departures, approaches, traffic-pattern circuits, crossers, low-level
+helicopters.
 
-Each function turns a FlightSpec into a truth Trajectory using the category's Performance (performance.py). The
+Each function turns a FlightSpec into a truth Trajectory using the category's Performance (performance.py).
+The
 geometry follows standard procedures: take-off roll to Vr, rotation, transition to the initial climb; final
 approach on a glide slope (3 deg) to an aim point ~300 m past the threshold, flare from flare_height to the
-touchdown sink rate, landing roll to taxi speed; rectangular circuit (crosswind at ~500 ft, downwind at ~1000 ft,
+touchdown sink rate, landing roll to taxi speed; rectangular circuit (crosswind at ~500 ft, downwind at ~1000
+ft,
 descent from abeam the threshold, base leg sized so the final turn rolls out on the centreline).
 """
 
@@ -27,7 +30,8 @@ TOUCH_AND_GO_ROLL_S = 6.0  # time on the wheels during a touch-and-go [s]
 
 @dataclass(frozen=True)
 class Runway:
-    """A runway direction: threshold (ENU [m], z = elevation), course [deg clockwise from north], length [m]."""
+    """A runway direction: threshold (ENU [m], z = elevation), course [deg clockwise from north], length
+    [m]."""
 
     name: str
     threshold: tuple[float, float, float]
@@ -61,7 +65,8 @@ class Runway:
 
 @dataclass(frozen=True)
 class FlightSpec:
-    """One scripted flight. Fields not used by its kind keep their defaults (see docs/traffic.md for each kind)."""
+    """One scripted flight. Fields not used by its kind keep their defaults (see docs/traffic.md for each
+    kind)."""
 
     kind: str
     start_time: float = 0.0
@@ -143,8 +148,16 @@ def approach(spec: FlightSpec, runways: dict[str, Runway]) -> Trajectory:
     perf, rwy = performance_for(spec.category), _runway(spec, runways)
     slope = math.tan(math.radians(spec.glide_deg))
     start = rwy.point(spec.aim_distance - spec.final_distance, height=spec.final_distance * slope)
-    b = FlightBuilder(spec.start_time, start, rwy.course_deg, perf.approach_speed, -perf.approach_speed * slope,
-                      on_ground=False, ground_z=rwy.elevation, vertical_accel=_builder_accel(perf))
+    b = FlightBuilder(
+        spec.start_time,
+        start,
+        rwy.course_deg,
+        perf.approach_speed,
+        -perf.approach_speed * slope,
+        on_ground=False,
+        ground_z=rwy.elevation,
+        vertical_accel=_builder_accel(perf),
+    )
     _final_and_landing(b, perf, rwy, spec, full_stop=True)
     return b.build()
 
@@ -189,7 +202,8 @@ def crossing(spec: FlightSpec, runways: dict[str, Runway]) -> Trajectory:
 
 
 def helicopter(spec: FlightSpec, runways: dict[str, Runway]) -> Trajectory:
-    """Lift off vertically, climb to `height`, transit the waypoints low-level, decelerate, land at the last one."""
+    """Lift off vertically, climb to `height`, transit the waypoints low-level, decelerate, land at the last
+    one."""
     perf = performance_for(spec.category)
     start = np.asarray(spec.start, float)
     first = np.array([*spec.waypoints[0], start[2]])

@@ -1,7 +1,9 @@
 """Core traffic types: the published Track, the sensor Report that updates it, and their enums.
 
-Why plain dataclasses: the track manager, the sensor models and the parsers exchange these without ROS; the node
-maps them onto uas_msgs/TrafficTrack in conversions.py. Frame: world ENU on the scenario's tangent plane, units SI.
+Why plain dataclasses: the track manager, the sensor models and the parsers exchange these without ROS; the
+node
+maps them onto uas_msgs/TrafficTrack in conversions.py. Frame: world ENU on the scenario's tangent plane,
+units SI.
 The enum values equal the TrafficTrack.msg constants (emitter numbering = MAVLink ADSB_EMITTER_TYPE).
 """
 
@@ -62,7 +64,8 @@ class Report:
     """One sensor report (an ADS-B message or a radar plot) in world ENU.
 
     pos [m], vel [m/s] or None when the sensor measures no velocity (radar). pos_cov (3, 3) [m^2] and vel_cov
-    (3, 3) [(m/s)^2] are the sensor's declared error covariances; pos_bound / vel_bound (3,) are its declared hard
+    (3, 3) [(m/s)^2] are the sensor's declared error covariances; pos_bound / vel_bound (3,) are its declared
+    hard
     error bounds per axis (what the sensor model guarantees, or what the data's quality indicator implies).
     icao is the 24-bit address (None for radar). time [s] is sim time of the measurement.
     """
@@ -86,7 +89,8 @@ class Track:
     """One published piloted-aircraft track (maps 1:1 onto uas_msgs/TrafficTrack).
 
     pos [m] / vel [m/s] ENU; pos_sigma / vel_sigma (3,) 1-sigma per axis, grown while coasting; pos_bound /
-    vel_bound (3,) the declared hard error bounds per axis for the reach layer (docs/traffic.md, "Declared bounds").
+    vel_bound (3,) the declared hard error bounds per axis for the reach layer (docs/traffic.md, "Declared
+    bounds").
     last_update [s] is the sim time of the last report that updated the track.
     """
 

@@ -1,8 +1,11 @@
 """Sampled truth trajectories of piloted aircraft and the kinematic builder that makes them.
 
-Why sampled: a flight is a chain of phases (roll, rotation, climb, turn, glide, flare, ...). Integrating each phase
-once at construction on a fine grid (dt = 0.1 s) and interpolating at query time keeps every phase simple, makes
-the velocity exactly the derivative of the position (trapezoidal integration of the sampled velocity), and makes a
+Why sampled: a flight is a chain of phases (roll, rotation, climb, turn, glide, flare, ...). Integrating each
+phase
+once at construction on a fine grid (dt = 0.1 s) and interpolating at query time keeps every phase simple,
+makes
+the velocity exactly the derivative of the position (trapezoidal integration of the sampled velocity), and
+makes a
 query O(log n). Frame ENU, units SI; course is the aviation track angle, degrees clockwise from north.
 """
 
@@ -42,7 +45,8 @@ class Trajectory:
         return float(self.t[-1])
 
     def state(self, time: float) -> TruthState | None:
-        """Interpolated truth at `time` [s]; None outside [start, end] (the aircraft is not in the scenario)."""
+        """Interpolated truth at `time` [s]; None outside [start, end] (the aircraft is not in the
+        scenario)."""
         if not self.t[0] <= time <= self.t[-1]:
             return None
         k = min(int(np.searchsorted(self.t, time, side="right")) - 1, len(self.t) - 2)
@@ -53,15 +57,25 @@ class Trajectory:
 
 
 class FlightBuilder:
-    """Appends kinematic phases to a trajectory; each phase varies speed, course and climb rate linearly in time.
+    """Appends kinematic phases to a trajectory; each phase varies speed, course and climb rate linearly in
+    time.
 
     State: position p [m], ground speed v [m/s], course chi [rad from north, clockwise], climb rate vz [m/s].
-    Turns are coordinated: course rate = g tan(bank) / v. Vertical rate changes are limited to `vertical_accel`.
+    Turns are coordinated: course rate = g tan(bank) / v. Vertical rate changes are limited to
+    `vertical_accel`.
     """
 
     def __init__(
-        self, t0: float, pos, course_deg: float, speed: float = 0.0, climb_rate: float = 0.0,
-        on_ground: bool = True, ground_z: float | None = None, dt: float = 0.1, vertical_accel: float = 1.0,
+        self,
+        t0: float,
+        pos,
+        course_deg: float,
+        speed: float = 0.0,
+        climb_rate: float = 0.0,
+        on_ground: bool = True,
+        ground_z: float | None = None,
+        dt: float = 0.1,
+        vertical_accel: float = 1.0,
     ) -> None:
         self.dt, self.vertical_accel = dt, vertical_accel
         self.t, self.p = t0, np.asarray(pos, dtype=float).copy()
@@ -69,7 +83,7 @@ class FlightBuilder:
         self.v, self.chi, self.vz, self.on_ground = speed, math.radians(course_deg), climb_rate, on_ground
         self._samples: list[tuple[float, np.ndarray, np.ndarray, bool]] = [(t0, self.p.copy(), self._vel(), on_ground)]
 
-    # -- state --------------------------------------------------------------------------------------------------
+    # -- state --
     def _vel(self) -> np.ndarray:
         return np.array([self.v * math.sin(self.chi), self.v * math.cos(self.chi), self.vz])
 
@@ -81,12 +95,19 @@ class FlightBuilder:
     def altitude(self) -> float:
         return float(self.p[2])
 
-    # -- the one integrator -------------------------------------------------------------------------------------
-    def phase(self, duration: float, accel: float = 0.0, turn_rate: float = 0.0, vz_end: float | None = None,
-              on_ground: bool | None = None) -> FlightBuilder:
+    # -- the one integrator --
+    def phase(
+        self,
+        duration: float,
+        accel: float = 0.0,
+        turn_rate: float = 0.0,
+        vz_end: float | None = None,
+        on_ground: bool | None = None,
+    ) -> FlightBuilder:
         """Fly `duration` [s]: speed += accel*t, course += turn_rate*t [rad/s], climb rate -> vz_end linearly.
 
-        A (near-)zero duration changes nothing but the on_ground flag (no instantaneous jumps of speed or climb rate).
+        A (near-)zero duration changes nothing but the on_ground flag (no instantaneous jumps of speed or
+        climb rate).
         """
         if duration < 0 or not math.isfinite(duration):
             raise ValueError(f"flight.phase.duration: must be finite and >= 0, got {duration}")
@@ -114,7 +135,7 @@ class FlightBuilder:
         self.on_ground = ground
         return self
 
-    # -- phases used by the flight library ----------------------------------------------------------------------
+    # -- phases used by the flight library --
     def lift_off(self) -> FlightBuilder:
         """Leave the ground (vertical take-off); the next phases are airborne."""
         self.on_ground = False
@@ -123,14 +144,14 @@ class FlightBuilder:
     def hold(self, duration: float) -> FlightBuilder:
         return self.phase(duration)
 
-    def change_speed(self, to_speed: float, accel: float, vz_end: float | None = None,
-                     on_ground: bool | None = None) -> FlightBuilder:
+    def change_speed(
+        self, to_speed: float, accel: float, vz_end: float | None = None, on_ground: bool | None = None
+    ) -> FlightBuilder:
         """Accelerate or decelerate at |accel| to `to_speed`."""
         dv = to_speed - self.v
         if dv == 0:
             return self
-        return self.phase(abs(dv) / abs(accel), accel=math.copysign(abs(accel), dv), vz_end=vz_end,
-                          on_ground=on_ground)
+        return self.phase(abs(dv) / abs(accel), accel=math.copysign(abs(accel), dv), vz_end=vz_end, on_ground=on_ground)
 
     def straight(self, distance: float) -> FlightBuilder:
         if self.v <= 0:
@@ -152,7 +173,8 @@ class FlightBuilder:
         return self.phase(abs(vz - self.vz) / self.vertical_accel, vz_end=vz)
 
     def climb_to(self, altitude: float, rate: float, level_off: bool = True) -> FlightBuilder:
-        """Climb (rate > 0) or descend (rate < 0) straight to `altitude` [m]; optionally level off exactly there."""
+        """Climb (rate > 0) or descend (rate < 0) straight to `altitude` [m]; optionally level off exactly
+        there."""
         if (altitude - self.altitude) * rate <= 0:
             return self
         self.set_climb_rate(rate)
@@ -166,5 +188,9 @@ class FlightBuilder:
 
     def build(self) -> Trajectory:
         t = np.array([s[0] for s in self._samples])
-        return Trajectory(t, np.array([s[1] for s in self._samples]), np.array([s[2] for s in self._samples]),
-                          np.array([s[3] for s in self._samples]))
+        return Trajectory(
+            t,
+            np.array([s[1] for s in self._samples]),
+            np.array([s[2] for s in self._samples]),
+            np.array([s[3] for s in self._samples]),
+        )

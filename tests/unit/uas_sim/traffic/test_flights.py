@@ -8,7 +8,10 @@ from uas_sim.traffic.flights import FLIGHT_KINDS, LINEUP_S, ROTATION_S, TAXI_SPE
 from uas_sim.traffic.performance import G0, performance_for
 from uas_sim.traffic.track import EmitterCategory as C
 
-RUNWAYS = {"27": Runway("27", (1000.0, 200.0, 50.0), 270.0, 3000.0), "09": Runway("09", (-2000.0, 200.0, 50.0), 90.0, 3000.0)}
+RUNWAYS = {
+    "27": Runway("27", (1000.0, 200.0, 50.0), 270.0, 3000.0),
+    "09": Runway("09", (-2000.0, 200.0, 50.0), 90.0, 3000.0),
+}
 
 SPECS = [
     FlightSpec("departure", runway="27", category=C.LARGE),
@@ -19,7 +22,12 @@ SPECS = [
     FlightSpec("pattern", runway="27", category=C.LIGHT, circuits=2, final_distance=1500, aim_distance=150),
     FlightSpec("pattern", runway="09", category=C.LIGHT, left_hand=False, final_distance=1800, aim_distance=150),
     FlightSpec("crossing", category=C.LIGHT, start=(-8000, 3000, 600), course_deg=100, duration=400),
-    FlightSpec("helicopter", category=C.ROTORCRAFT, start=(0, -500, 50), waypoints=((2000, 2000), (4000, 0), (0, -3000))),
+    FlightSpec(
+        "helicopter",
+        category=C.ROTORCRAFT,
+        start=(0, -500, 50),
+        waypoints=((2000, 2000), (4000, 0), (0, -3000)),
+    ),
 ]
 
 
@@ -28,7 +36,8 @@ def _build(spec):
 
 
 def _ground_contact(tr):
-    """Sample-interval indices touching a ground-contact change (touchdown impacts are real velocity steps)."""
+    """Sample-interval indices touching a ground-contact change (touchdown impacts are real velocity
+    steps)."""
     change = np.flatnonzero(np.diff(tr.on_ground.astype(int)) != 0)
     return set(change) | set(change + 1) | set(change - 1)
 
@@ -48,7 +57,9 @@ def test_flight_is_physically_plausible(spec):
     dt = np.diff(tr.t)[:, None]
     skip = _ground_contact(tr)
     keep = np.array([k not in skip for k in range(len(dt))])
-    np.testing.assert_allclose((np.diff(tr.pos, axis=0) / dt)[keep], (0.5 * (tr.vel[1:] + tr.vel[:-1]))[keep], atol=1e-6)
+    np.testing.assert_allclose(
+        (np.diff(tr.pos, axis=0) / dt)[keep], (0.5 * (tr.vel[1:] + tr.vel[:-1]))[keep], atol=1e-6
+    )
     accel = np.linalg.norm(np.diff(tr.vel, axis=0) / dt, axis=1)[keep]
     assert accel.max() <= 0.5 * G0  # bank 25 deg -> 0.47 g lateral; longitudinal < 0.25 g
 
@@ -134,9 +145,13 @@ def test_interpolated_state_and_window():
 
 @pytest.mark.parametrize(
     "kwargs,field",
-    [({"kind": "loop"}, "flight.kind"), ({"kind": "approach", "glide_deg": 9.0}, "flight.glide_deg"),
-     ({"kind": "approach", "icao": 2**24}, "flight.icao"), ({"kind": "pattern", "circuits": 0}, "flight.circuits"),
-     ({"kind": "helicopter"}, "flight.waypoints")],
+    [
+        ({"kind": "loop"}, "flight.kind"),
+        ({"kind": "approach", "glide_deg": 9.0}, "flight.glide_deg"),
+        ({"kind": "approach", "icao": 2**24}, "flight.icao"),
+        ({"kind": "pattern", "circuits": 0}, "flight.circuits"),
+        ({"kind": "helicopter"}, "flight.waypoints"),
+    ],
 )
 def test_invalid_spec_names_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
@@ -144,7 +159,7 @@ def test_invalid_spec_names_field(kwargs, field):
 
 
 def test_unknown_runway_and_category_name_field():
-    with pytest.raises(ValueError, match="flight.runway"):
+    with pytest.raises(ValueError, match=r"flight\.runway"):
         _build(FlightSpec("approach", runway="36"))
-    with pytest.raises(ValueError, match="flight.category"):
+    with pytest.raises(ValueError, match=r"flight\.category"):
         _build(FlightSpec("approach", runway="27", category=C.GLIDER))
