@@ -1,0 +1,122 @@
+"""The moving target point x_γa ("carrot") of the seed paper.
+
+Seed paper, last term of J_a: "The target moves along the path while the UAS is within a given range. If the UAS
+falls too far behind the target, the target stops moving until the UAS agent is once again within range."
+Here: the carrot advances at ``speed`` along the polyline while the agent is within ``range``; beyond it the
+carrot waits, and resumes once the agent is within ``resume_range`` (≤ range, a hysteresis so it does not chatter).
+A new path (new assignment, also mid-flight) is prefixed with the agent's current position, so the carrot leads
+the agent along a straight transit to the path instead of jumping there; the carrot term's gradient therefore
+stays bounded by about 2 k_γ · range, which the aircraft-dominance check in ``config.py`` relies on.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+import numpy as np
+
+from uas_controller.config import CarrotConfig
+
+
+class CarrotStatus(Enum):
+    NO_PATH = 0     # nothing assigned: no attraction term
+    ADVANCING = 1   # moving along the path at carrot.speed
+    WAITING = 2     # agent fell behind (beyond carrot.range): stopped until it is within resume_range
+    AT_END = 3      # at the last waypoint
+    FROZEN = 4      # held by the mode machine (EMERGENCY_AVOID)
+
+
+class Carrot:
+    """Arc-length parametrised carrot on a polyline path (K×3, m, ENU)."""
+
+    def __init__(self, config: CarrotConfig) -> None:
+        self.config = config
+        self._points = np.zeros((0, 3))
+        self._cum = np.zeros(0)
+        self._s = 0.0
+        self._waiting = False
+        self.status = CarrotStatus.NO_PATH
+
+    @property
+    def has_path(self) -> bool:
+        return self._points.shape[0] > 0
+
+    @property
+    def length(self) -> float:
+        """Total arc length of the current path including the transit leg (m)."""
+        return float(self._cum[-1]) if self.has_path else 0.0
+
+    @property
+    def arc(self) -> float:
+        """Current arc length of the carrot along the path (m)."""
+        return self._s
+
+    @property
+    def path(self) -> np.ndarray:
+        """The polyline being followed, transit leg included (K×3)."""
+        return self._points.copy()
+
+    def set_path(self, waypoints: np.ndarray, agent_pos: np.ndarray) -> None:
+        """Replace the path; the carrot restarts at the agent's position on a transit leg to waypoint 0."""
+        wps = np.asarray(waypoints, dtype=float).reshape(-1, 3)
+        if wps.shape[0] == 0:
+            self.clear()
+            return
+        start = np.asarray(agent_pos, dtype=float)
+        pts = np.vstack([start, wps]) if np.linalg.norm(wps[0] - start) > 1e-9 else wps
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        keep = np.concatenate([[True], seg > 1e-9])  # drop repeated vertices (zero-length segments)
+        self._points = pts[keep]
+        self._cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(self._points, axis=0), axis=1))])
+        self._s = 0.0
+        self._waiting = False
+        self.status = CarrotStatus.AT_END if self.length == 0.0 else CarrotStatus.ADVANCING
+
+    def clear(self) -> None:
+        self._points = np.zeros((0, 3))
+        self._cum = np.zeros(0)
+        self._s = 0.0
+        self._waiting = False
+        self.status = CarrotStatus.NO_PATH
+
+    def position(self) -> np.ndarray | None:
+        """x_γa (3,), or None without a path."""
+        if not self.has_path:
+            return None
+        return self._point_at(self._s)
+
+    def _point_at(self, s: float) -> np.ndarray:
+        k = int(np.searchsorted(self._cum, s, side="right")) - 1
+        k = min(max(k, 0), self._points.shape[0] - 2)
+        if self._points.shape[0] == 1:
+            return self._points[0].copy()
+        seg = self._cum[k + 1] - self._cum[k]
+        t = 0.0 if seg <= 0.0 else (s - self._cum[k]) / seg
+        return self._points[k] + min(max(t, 0.0), 1.0) * (self._points[k + 1] - self._points[k])
+
+    def update(self, agent_pos: np.ndarray, dt: float, frozen: bool = False) -> np.ndarray | None:
+        """Advance (or wait, or hold when ``frozen``) by ``dt`` seconds; returns the new x_γa."""
+        if not self.has_path:
+            return None
+        if frozen:
+            self.status = CarrotStatus.FROZEN
+            return self.position()
+        dist = float(np.linalg.norm(np.asarray(agent_pos, dtype=float) - self._point_at(self._s)))
+        if self._waiting and dist <= self.config.resume_range:
+            self._waiting = False
+        elif not self._waiting and dist > self.config.range:
+            self._waiting = True
+        if not self._waiting:
+            self._s = min(self._s + self.config.speed * dt, self.length)
+        if self._s >= self.length:
+            self.status = CarrotStatus.AT_END
+        else:
+            self.status = CarrotStatus.WAITING if self._waiting else CarrotStatus.ADVANCING
+        return self.position()
+
+    def complete(self, agent_pos: np.ndarray) -> bool:
+        """Path done: the carrot is at the end and the agent within ``arrive_tolerance`` of it."""
+        if not self.has_path or self._s < self.length:
+            return False
+        end = self._points[-1]
+        return bool(np.linalg.norm(np.asarray(agent_pos, dtype=float) - end) <= self.config.arrive_tolerance)
