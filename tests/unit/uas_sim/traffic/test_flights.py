@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+
 from uas_sim.traffic.flights import FLIGHT_KINDS, LINEUP_S, ROTATION_S, TAXI_SPEED, FlightSpec, Runway
 from uas_sim.traffic.performance import G0, performance_for
 from uas_sim.traffic.track import EmitterCategory as C
