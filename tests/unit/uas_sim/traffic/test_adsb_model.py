@@ -1,5 +1,7 @@
 """ADS-B model: the declared statistics (rate, accuracy by NACp/NACv, hard bounds), dropouts, reproducibility."""
 
+import itertools
+
 import numpy as np
 import pytest
 from unit.uas_sim.traffic.sensor_fixtures import ring_of_aircraft, straight_aircraft
@@ -72,7 +74,7 @@ def test_non_cooperative_aircraft_are_silent_and_seed_reproduces():
     assert {r.icao for r in a} == {a_.icao for a_ in aircraft[:3]}
     assert [(r.time, *r.pos) for r in a] == [(r.time, *r.pos) for r in b]
     assert [(r.time, *r.pos) for r in a] != [(r.time, *r.pos) for r in c]
-    assert all(r0.time <= r1.time for r0, r1 in zip(a, a[1:], strict=False))
+    assert all(r0.time <= r1.time for r0, r1 in itertools.pairwise(a))
 
 
 @pytest.mark.parametrize(
@@ -85,5 +87,5 @@ def test_invalid_config_names_field(kwargs, field):
 
 
 def test_invalid_quality_names_field():
-    with pytest.raises(ValueError, match="adsb.nacp"):
+    with pytest.raises(ValueError, match=r"adsb\.nacp"):
         AdsbQuality(nacp=12)
