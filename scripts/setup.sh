@@ -35,7 +35,7 @@ s=$(cd "$root/src/uas_msgs" && stamp_of CMakeLists.txt package.xml msg/*.msg srv
 if step_needed msgs "$s"; then
   log "building uas_msgs (rosidl) into $venv"
   build=$root/build/uas_msgs-venv
-  rm -rf "$build"
+  rm -rf "$build" && mkdir -p "$root/build"
   (
     export VIRTUAL_ENV=$venv PATH=$venv/bin:$PATH
     cmake -S "$root/src/uas_msgs" -B "$build" -DCMAKE_INSTALL_PREFIX="$venv" \
