@@ -94,7 +94,7 @@ def state_derivative(xc: Sequence, uc: Sequence, wc: Sequence, k: tuple, ns: Mat
     )
 
 
-def _components(a: Any) -> list:
+def components(a: Any) -> list:
     """Vector (k,) or stack (N, k) -> list of k components (scalars or (N,) columns); sympy matrices work too."""
     if isinstance(a, np.ndarray) and a.ndim == 2:
         return list(a.T)
@@ -104,7 +104,7 @@ def _components(a: Any) -> list:
 def dynamics(x: Any, u: Any, params: VehicleParams, wind_accel: Any = _ZERO3, ns: MathNamespace = NUMPY) -> Any:
     """x' = f(x, u, w) (module docstring) as ns.array: numpy (12,) / (N, 12), or a sympy column Matrix."""
     return ns.array(
-        list(state_derivative(_components(x), _components(u), _components(wind_accel), model_constants(params), ns))
+        list(state_derivative(components(x), components(u), components(wind_accel), model_constants(params), ns))
     )
 
 

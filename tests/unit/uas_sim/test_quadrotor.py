@@ -114,7 +114,7 @@ def test_sympy_evaluation_equals_numpy():
     xs, us, ws = sympy.symbols("x0:12"), sympy.symbols("u0:4"), sympy.symbols("w0:3")
     expr = dynamics(list(xs), list(us), PARAMS, list(ws), ns=sympy_namespace())
     assert expr.shape == (12, 1)
-    f = sympy.lambdify([xs, us, ws], expr, "numpy")
+    f = sympy.lambdify([xs, us, ws], expr, "numpy", cse=True)
     jac = expr.jacobian(sympy.Matrix(xs))  # what uas_reach does with it
     assert jac.shape == (12, 12)
     for _ in range(10):
