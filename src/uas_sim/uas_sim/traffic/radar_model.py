@@ -91,6 +91,7 @@ class RadarSensor:
         self.aircraft = list(aircraft)
         self.site = np.asarray(config.site, dtype=float)
         self._rng = np.random.default_rng(config.seed)
+        self._last_look = [-math.inf] * len(self.aircraft)  # the beam sees each aircraft once per revolution
 
     def in_coverage(self, pos: np.ndarray) -> bool:
         cfg = self.config
@@ -112,7 +113,7 @@ class RadarSensor:
         """Plots for beam crossings in (t0, t1], sorted by time."""
         cfg, rng, out = self.config, self._rng, []
         period = cfg.scan_period
-        for ac in self.aircraft:
+        for i, ac in enumerate(self.aircraft):
             truth = ac.state(t0)
             if truth is None and (truth := ac.state(t1)) is None:
                 continue
@@ -121,6 +122,9 @@ class RadarSensor:
             k = math.floor((t0 - first) / period) + 1
             while (tc := first + k * period) <= t1:
                 k += 1
+                if tc - self._last_look[i] < 0.5 * period:  # the azimuth moved across a step boundary
+                    continue
+                self._last_look[i] = tc
                 truth = ac.state(tc)
                 if truth is None or not self.in_coverage(truth.pos) or rng.random() >= cfg.pd:
                     continue
