@@ -1,0 +1,129 @@
+"""vehicle.py: the Vehicle interface, SimVehicle (physics + tracker + disturbances), the backend registry."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from uas_sim.quadrotor import rk4_step
+from uas_sim.tracking import FlatnessTracker, Reference, load_gains
+from uas_sim.vehicle import BACKENDS, SimVehicle, Vehicle, VehicleState, make_vehicle
+from uas_sim.vehicle_params import load_vehicle
+
+PARAMS = load_vehicle()
+GAINS = load_gains()
+NOISE = {"pos_sigma": 0.02, "vel_sigma": 0.05, "att_sigma": 0.005, "rate_sigma": 0.01}
+
+
+def test_sim_vehicle_equals_the_reference_loop():
+    """Oracle: without disturbances, SimVehicle is exactly tracker.control + rk4_step at the physics rate."""
+    v = SimVehicle(PARAMS, GAINS)
+    ref = Reference(pos=[1.0, -0.5, 2.0], yaw=1.0)
+    v.send_reference(ref)
+    tracker, x = FlatnessTracker(PARAMS, GAINS), np.zeros(12)
+    for _ in range(100):
+        v.step(0.02)  # 4 physics steps per call
+        for _ in range(4):
+            u = tracker.control(x, ref)
+            x = rk4_step(x, u, PARAMS, 0.005)
+    s = v.state()
+    assert s.t == pytest.approx(2.0)
+    np.testing.assert_array_equal(s.x, x)
+    np.testing.assert_array_equal(s.u, u)
+    assert np.linalg.norm(s.pos - ref.pos) < 0.05
+
+
+def test_fractional_steps_carry_over_without_drift():
+    v = SimVehicle(PARAMS, GAINS, t0=10.0)
+    for _ in range(1000):
+        v.step(0.001)  # a fifth of a physics step each
+    assert v.state().t == pytest.approx(11.0, abs=1e-12)
+    v.step(0.0123)
+    assert v.state().t == pytest.approx(11.01, abs=1e-12)  # 2 whole steps; 2.3 ms carried over
+    v.step(0.0027)
+    assert v.state().t == pytest.approx(11.015, abs=1e-12)
+
+
+def test_hover_holds_and_state_views():
+    x0 = [1.0, 2.0, 3.0, 0, 0, 0, 0, 0, 0.5, 0, 0, 0]
+    with SimVehicle(PARAMS, GAINS, x0=x0) as v:
+        v.step(5.0)
+        s = v.state()
+    np.testing.assert_allclose(s.x, x0, atol=1e-9)
+    np.testing.assert_allclose(s.pos, [1, 2, 3])
+    assert s.euler[2] == pytest.approx(0.5) and s.thrust == pytest.approx(PARAMS.hover_thrust)
+    assert s.vel.shape == s.omega.shape == s.moments.shape == (3,)
+    assert v.healthy() and v.fault() is None
+    with pytest.raises(ValueError):
+        s.x[0] = 5.0  # read-only views
+
+
+def test_steady_wind_gives_the_pd_offset():
+    """Linear oracle: a PD position loop under constant acceleration w settles at e = w / kp."""
+    v = SimVehicle.from_config(disturbances={"wind": {"steady": [0.5, 0.0, -0.3]}})
+    v.step(15.0)
+    offset = v.state().pos
+    assert offset[0] == pytest.approx(0.5 / GAINS.kp_xy, rel=0.02)
+    assert offset[2] == pytest.approx(-0.3 / GAINS.kp_z, rel=0.02)
+
+
+def test_noisy_estimate_is_reproducible_and_within_bound():
+    cfg = {"wind": {"gust_sigma": 0.3, "gust_bound": 0.6}, "noise": NOISE}
+    a, b = SimVehicle.from_config(disturbances=cfg, seed=4), SimVehicle.from_config(disturbances=cfg, seed=4)
+    bound = a.disturbances.noise_bound
+    for _ in range(200):
+        a.step(0.01)
+        b.step(0.01)
+        err = a.state().x - a.true_state().x
+        assert np.all(np.abs(err) <= bound + 1e-12)
+    np.testing.assert_array_equal(a.state().x, b.state().x)
+    assert a.state().position_sigma == NOISE["pos_sigma"] and a.state().velocity_sigma == NOISE["vel_sigma"]
+    assert np.linalg.norm(a.true_state().pos) < 0.1  # still hovering near the origin
+
+
+def test_motor_lag_slows_the_input_but_the_step_is_still_tracked():
+    lagged = dataclasses.replace(PARAMS, motor_time_constant=0.02)
+    v, ref = SimVehicle(lagged, GAINS), Reference(pos=[1.0, 0.0, 0.0])
+    fast = SimVehicle(PARAMS, GAINS)
+    for veh in (v, fast):
+        veh.send_reference(ref)
+        veh.step(0.005)
+    assert abs(v.state().moments[1]) < abs(fast.state().moments[1])  # first step: 1 - exp(-h/tau) of the command
+    v.step(6.0)
+    assert np.linalg.norm(v.state().pos - ref.pos) < 0.01
+
+
+def test_singularity_becomes_a_fault_and_the_last_good_state_is_kept():
+    x0 = np.zeros(12)
+    x0[6] = math.pi / 2  # roll at 90 deg: Euler rates undefined
+    v = SimVehicle(PARAMS, GAINS, x0=x0)
+    v.step(0.1)
+    assert not v.healthy() and "phi" in v.fault()
+    np.testing.assert_array_equal(v.state().x, x0)
+    v.step(0.1)  # no crash, nothing changes
+    assert v.state().t == 0.0
+
+
+def test_bad_arguments_are_named():
+    v = SimVehicle(PARAMS, GAINS)
+    with pytest.raises(ValueError, match=r"^step\.dt"):
+        v.step(-0.1)
+    with pytest.raises(TypeError, match="reference"):
+        v.send_reference([1, 2, 3])
+    with pytest.raises(ValueError, match=r"^sim\.x0"):
+        SimVehicle(PARAMS, GAINS, x0=[0.0] * 11)
+    with pytest.raises(ValueError, match=r"^sim\.physics_rate"):
+        SimVehicle(PARAMS, GAINS, physics_rate=0)
+    with pytest.raises(ValueError, match=r"^state\.u"):
+        VehicleState(0.0, np.zeros(12), np.zeros(3))
+
+
+def test_registry_and_factory():
+    assert set(BACKENDS) == {"sim", "mavlink"}
+    v = make_vehicle("sim", vehicle="hummingbird", seed=1, physics_rate=100.0)
+    assert isinstance(v, Vehicle) and v.physics_dt == pytest.approx(0.01)
+    with pytest.raises(ValueError, match=r"^vehicle\.backend: unknown kind 'px4'"):
+        make_vehicle("px4")
+    with pytest.raises(ValueError, match=r"^vehicle\.sim: .*colour"):
+        make_vehicle("sim", colour="red")
