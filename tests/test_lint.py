@@ -9,7 +9,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 def test_ruff_clean():
     ruff = Path(sys.executable).parent / "ruff"
-    result = subprocess.run([str(ruff), "check", "--no-cache", "src", "tests", "bench"], cwd=REPO,
+    paths = [p for p in ("src", "tests", "bench") if (REPO / p).is_dir()]
+    result = subprocess.run([str(ruff), "check", "--no-cache", *paths], cwd=REPO,
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
 

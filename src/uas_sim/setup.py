@@ -18,7 +18,10 @@ setup(
     ],
     install_requires=["setuptools"],
     zip_safe=False,
-    description="Quadrotor dynamics, flatness tracking controller, disturbances, vehicle backends (sim, MAVLink), piloted-aircraft traffic, scenarios, launcher and reports.",
+    description=(
+        "Quadrotor dynamics, flatness tracking controller, disturbances, vehicle backends (sim, "
+        "MAVLink), piloted-aircraft traffic, scenarios, launcher and reports."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

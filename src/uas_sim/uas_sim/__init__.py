@@ -1,1 +1,3 @@
-"""Quadrotor dynamics, flatness tracking controller, disturbances, vehicle backends (sim, MAVLink), piloted-aircraft traffic, scenarios, launcher and reports."""
+"""Quadrotor dynamics, flatness tracking controller, disturbances, vehicle backends (sim, MAVLink),
+piloted-aircraft traffic, scenarios, launcher and reports.
+"""
