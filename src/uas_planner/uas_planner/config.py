@@ -1,0 +1,214 @@
+"""Planner configuration and coverage-area validation (frozen dataclasses, validated at construction).
+
+The seed paper (section "Heuristic Path Planning", Table 1) takes three user inputs: the target coverage area, the
+sensor range and the reference orientation of the decomposition corridors.  Everything else here is the project's
+own choice and documented in docs/planner.md.  Invalid values raise ValueError whose message names the field.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from importlib import resources
+from typing import Any
+
+import yaml
+from shapely.geometry import LinearRing, Polygon
+from shapely.validation import explain_validity
+
+Point2 = tuple[float, float]
+Ring = tuple[Point2, ...]
+
+
+def _ring(name: str, pts: Any) -> Ring:
+    """Coerce a sequence of (x, y) pairs to a tuple ring, rejecting NaN/Inf and degenerate rings."""
+    try:
+        ring = tuple((float(p[0]), float(p[1])) for p in pts)
+        if any(len(p) != 2 for p in pts):
+            raise ValueError
+    except (TypeError, ValueError, IndexError):
+        raise ValueError(f"{name}: must be a sequence of (x, y) pairs") from None
+    if not all(math.isfinite(c) for p in ring for c in p):
+        raise ValueError(f"{name}: coordinates must be finite, got {ring}")
+    if len(ring) > 1 and ring[0] == ring[-1]:
+        ring = ring[:-1]
+    if len(ring) < 3:
+        raise ValueError(f"{name}: needs at least 3 distinct vertices, got {len(ring)}")
+    lr = LinearRing(ring)
+    if not lr.is_simple:
+        raise ValueError(f"{name}: self-intersecting ring ({explain_validity(Polygon(ring))})")
+    if Polygon(ring).area <= 0.0:
+        raise ValueError(f"{name}: ring encloses no area")
+    return ring
+
+
+@dataclass(frozen=True)
+class CoverageArea:
+    """Target coverage area in the local ENU frame [m]: an outer boundary ring and obstacle rings (holes).
+
+    Static obstacles (control towers, hangars) are holes; each must lie inside the boundary.  Overlapping obstacles
+    are allowed (their union is removed).
+    """
+
+    boundary: Ring
+    obstacles: tuple[Ring, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "boundary", _ring("area.boundary", self.boundary))
+        obs = tuple(_ring(f"area.obstacles[{i}]", o) for i, o in enumerate(self.obstacles))
+        object.__setattr__(self, "obstacles", obs)
+        outer = Polygon(self.boundary)
+        for i, o in enumerate(obs):
+            if not outer.contains(Polygon(o)):
+                raise ValueError(f"area.obstacles[{i}]: must lie inside area.boundary")
+        if self.free().area <= 0.0:
+            raise ValueError("area.obstacles: cover the whole area, nothing left to patrol")
+
+    def free(self):
+        """Free (patrollable) area = boundary minus the union of obstacles (shapely Polygon/MultiPolygon)."""
+        outer = Polygon(self.boundary)
+        for o in self.obstacles:
+            outer = outer.difference(Polygon(o))
+        return outer
+
+    def extent(self) -> float:
+        """Longest side of the minimum rotated rectangle of the boundary [m]."""
+        rect = Polygon(self.boundary).minimum_rotated_rectangle
+        xs, ys = rect.exterior.coords.xy
+        return max(math.dist((xs[i], ys[i]), (xs[i + 1], ys[i + 1])) for i in range(len(xs) - 1))
+
+    def to_dict(self) -> dict:
+        return {"boundary": [list(p) for p in self.boundary],
+                "obstacles": [[list(p) for p in o] for o in self.obstacles]}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> CoverageArea:
+        if not isinstance(d, dict) or "boundary" not in d:
+            raise ValueError("area: must be a mapping with 'boundary' (and optional 'obstacles')")
+        unknown = set(d) - {"boundary", "obstacles"}
+        if unknown:
+            raise ValueError(f"area: unknown keys {sorted(unknown)}")
+        return cls(boundary=d["boundary"], obstacles=tuple(d.get("obstacles") or ()))
+
+
+def validate_sensor_range(area: CoverageArea, sensor_range: float, name: str = "planner.sensor_range") -> None:
+    """Sensor range (corridor width) must be positive, finite and not larger than the area's extent."""
+    if not math.isfinite(sensor_range) or sensor_range <= 0.0:
+        raise ValueError(f"{name}: must be > 0 and finite, got {sensor_range}")
+    ext = area.extent()
+    if sensor_range > ext:
+        raise ValueError(f"{name}: {sensor_range} m is larger than the area (extent {ext:.1f} m)")
+
+
+@dataclass(frozen=True)
+class Mission:
+    """What the user sets (Table 1 inputs, SetCoverageArea.srv): area, sensor range, orientation, decay, altitude."""
+
+    area: CoverageArea
+    sensor_range: float       # corridor width [m]
+    orientation_deg: float    # corridor axis, CCW from east [deg]
+    refresh_time: float       # coverage decay time [s]
+    altitude: float           # patrol altitude [m]
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.area, CoverageArea):
+            raise ValueError("mission.area: must be a CoverageArea")
+        validate_sensor_range(self.area, self.sensor_range, "mission.sensor_range")
+        for name in ("orientation_deg", "refresh_time", "altitude"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"mission.{name}: must be a finite number, got {v!r}")
+        if self.refresh_time <= 0.0:
+            raise ValueError(f"mission.refresh_time: must be > 0, got {self.refresh_time}")
+        if self.altitude <= 0.0:
+            raise ValueError(f"mission.altitude: must be > 0, got {self.altitude}")
+
+    def to_dict(self) -> dict:
+        return {"area": self.area.to_dict(), "sensor_range": self.sensor_range,
+                "orientation_deg": self.orientation_deg, "refresh_time": self.refresh_time,
+                "altitude": self.altitude}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Mission:
+        return cls(CoverageArea.from_dict(d["area"]), float(d["sensor_range"]), float(d["orientation_deg"]),
+                   float(d["refresh_time"]), float(d["altitude"]))
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Planner parameters.  Units SI; angles in degrees (counter-clockwise from east)."""
+
+    sensor_range: float = 20.0          # sensor swath width = corridor width [m] (Table 1 "defined width")
+    orientation_deg: float = 90.0       # corridor axis angle from east, CCW [deg]; 90 = vertical, 0 = horizontal
+    altitude: float = 30.0              # patrol altitude of waypoints [m, ENU up]
+    speed: float = 5.0                  # commanded speed along the path [m/s]
+    refresh_time: float = 600.0         # coverage decay: a corridor must be re-covered within this [s]
+    period: float = 1.0                 # planning period [s]
+    agent_timeout: float = 2.0          # no state for this long -> agent lost [s]
+    waypoint_tolerance: float = 5.0     # an agent within this of its target waypoint has reached it [m]
+    tasks_per_agent: int = 2            # corridors queued per agent (current + look-ahead)
+    switch_separation: float = 10.0     # gap between the two mid-corridor switch waypoints [m]
+    grid_resolution: float = 0.0        # coverage-grid cell [m]; 0 = sensor_range / 4
+    covered_fraction: float = 0.95      # a corridor counts as covered when this fraction of its cells is
+    keepout_horizon: float = 60.0       # predicted-path horizon of piloted aircraft [s]
+    keepout_radius: float = 610.0       # horizontal keep-out radius around the predicted path [m] (well clear)
+    keepout_vertical: float = 76.0      # vertical keep-out half-height [m] (well clear)
+    keepout_dt: float = 5.0             # sampling step of the predicted path [s]
+    keepout_sigma_scale: float = 3.0    # radius grows by this many position sigmas of the track
+    redundancy_window: float = 10.0     # two agents covering one cell within this is redundant [s]
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.type == "int" or isinstance(v, bool):
+                if not isinstance(v, int) or isinstance(v, bool):
+                    raise ValueError(f"planner.{f.name}: must be an integer, got {v!r}")
+            else:
+                try:
+                    v = float(v)
+                except (TypeError, ValueError):
+                    raise ValueError(f"planner.{f.name}: must be a number, got {v!r}") from None
+                if not math.isfinite(v):
+                    raise ValueError(f"planner.{f.name}: must be finite, got {v}")
+                object.__setattr__(self, f.name, v)
+        positive = ("sensor_range", "speed", "refresh_time", "period", "agent_timeout", "waypoint_tolerance",
+                    "keepout_horizon", "keepout_dt", "redundancy_window")
+        for name in positive:
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"planner.{name}: must be > 0, got {getattr(self, name)}")
+        for name in ("switch_separation", "grid_resolution", "keepout_radius", "keepout_vertical",
+                     "keepout_sigma_scale", "altitude"):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"planner.{name}: must be >= 0, got {getattr(self, name)}")
+        if self.tasks_per_agent < 1:
+            raise ValueError(f"planner.tasks_per_agent: must be >= 1, got {self.tasks_per_agent}")
+        if not 0.0 < self.covered_fraction <= 1.0:
+            raise ValueError(f"planner.covered_fraction: must be in (0, 1], got {self.covered_fraction}")
+        if self.grid_resolution > self.sensor_range:
+            raise ValueError(f"planner.grid_resolution: must be <= sensor_range, got {self.grid_resolution}")
+
+    @property
+    def cell(self) -> float:
+        """Coverage-grid cell size [m]."""
+        return self.grid_resolution if self.grid_resolution > 0.0 else self.sensor_range / 4.0
+
+    @classmethod
+    def from_dict(cls, d: dict) -> PlannerConfig:
+        names = {f.name for f in fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"planner: unknown keys {sorted(unknown)}")
+        return cls(**d)
+
+
+    def mission(self, area: CoverageArea) -> Mission:
+        """The mission made of `area` and this config's defaults for the user-settable values."""
+        return Mission(area, self.sensor_range, self.orientation_deg, self.refresh_time, self.altitude)
+
+
+def load_area(text: str | None = None) -> CoverageArea:
+    """Coverage area from YAML text ({boundary: [[x, y], ...], obstacles: [[[x, y], ...], ...]}); None = the
+    packaged default (config/area.yaml, an airport-like area with four obstacles)."""
+    if text is None:
+        text = resources.files("uas_planner").joinpath("config/area.yaml").read_text()
+    return CoverageArea.from_dict(yaml.safe_load(text))

@@ -1,0 +1,142 @@
+"""Corridor decomposition of the coverage area (seed paper, Table 1: "decompose the known target coverage area
+through reference orientation with defined width equal to sensor range; set corridors along the decomposed lines;
+set waypoints at the end points of corridors").
+
+Frame: the corridor frame (u, v) is ENU rotated by the orientation angle theta (CCW from east):
+    u = x cos(theta) + y sin(theta)       (along the corridor axis)
+    v = -x sin(theta) + y cos(theta)      (across corridors)
+The free area is cut into strips v in [v0 + k w, v0 + (k+1) w] (w = sensor range).  Each connected piece of a strip
+is a boustrophedon cell; where an obstacle cuts the piece's centre line, the piece is split between the centre-line
+segments, so every corridor's centre line (its path, end points = waypoints) lies in the free area.  The strip
+anchor v0 comes from the static area so that strips do not move when keep-out zones come and go.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import shapely
+from shapely import affinity
+from shapely.geometry import LineString, MultiPolygon, Polygon, box
+
+Point2 = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Corridor:
+    """One corridor: centre-line segment from `start` to `end` (ENU [m]), its strip polygon and strip index."""
+
+    id: int
+    strip: int
+    u0: float                  # corridor-frame coordinate of `start` along the axis [m] (u0 <= u1)
+    u1: float
+    v: float                   # corridor-frame offset of the centre line [m]
+    width: float               # [m] = sensor range
+    orientation_deg: float
+    polygon: Polygon | MultiPolygon = field(compare=False, repr=False)
+
+    @property
+    def axis(self) -> tuple[float, float]:
+        t = math.radians(self.orientation_deg)
+        return (math.cos(t), math.sin(t))
+
+    def point_at(self, u: float) -> Point2:
+        """ENU point of the centre line at axis coordinate u [m]."""
+        c, s = self.axis
+        return (u * c - self.v * s, u * s + self.v * c)
+
+    @property
+    def start(self) -> Point2:
+        return self.point_at(self.u0)
+
+    @property
+    def end(self) -> Point2:
+        return self.point_at(self.u1)
+
+    @property
+    def length(self) -> float:
+        return self.u1 - self.u0
+
+    def centerline(self) -> LineString:
+        return LineString([self.start, self.end]) if self.length > 0 else LineString([self.start, self.start])
+
+
+def to_uv(p: Point2, orientation_deg: float) -> Point2:
+    """ENU (x, y) -> corridor frame (u, v)."""
+    t = math.radians(orientation_deg)
+    c, s = math.cos(t), math.sin(t)
+    return (p[0] * c + p[1] * s, -p[0] * s + p[1] * c)
+
+
+def strip_anchor(area: Polygon | MultiPolygon, orientation_deg: float) -> float:
+    """Lowest v of the (static) area: the origin of the strip lattice."""
+    return affinity.rotate(area, -orientation_deg, origin=(0.0, 0.0)).bounds[1]
+
+
+def _polygons(geom) -> list[Polygon]:
+    if geom.is_empty:
+        return []
+    if isinstance(geom, Polygon):
+        return [geom]
+    return [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon) and not g.is_empty]
+
+
+def _segments(piece: Polygon, v: float, umin: float, umax: float) -> list[tuple[float, float]]:
+    """Sorted (u_start, u_end) intervals where the line v = const lies in `piece` (rotated frame)."""
+    inter = piece.intersection(LineString([(umin - 1.0, v), (umax + 1.0, v)]))
+    segs = []
+    for g in [inter] if inter.geom_type == "LineString" else getattr(inter, "geoms", []):
+        if g.geom_type == "LineString" and g.length > 1e-9:
+            xs = [c[0] for c in g.coords]
+            segs.append((min(xs), max(xs)))
+    segs.sort()
+    merged: list[tuple[float, float]] = []
+    for a, b in segs:
+        if merged and a <= merged[-1][1] + 1e-9:
+            merged[-1] = (merged[-1][0], max(b, merged[-1][1]))
+        else:
+            merged.append((a, b))
+    return merged
+
+
+def decompose(free: Polygon | MultiPolygon, width: float, orientation_deg: float,
+              anchor: float | None = None, min_area: float = 1e-6) -> list[Corridor]:
+    """Decompose `free` into corridors of `width` along `orientation_deg` (see module docstring).
+
+    Returns corridors ordered by (strip, u) with ids 0..n-1.  Pieces whose area is below `min_area` [m^2] are dropped.
+    """
+    if width <= 0.0 or not math.isfinite(width):
+        raise ValueError(f"width: must be > 0, got {width}")
+    if free.is_empty:
+        return []
+    rot = affinity.rotate(free, -orientation_deg, origin=(0.0, 0.0))
+    umin, vmin, umax, vmax = rot.bounds
+    v0 = vmin if anchor is None else anchor
+    k_lo = math.floor((vmin - v0) / width + 1e-9)
+    k_hi = math.ceil((vmax - v0) / width - 1e-9)
+    raw: list[tuple[int, float, float, float, Polygon | MultiPolygon]] = []
+    for k in range(k_lo, k_hi):
+        lo, hi = v0 + k * width, v0 + (k + 1) * width
+        strip = rot.intersection(box(umin - 1.0, lo, umax + 1.0, hi))
+        for piece in _polygons(strip):
+            if piece.area < min_area:
+                continue
+            vc = 0.5 * (lo + hi)
+            segs = _segments(piece, vc, umin, umax)
+            if not segs:  # obstacle covers the strip centre here: use a line through the piece itself
+                vc = piece.representative_point().y
+                segs = _segments(piece, vc, umin, umax)
+            if not segs:
+                continue
+            cuts = [umin - 1.0] + [0.5 * (segs[i][1] + segs[i + 1][0]) for i in range(len(segs) - 1)] + [umax + 1.0]
+            for i, (a, b) in enumerate(segs):
+                part = piece if len(segs) == 1 else piece.intersection(box(cuts[i], lo - 1.0, cuts[i + 1], hi + 1.0))
+                raw.append((k, a, b, vc, part))
+    raw.sort(key=lambda r: (r[0], r[1]))
+    out = []
+    for i, (k, a, b, vc, part) in enumerate(raw):
+        poly = affinity.rotate(part, orientation_deg, origin=(0.0, 0.0))
+        out.append(Corridor(id=i, strip=k, u0=a, u1=b, v=vc, width=width, orientation_deg=orientation_deg,
+                            polygon=shapely.make_valid(poly)))
+    return out

@@ -1,0 +1,329 @@
+"""The planning cycle of the seed's Table 1 as a plain class (no ROS): inputs are agent observations, traffic
+tracks, coverage-area updates and liveness; outputs are the corridor map and per-agent assignments.
+
+Cycle (`step`, every planning period and on events):
+  1. liveness: agents with no state for `agent_timeout`, liveliness lost or not available (DISABLED, RETURN, ...)
+     lose their tasks, which are open again for the others in this same cycle;
+  2. keep-out: the coverage area minus the keep-out footprint of piloted aircraft; when it changed, re-decompose
+     ("if target coverage area is updated then decompose") and carry the task queues over (`assignment.remap`);
+  3. coverage status of every corridor from the coverage-age grid (decay deadline = last covered + decay time);
+  4. Table 1 rules on the task queues: advance, prune, switch in the middle, fill (assignment.py);
+  5. an assignment is emitted for each agent whose remaining path changed (not merely advanced).
+State (mission, coverage grid, plans, revisions) can be saved to a JSON file and loaded after a restart.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+import shapely
+
+from . import assignment as asg
+from .assignment import AgentPlan, Task, TaskKind, Waypoint
+from .config import Mission, PlannerConfig
+from .corridors import Corridor, decompose, strip_anchor, to_uv
+from .coverage import CoverageGrid
+from .keepout import Track, keepout_region
+
+STATE_VERSION = 1
+
+
+class CorridorStatus(Enum):
+    UNCOVERED = 0   # never covered
+    COVERED = 1     # covered, decay deadline in the future
+    DECAYED = 2     # coverage decayed: needs a visit
+
+
+@dataclass(frozen=True)
+class AgentObservation:
+    """What the planner needs of an agent state: ENU position [m] / velocity [m/s], stamp [s], and whether the
+    agent may be given a path (`available`) and its sensor footprint counts (`sensing`)."""
+
+    agent_id: int
+    position: tuple[float, float, float]
+    stamp: float
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    available: bool = True
+    sensing: bool = True
+    plan_revision: int = 0
+
+
+@dataclass(frozen=True)
+class CorridorInfo:
+    corridor: Corridor
+    last_covered: float | None      # [s]; None = never
+    deadline: float | None          # last_covered + decay time [s]; None = never covered
+    assigned_agent: int             # -1 = unassigned
+    status: CorridorStatus
+
+
+@dataclass(frozen=True)
+class CorridorMap:
+    revision: int
+    stamp: float
+    mission: Mission
+    keepout: tuple[tuple[tuple[float, float], ...], ...]   # exterior rings of the keep-out footprints [m]
+    corridors: tuple[CorridorInfo, ...]
+
+
+@dataclass(frozen=True)
+class Assignment:
+    agent_id: int
+    revision: int
+    stamp: float
+    waypoints: tuple[Waypoint, ...]
+    corridor_ids: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class PlanOutput:
+    map: CorridorMap
+    assignments: dict[int, Assignment]   # only the agents whose path changed in this cycle
+    lost: tuple[int, ...]                 # agents that became lost/unavailable in this cycle
+    rebuilt: bool                         # the corridors were re-decomposed in this cycle
+
+
+@dataclass
+class _Agent:
+    obs: AgentObservation
+    alive: bool = True          # liveliness (set by the node); timeout is checked in step
+
+
+@dataclass
+class _Layout:
+    """Everything derived from (mission, keep-out): corridors and their grid cells."""
+
+    corridors: dict[int, Corridor] = field(default_factory=dict)
+    cells: dict[int, np.ndarray] = field(default_factory=dict)
+
+
+class Planner:
+    """Heuristic patrol planner (seed Table 1).  Times are seconds on one clock chosen by the caller."""
+
+    def __init__(self, config: PlannerConfig, mission: Mission, now: float) -> None:
+        self.config = config
+        self.agents: dict[int, _Agent] = {}
+        self.plans: dict[int, AgentPlan] = {}
+        self.tracks: list[Track] = []
+        self.map_revision = 0
+        self.recovered_from = "none"      # "file" | "agents" | "none" (fresh start)
+        self.adopted = 0                  # agents whose current corridor was taken over from their motion
+        self._published: dict[int, tuple[Waypoint, ...]] = {}
+        self._passed: dict[int, tuple[float, float]] = {}   # last waypoint each agent came within tolerance of
+        self._install(mission, now)
+
+    # ---- mission -------------------------------------------------------------------------------------------
+    def _install(self, mission: Mission, now: float) -> None:
+        self.mission = mission
+        self.static_free = mission.area.free()
+        self.anchor = strip_anchor(self.static_free, mission.orientation_deg)
+        self.grid = CoverageGrid(self.static_free, self._cell(mission), now, self.config.redundancy_window)
+        self.keepout = shapely.Polygon()
+        self.plans = {a: AgentPlan(a, [], p.revision) for a, p in self.plans.items()}
+        self._layout(remap=False)
+
+    def _cell(self, mission: Mission) -> float:
+        return self.config.grid_resolution if self.config.grid_resolution > 0.0 else mission.sensor_range / 4.0
+
+    def set_mission(self, mission: Mission, now: float) -> int:
+        """Replace the mission (SetCoverageArea); coverage history and task queues restart.  Returns map revision."""
+        self._install(mission, now)
+        return self.map_revision
+
+    def _layout(self, remap: bool) -> None:
+        m = self.mission
+        free = self.static_free.difference(self.keepout) if not self.keepout.is_empty else self.static_free
+        cs = decompose(free, m.sensor_range, m.orientation_deg, anchor=self.anchor)
+        r = 0.5 * m.sensor_range
+        self.layout = _Layout({c.id: c for c in cs},
+                              {c.id: self.grid.cells_of(c.polygon, c.start, c.end, r) for c in cs})
+        if remap:
+            asg.remap(self.plans, self._positions(), cs, self.config.waypoint_tolerance)
+        self.map_revision += 1
+
+    @property
+    def corridors(self) -> dict[int, Corridor]:
+        return self.layout.corridors
+
+    # ---- inputs --------------------------------------------------------------------------------------------
+    def observe(self, obs: AgentObservation) -> str | None:
+        """Take an agent observation; returns None or the reason it was rejected (state unchanged then)."""
+        vals = (*obs.position, *obs.velocity, obs.stamp)
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
+            return "non-finite position/velocity/stamp"
+        prev = self.agents.get(obs.agent_id)
+        if prev is not None and obs.stamp < prev.obs.stamp:
+            return "out-of-order stamp"
+        if obs.sensing:
+            p1 = obs.position[:2]
+            p0 = prev.obs.position[:2] if prev is not None and prev.obs.sensing else p1
+            if math.dist(p0, p1) > 3.0 * self.mission.sensor_range:   # a jump (gap in states): no swept swath
+                p0 = p1
+            self.grid.sweep(obs.agent_id, p0, p1, obs.stamp, 0.5 * self.mission.sensor_range)
+        if obs.agent_id in self.plans and prev is not None:
+            passed = asg.advance(self.plans[obs.agent_id], prev.obs.position[:2], obs.position[:2],
+                                 self.config.waypoint_tolerance)
+            if passed:
+                self._passed[obs.agent_id] = passed[-1]
+        self.agents[obs.agent_id] = _Agent(obs, prev.alive if prev is not None else True)
+        return None
+
+    def set_alive(self, agent_id: int, alive: bool) -> None:
+        """Liveliness change reported by the middleware."""
+        if agent_id in self.agents:
+            self.agents[agent_id].alive = alive
+
+    def set_tracks(self, tracks: list[Track]) -> None:
+        self.tracks = [t for t in tracks if t.is_finite()]
+
+    # ---- the cycle -----------------------------------------------------------------------------------------
+    def _active(self, now: float) -> dict[int, _Agent]:
+        return {a: ag for a, ag in self.agents.items()
+                if ag.alive and ag.obs.available and now - ag.obs.stamp <= self.config.agent_timeout}
+
+    def _positions(self) -> dict[int, tuple[float, float]]:
+        return {a: ag.obs.position[:2] for a, ag in self.agents.items()}
+
+    def _update_keepout(self) -> bool:
+        c, m = self.config, self.mission
+        ko = keepout_region(self.tracks, c.keepout_horizon, c.keepout_dt, c.keepout_radius, c.keepout_vertical,
+                            (m.altitude, m.altitude), c.keepout_sigma_scale)
+        ko = ko.intersection(self.static_free) if not ko.is_empty else ko
+        if ko.is_empty and self.keepout.is_empty:
+            return False
+        if not ko.is_empty and not self.keepout.is_empty and \
+                ko.symmetric_difference(self.keepout).area <= self.grid.cell ** 2:
+            return False
+        self.keepout = ko
+        self._layout(remap=True)
+        return True
+
+    def corridor_times(self) -> dict[int, float]:
+        """Covered time of each corridor (-inf = never), judged on `covered_fraction` of its visible cells."""
+        f = self.config.covered_fraction
+        return {cid: self.grid.covered_time(idx, f) for cid, idx in self.layout.cells.items()}
+
+    def _adopt(self, active: dict[int, _Agent], needs: set[int]) -> None:
+        """An agent new to this planner that is flying along a corridor keeps flying it (restart without file)."""
+        claimed = {t.corridor_id for p in self.plans.values() for t in p.tasks}
+        for a, ag in active.items():
+            if self.plans.get(a) is not None and (self.plans[a].tasks or a in self._published):
+                continue
+            p, v = ag.obs.position[:2], ag.obs.velocity[:2]
+            for c in self.corridors.values():
+                if c.id in claimed:
+                    continue
+                u, off = to_uv(p, c.orientation_deg)
+                along = v[0] * c.axis[0] + v[1] * c.axis[1]
+                if abs(off - c.v) <= 0.25 * c.width and c.u0 < u < c.u1 and abs(along) > 0.5 * math.hypot(*v) > 0:
+                    kind = TaskKind.COVER if c.id in needs else TaskKind.REFRESH
+                    ex, en = (c.end, c.start) if along > 0 else (c.start, c.end)
+                    self.plans[a] = AgentPlan(a, [Task(c.id, c.strip, en, ex, kind, entered=True)],
+                                              self.plans[a].revision if a in self.plans else 0)
+                    claimed.add(c.id)
+                    self.adopted += 1
+                    break
+
+    def step(self, now: float) -> PlanOutput:
+        cfg = self.config
+        active = self._active(now)
+        lost = tuple(sorted(a for a in self.plans if a not in active))
+        for a in lost:
+            del self.plans[a]
+            self._published.pop(a, None)
+        rebuilt = self._update_keepout()
+        times = self.corridor_times()
+        needs = {cid for cid, t in times.items() if t + self.mission.refresh_time <= now}
+        self._adopt(active, needs)
+        for a in active:
+            self.plans.setdefault(a, AgentPlan(a))
+        pos = {a: ag.obs.position[:2] for a, ag in active.items()}
+        for a in active:
+            passed = asg.advance(self.plans[a], pos[a], pos[a], cfg.waypoint_tolerance)
+            if passed:
+                self._passed[a] = passed[-1]
+        asg.prune(self.plans, needs, self.corridors)
+        asg.switch_approaching(self.plans, pos, self.corridors, cfg.switch_separation)
+        asg.fill(self.plans, pos, self.corridors, needs, {c: t + self.mission.refresh_time for c, t in times.items()},
+                 cfg.tasks_per_agent, cfg.speed)
+        out = {}
+        for a in sorted(active):
+            wps = asg.waypoints(self.plans[a], self.mission.altitude, cfg.speed)
+            old = self._published.get(a)
+            q = self._passed.get(a)
+            if old is not None and q is not None and math.dist(q, pos[a]) < cfg.waypoint_tolerance and \
+                    (len(wps) >= len(old) or old[len(old) - len(wps):] != wps):
+                # passed within tolerance but not yet at it: a new path keeps it first, so corners are not cut
+                wps = (Waypoint(q[0], q[1], self.mission.altitude, cfg.speed, -1), *wps)
+            if old is not None and (len(wps) <= len(old) and old[len(old) - len(wps):] == wps):
+                continue
+            plan = self.plans[a]
+            plan.revision = max(plan.revision, active[a].obs.plan_revision) + 1
+            self._published[a] = wps
+            out[a] = Assignment(a, plan.revision, now, wps, tuple(dict.fromkeys(t.corridor_id for t in plan.tasks)))
+        if out and not rebuilt:
+            self.map_revision += 1
+        return PlanOutput(self.corridor_map(now, times), out, lost, rebuilt)
+
+    def corridor_map(self, now: float, times: dict[int, float] | None = None) -> CorridorMap:
+        times = self.corridor_times() if times is None else times
+        owner = {}
+        for a, p in sorted(self.plans.items()):
+            for t in p.tasks:
+                owner.setdefault(t.corridor_id, a)
+        infos = []
+        for cid, c in self.corridors.items():
+            t = times[cid]
+            if t == -math.inf:
+                last, dl, st = None, None, CorridorStatus.UNCOVERED
+            else:
+                last, dl = t, t + self.mission.refresh_time
+                st = CorridorStatus.COVERED if dl > now else CorridorStatus.DECAYED
+            infos.append(CorridorInfo(c, last, dl, owner.get(cid, -1), st))
+        rings = tuple(tuple(map(tuple, g.exterior.coords[:-1])) for g in getattr(self.keepout, "geoms", [self.keepout])
+                      if isinstance(g, shapely.Polygon) and not g.is_empty)
+        return CorridorMap(self.map_revision, now, self.mission, rings, tuple(infos))
+
+    # ---- restart recovery ----------------------------------------------------------------------------------
+    def save(self, path: str, now: float) -> None:
+        """Write the planner state to `path` atomically (temp file + rename)."""
+        doc = {"version": STATE_VERSION, "saved_at": now, "map_revision": self.map_revision,
+               "mission": self.mission.to_dict(), "grid": self.grid.to_dict(),
+               "plans": {str(a): {"revision": p.revision, "tasks": [t.to_dict() for t in p.tasks]}
+                         for a, p in self.plans.items()}}
+        d = os.path.dirname(os.path.abspath(path))
+        os.makedirs(d, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=d, prefix=".planner_state.")
+        with os.fdopen(fd, "w") as f:
+            json.dump(doc, f)
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: str, config: PlannerConfig, now: float) -> Planner:
+        """Planner restored from a state file; raises ValueError (naming the problem) when it is unusable."""
+        try:
+            with open(path) as f:
+                doc = json.load(f)
+        except (OSError, json.JSONDecodeError) as e:
+            raise ValueError(f"state_file: cannot read {path}: {e}") from None
+        if not isinstance(doc, dict) or doc.get("version") != STATE_VERSION:
+            raise ValueError(f"state_file: unsupported version in {path}")
+        try:
+            p = cls(config, Mission.from_dict(doc["mission"]), now)
+            if not p.grid.restore(doc["grid"]):
+                raise ValueError("state_file: coverage grid does not match the mission")
+            p.map_revision = int(doc["map_revision"]) + 1
+            for a, d in doc["plans"].items():
+                p.plans[int(a)] = AgentPlan(int(a), [Task.from_dict(t) for t in d["tasks"]], int(d["revision"]))
+        except (KeyError, TypeError) as e:
+            raise ValueError(f"state_file: malformed {path}: {e!r}") from None
+        asg.remap(p.plans, {}, list(p.corridors.values()), config.waypoint_tolerance)
+        p.recovered_from = "file"
+        return p
+
