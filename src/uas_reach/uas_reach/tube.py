@@ -1,0 +1,94 @@
+"""ReachTube: the core result type — a sequence of time intervals and the sets reachable during each.
+
+``sets[k]`` encloses every state the system can be in at any time ``t in [times[k, 0], times[k, 1]]``
+(a *time-interval* set, what a collision check needs: seed paper, "not colliding in any instant of the time").
+``points[k]``, when present, encloses the states at exactly ``times[k, 1]`` (time-point sets).
+Times are absolute [s] (the node uses its clock; offline computations start at 0).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from uas_reach.interval import Interval
+from uas_reach.zonotope import Zonotope
+
+
+@dataclass(frozen=True)
+class ReachTube:
+    """``times`` (K, 2) [s]; ``sets`` K zonotopes (time-interval sets); ``points`` K time-point sets or ``None``."""
+
+    times: np.ndarray
+    sets: tuple[Zonotope, ...]
+    points: tuple[Zonotope, ...] | None = None
+
+    def __post_init__(self) -> None:
+        times = np.asarray(self.times, dtype=float).reshape(-1, 2)
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "sets", tuple(self.sets))
+        if len(self.sets) != times.shape[0]:
+            raise ValueError(f"tube.sets: {len(self.sets)} sets for {times.shape[0]} time intervals")
+        if self.points is not None:
+            object.__setattr__(self, "points", tuple(self.points))
+            if len(self.points) != len(self.sets):
+                raise ValueError("tube.points: must have one set per time interval")
+        if (times[:, 1] < times[:, 0]).any() or (np.diff(times[:, 0]) < 0).any():
+            raise ValueError("tube.times: intervals must be ordered and non-decreasing")
+
+    @classmethod
+    def from_steps(cls, t0: float, dt: float, sets: Sequence[Zonotope], points=None) -> ReachTube:
+        k = np.arange(len(sets))
+        return cls(np.stack([t0 + k * dt, t0 + (k + 1) * dt], axis=1), tuple(sets), points)
+
+    def __len__(self) -> int:
+        return len(self.sets)
+
+    @property
+    def dim(self) -> int:
+        return self.sets[0].dim
+
+    @property
+    def t_start(self) -> float:
+        return float(self.times[0, 0])
+
+    @property
+    def t_end(self) -> float:
+        return float(self.times[-1, 1])
+
+    def project(self, dims: Sequence[int]) -> ReachTube:
+        pts = None if self.points is None else tuple(z.project(dims) for z in self.points)
+        return ReachTube(self.times, tuple(z.project(dims) for z in self.sets), pts)
+
+    def map(self, m: np.ndarray) -> ReachTube:
+        pts = None if self.points is None else tuple(m @ z for z in self.points)
+        return ReachTube(self.times, tuple(m @ z for z in self.sets), pts)
+
+    def boxes(self) -> Interval:
+        """Interval hulls of the time-interval sets, shape (K, n)."""
+        return Interval.stack([z.interval_hull() for z in self.sets])
+
+    def bounding_box(self) -> Interval:
+        b = self.boxes()
+        return Interval(b.lo.min(axis=0), b.hi.max(axis=0))
+
+    def indices_covering(self, t: float) -> np.ndarray:
+        """Indices of the time intervals that contain ``t``."""
+        return np.flatnonzero((self.times[:, 0] <= t) & (t <= self.times[:, 1]))
+
+    def minkowski_steps(self, other: ReachTube) -> ReachTube:
+        """Step-wise Minkowski sum with a tube on the same time grid (e.g. reference reach set ⊕ error tube)."""
+        if len(other) < len(self) or not np.allclose(
+            other.times[: len(self)] - other.times[0, 0], self.times - self.times[0, 0]
+        ):
+            raise ValueError("tube.minkowski_steps: tubes must share the time grid (relative to their starts)")
+        return ReachTube(self.times, tuple(a + b for a, b in zip(self.sets, other.sets, strict=False)))
+
+    def reduce(self, order: float, method: str = "girard") -> ReachTube:
+        pts = None if self.points is None else tuple(z.reduce(order, method) for z in self.points)
+        return ReachTube(self.times, tuple(z.reduce(order, method) for z in self.sets), pts)
+
+    def shifted(self, dt: float) -> ReachTube:
+        return ReachTube(self.times + dt, self.sets, self.points)
