@@ -56,6 +56,13 @@ class Carrot:
         """The polyline being followed, transit leg included (K×3)."""
         return self._points.copy()
 
+    def remaining(self) -> np.ndarray:
+        """The rest of the path from the carrot on (carrot point, then the vertices after it), (K×3)."""
+        if not self.has_path:
+            return np.zeros((0, 3))
+        after = self._points[self._cum > self._s]
+        return np.vstack([self._point_at(self._s), after])
+
     def set_path(self, waypoints: np.ndarray, agent_pos: np.ndarray) -> None:
         """Replace the path; the carrot restarts at the agent's position on a transit leg to waypoint 0."""
         wps = np.asarray(waypoints, dtype=float).reshape(-1, 3)
@@ -94,15 +101,20 @@ class Carrot:
         t = 0.0 if seg <= 0.0 else (s - self._cum[k]) / seg
         return self._points[k] + min(max(t, 0.0), 1.0) * (self._points[k + 1] - self._points[k])
 
-    def update(self, agent_pos: np.ndarray, dt: float, frozen: bool = False) -> np.ndarray | None:
-        """Advance (or wait, or hold when ``frozen``) by ``dt`` seconds; returns the new x_γa."""
+    def update(self, agent_pos: np.ndarray, dt: float, frozen: bool = False, eager: bool = False) -> np.ndarray | None:
+        """Advance (or wait, or hold when ``frozen``) by ``dt`` seconds; returns the new x_γa.
+
+        ``eager`` (while the agent escapes a local minimum) resumes as soon as the agent is within ``range``: a
+        carrot waiting inside a ring of agents that keep each other out of ``resume_range`` would otherwise wait
+        for ever (a 4-way crossing where every carrot waits at the centre)."""
         if not self.has_path:
             return None
         if frozen:
             self.status = CarrotStatus.FROZEN
             return self.position()
         dist = float(np.linalg.norm(np.asarray(agent_pos, dtype=float) - self._point_at(self._s)))
-        if self._waiting and dist <= self.config.resume_range:
+        resume = self.config.range if eager else self.config.resume_range
+        if self._waiting and dist <= resume:
             self._waiting = False
         elif not self._waiting and dist > self.config.range:
             self._waiting = True

@@ -6,10 +6,10 @@ exactly balances the attraction (an obstacle or a head-on neighbour between the 
 
 Detection: the agent moved less than ``min_displacement`` over the last ``window`` seconds while being at least
 ``stuck_distance`` from its carrot. Escape: add a velocity of ``escape_speed`` along t̂ = ẑ × n̂, n̂ the horizontal
-unit vector of the repulsive push −∇(J_a − carrot term), and drop the attraction's component along t̂ (it would pull
-the agent back onto the blocked line). In a head-on meeting both agents therefore turn to their own right (a "keep
+unit vector of the repulsive push −∇(J_a − carrot term), and drop the part of the attraction opposing t̂ (it would
+pull the agent back onto the blocked line). In a head-on meeting both agents therefore turn to their own right (a "keep
 right" rule, consistent without talking to each other); in front of an obstacle the agent slides along its face.
-The escape ends when the way to the carrot is open (the attraction no longer points into the push) or after
+The escape ends once the agent is ``stuck_distance`` closer to its carrot than when the escape started, or after
 ``escape_duration``. If the push is vertical only, the escape climbs.
 """
 
@@ -31,6 +31,7 @@ class MinimaEscape:
         self.config = config
         self._history: deque[tuple[float, np.ndarray]] = deque()
         self._escape_until = -np.inf
+        self._escape_start_distance = 0.0
         self.escapes = 0  # number of escapes started (diagnostics)
 
     def reset(self) -> None:
@@ -56,23 +57,25 @@ class MinimaEscape:
                  v_repulsive: np.ndarray) -> np.ndarray:
         """Descent velocity from its attractive and repulsive parts (3,), modified while an escape runs.
 
-        While escaping: v = v_att,n + v_rep + escape_speed · t̂, where v_att,n drops the horizontal part of the
-        attraction along t̂ (which would pull the agent back to the blocked line). The escape ends when the
-        attraction no longer points into the push (v_att · n̂ >= 0: the way to the carrot is open) or after
+        While escaping: v = v_att' + v_rep + escape_speed · t̂, where v_att' drops the part of the attraction that
+        opposes t̂ (it would pull the agent back onto the blocked line). The escape ends once the agent is
+        ``stuck_distance`` closer to the carrot than when it started (progress: the obstacle is behind it), or after
         ``escape_duration``.
         """
-        normal = horizontal_unit(v_repulsive)
-        if self.escaping(t) and (normal is None or float(v_attract @ normal) >= 0.0):
+        dist = float(np.linalg.norm(np.asarray(pos) - carrot)) if carrot is not None else 0.0
+        if self.escaping(t) and dist <= self._escape_start_distance - self.config.stuck_distance:
             self._escape_until = -np.inf
             self._history.clear()
         if not self.escaping(t) and self.stuck(t, pos, carrot):
             self._escape_until = t + self.config.escape_duration
+            self._escape_start_distance = dist
             self.escapes += 1
             self._history.clear()
         if not self.escaping(t):
             return v_attract + v_repulsive
         tangent = escape_direction(v_repulsive)
-        v_att = v_attract - float(v_attract @ tangent) * tangent if normal is not None else v_attract
+        along = float(v_attract @ tangent)
+        v_att = v_attract - along * tangent if along < 0.0 else v_attract
         return v_att + v_repulsive + self.config.escape_speed * tangent
 
 

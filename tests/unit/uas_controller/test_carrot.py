@@ -82,3 +82,11 @@ def test_path_starting_at_the_agent_and_empty_paths():
     assert not c.has_path and c.position() is None
     c.set_path(PATH[:1], PATH[0])
     assert c.status is CarrotStatus.AT_END and c.complete(PATH[0])
+
+
+def test_remaining_path_starts_at_the_carrot():
+    c = Carrot(CFG)
+    c.set_path(PATH, PATH[0])
+    for _ in range(300):  # 120 m along: past the corner
+        c.update(c.position(), 0.1)
+    np.testing.assert_allclose(c.remaining(), [[100.0, 20.0, 30.0], PATH[2]], atol=1e-9)

@@ -1,0 +1,332 @@
+"""One agent's core loop, without ROS: world picture in, reference out.
+
+Given its own state, the neighbours' states, the traffic tracks, the tube alerts and its assignment, ``Agent.step``
+runs the mode machine and produces the reference for the vehicle's flatness tracker (seed paper, "Low-Level
+Control"). The agent node, the tests and the benchmarks all drive this class; the node only converts messages.
+
+World picture rules (docs/controller.md, "Agent"):
+* neighbour states older than ``neighbour_timeout`` and tracks older than ``track_timeout`` are dropped (counted);
+  fresher ones are extrapolated to the step time with their velocity;
+* a tube alert stays active until a CLEAR for the same other arrives or it is older than ``modes.reach_timeout``;
+* tube checks (our own reach tube or an alert) missing for ``modes.reach_timeout`` → conservative behaviour: speed
+  limits scaled by ``modes.degraded_speed_scale`` (also before the first check arrives);
+* the link counts as lost when no ground message (assignment, command, tracks, tube check, alert, neighbour state)
+  arrived for ``modes.link_timeout`` after the first one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uas_controller.carrot import Carrot, CarrotStatus
+from uas_controller.config import ControllerConfig
+from uas_controller.descent import Envelope, ReferenceGenerator
+from uas_controller.minima import MinimaEscape
+from uas_controller.modes import Command, Mode, ModeInputs, ModeMachine, Transition
+from uas_controller.obstacles import Prism
+from uas_controller.potential import Evaluation, Movers, Potential
+from uas_sim.tracking import Reference
+
+_EZ = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class OwnState:
+    """The agent's own estimate: position (m, ENU), velocity (m/s, ENU), yaw ψ (rad)."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class Alert:
+    """Core view of a TubeAlert addressed to this agent (severity 0 = clear)."""
+
+    other_id: int
+    other_is_aircraft: bool
+    severity: int
+    stamp: float
+    escape_direction: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+@dataclass(frozen=True)
+class AgentOutput:
+    reference: Reference
+    mode: Mode
+    transition: Transition | None
+    carrot: np.ndarray | None
+    carrot_status: CarrotStatus
+    evaluation: Evaluation | None
+    degraded: tuple[str, ...]     # reasons for conservative behaviour, e.g. ("no tube checks",)
+    escaping: bool
+    path_complete: bool
+
+
+@dataclass
+class AgentStats:
+    """Counters for diagnostics."""
+
+    neighbours_dropped: int = 0
+    tracks_dropped: int = 0
+    alerts_expired: int = 0
+
+
+@dataclass
+class _Mover:
+    stamp: float
+    pos: np.ndarray
+    vel: np.ndarray
+
+
+class Agent:
+    """The potential-field agent: mode machine + carrot + J_a descent + reference shaping."""
+
+    def __init__(self, agent_id: int, config: ControllerConfig, envelope: Envelope, home: np.ndarray,
+                 obstacles: Sequence[Prism] = ()) -> None:
+        if config.carrot.speed > envelope.max_speed:
+            raise ValueError(f"carrot.speed: must be <= vehicle max_speed ({envelope.max_speed}), "
+                             f"got {config.carrot.speed}")
+        self.agent_id = int(agent_id)
+        self.config = config
+        self.envelope = envelope
+        self.home = np.asarray(home, dtype=float).copy()
+        self.potential = Potential(config.potential, obstacles)
+        self.carrot = Carrot(config.carrot)
+        self.minima = MinimaEscape(config.minima)
+        self.modes = ModeMachine(config.modes)
+        self.generator = ReferenceGenerator(config.descent, envelope)
+        self.generator.reset(self.home, np.zeros(3), 0.0)
+        self.stats = AgentStats()
+        self.waypoints = np.zeros((0, 3))
+        self.revision = 0
+        self._path_pending = False
+        self._neighbours: dict[int, _Mover] = {}
+        self._tracks: dict[int, _Mover] = {}
+        self._alerts: dict[tuple[bool, int], Alert] = {}
+        self._command = Command.NONE
+        self._last_ground: float | None = None
+        self._last_tube_check: float | None = None
+        self._anchor = self.home.copy()   # takeoff / hold / land point, set on mode entry
+
+    # ---- world picture -------------------------------------------------------------------------------------
+    def _heard(self, t: float) -> None:
+        self._last_ground = t if self._last_ground is None else max(self._last_ground, t)
+
+    def update_neighbour(self, agent_id: int, stamp: float, pos: np.ndarray, vel: np.ndarray, now: float) -> None:
+        """A neighbour's state (its own id is ignored); an older stamp than the one held is ignored."""
+        if agent_id == self.agent_id:
+            return
+        held = self._neighbours.get(agent_id)
+        if held is None or stamp >= held.stamp:
+            self._neighbours[agent_id] = _Mover(stamp, np.asarray(pos, float), np.asarray(vel, float))
+        self._heard(now)
+
+    def update_tracks(self, tracks: Iterable[tuple[int, float, np.ndarray, np.ndarray]], now: float) -> None:
+        """A complete track picture (id, stamp, pos, vel): replaces the previous one."""
+        self._tracks = {int(i): _Mover(s, np.asarray(p, float), np.asarray(v, float)) for i, s, p, v in tracks}
+        self._heard(now)
+
+    def update_alert(self, alert: Alert, now: float) -> None:
+        """A tube alert for this agent; also proof that the tube checks are running."""
+        key = (alert.other_is_aircraft, alert.other_id)
+        if alert.severity == 0:
+            self._alerts.pop(key, None)
+        else:
+            self._alerts[key] = alert
+        self.note_tube_check(now)
+
+    def note_tube_check(self, now: float) -> None:
+        """The reach node checked our tube (our ReachTube was published)."""
+        self._last_tube_check = now
+        self._heard(now)
+
+    def set_assignment(self, waypoints: np.ndarray, revision: int, now: float) -> None:
+        """A new path from the planner; flown at once in PATROL, else from the next PATROL entry."""
+        self.waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 3).copy()
+        self.revision = int(revision)
+        self._path_pending = True
+        self._heard(now)
+
+    def command(self, cmd: Command, now: float) -> None:
+        """An operator command; consumed by the next step."""
+        self._command = cmd
+        self._heard(now)
+
+    @property
+    def neighbour_ids(self) -> list[int]:
+        return sorted(self._neighbours)
+
+    # ---- the loop ------------------------------------------------------------------------------------------
+    def _prune(self, t: float) -> None:
+        c = self.config
+        for table, timeout, counter in ((self._neighbours, c.neighbour_timeout, "neighbours_dropped"),
+                                        (self._tracks, c.track_timeout, "tracks_dropped")):
+            stale = [k for k, m in table.items() if t - m.stamp > timeout]
+            for k in stale:
+                del table[k]
+            setattr(self.stats, counter, getattr(self.stats, counter) + len(stale))
+        expired = [k for k, a in self._alerts.items() if t - a.stamp > c.modes.reach_timeout]
+        for k in expired:
+            del self._alerts[k]
+        self.stats.alerts_expired += len(expired)
+
+    @staticmethod
+    def _movers(table: dict[int, _Mover], t: float) -> Movers:
+        if not table:
+            return Movers.empty()
+        movers = list(table.values())
+        age = np.array([max(t - m.stamp, 0.0) for m in movers])
+        vel = np.array([m.vel for m in movers])
+        return Movers(np.array([m.pos for m in movers]) + age[:, None] * vel, vel)
+
+    def _well_clear_intruders(self, x: np.ndarray, aircraft: Movers) -> np.ndarray:
+        m = self.config.modes
+        if len(aircraft) == 0:
+            return np.zeros(0, dtype=bool)
+        d = aircraft.pos - x
+        return (np.hypot(d[:, 0], d[:, 1]) < m.well_clear_horizontal) & (np.abs(d[:, 2]) < m.well_clear_vertical)
+
+    def step(self, t: float, dt: float, own: OwnState, battery: float = 1.0, healthy: bool = True) -> AgentOutput:
+        """One control period: update the picture, run the mode machine, produce the reference."""
+        cfg, mc = self.config, self.config.modes
+        x, v = np.asarray(own.pos, dtype=float), np.asarray(own.vel, dtype=float)
+        self._prune(t)
+        agents, aircraft = self._movers(self._neighbours, t), self._movers(self._tracks, t)
+        intruders = self._well_clear_intruders(x, aircraft)
+        reach_ok = self._last_tube_check is not None and t - self._last_tube_check <= mc.reach_timeout
+        link_ok = self._last_ground is None or t - self._last_ground <= mc.link_timeout
+        height = float(x[2] - self.home[2])
+        inputs = ModeInputs(t=t, height=height, has_assignment=self._path_pending and self.waypoints.shape[0] > 0,
+                            tube_alert=bool(self._alerts), aircraft_well_clear=bool(intruders.any()),
+                            healthy=healthy, battery=battery, link_ok=link_ok,
+                            at_home=bool(np.hypot(*(x[:2] - self.home[:2])) <= mc.home_tolerance),
+                            command=self._command)
+        self._command = Command.NONE
+        transition = self.modes.step(inputs)
+        if transition is not None:
+            self._enter(transition, own)
+        degraded = () if reach_ok else ("no tube checks",)
+        scale = 1.0 if reach_ok else mc.degraded_speed_scale
+        mode = self.modes.mode
+        evaluation: Evaluation | None = None
+        urgent = False
+        if mode is Mode.IDLE or (mode is Mode.DISABLED and height <= mc.landed_altitude):
+            self.generator.reset(x, np.zeros(3), own.yaw)
+            reference = self.generator.hold(x)
+        else:
+            if mode is Mode.EMERGENCY_AVOID:
+                self.carrot.update(x, dt, frozen=True)
+                v_des, evaluation = self._emergency_velocity(x, v, agents, aircraft, intruders)
+                urgent = True
+            else:
+                v_des, evaluation = self._descent_velocity(t, dt, x, v, agents, aircraft, mode)
+            if mode not in (Mode.TAKEOFF, Mode.LAND) and not self._landing():
+                # floor: descend at most (height − min_altitude) · 1/s, so the reference levels off smoothly
+                v_des[2] = max(v_des[2], -max(height - cfg.descent.min_altitude, 0.0))
+            reference = self.generator.step(dt, x, v_des, speed_scale=scale, urgent=urgent)
+        return AgentOutput(reference=reference, mode=mode, transition=transition, carrot=self.carrot.position(),
+                           carrot_status=self.carrot.status, evaluation=evaluation, degraded=degraded,
+                           escaping=self.minima.escaping(t), path_complete=self.carrot.complete(x))
+
+    def _landing(self) -> bool:
+        return self.modes.mode is Mode.DISABLED and self.modes.disabled_action == "land"
+
+    def _enter(self, tr: Transition, own: OwnState) -> None:
+        """Mode entry actions."""
+        x, mc = np.asarray(own.pos, dtype=float), self.config.modes
+        self.minima.reset()
+        if tr.target is Mode.TAKEOFF:
+            if tr.source is Mode.IDLE:
+                self.generator.reset(x, own.vel, own.yaw)
+            self._anchor = np.array([x[0], x[1], self.home[2] + mc.takeoff_altitude])
+        elif tr.target is Mode.PATROL:
+            self._anchor = x.copy()
+            if self._path_pending or tr.source is not Mode.EMERGENCY_AVOID:
+                self._take_path(x)
+            else:  # resume: transit back to where the carrot was frozen, then the rest of the path
+                self.carrot.set_path(self.carrot.remaining(), x)
+        elif tr.target is Mode.RETURN:
+            z = max(x[2], self.home[2] + self.config.descent.min_altitude)
+            self.carrot.set_path(np.array([[self.home[0], self.home[1], z]]), x)
+        elif tr.target in (Mode.LAND, Mode.DISABLED):
+            self._anchor = x.copy()
+        elif tr.target is Mode.EMERGENCY_AVOID:
+            return
+        elif tr.target is Mode.IDLE:  # a landed agent takes off again only for a new assignment
+            self.carrot.clear()
+
+    def _take_path(self, x: np.ndarray) -> None:
+        """Fly the newest assignment from here; an empty one means hold here."""
+        self.carrot.set_path(self.waypoints, x)
+        if not self.carrot.has_path:
+            self._anchor = x.copy()
+        self._path_pending = False
+
+    def _descent_velocity(self, t: float, dt: float, x: np.ndarray, v: np.ndarray, agents: Movers,
+                          aircraft: Movers, mode: Mode) -> tuple[np.ndarray, Evaluation]:
+        """v_des = −η ∇J_a with the mode's attracting point (+ local-minimum escape while following a path)."""
+        eta = self.config.descent.gain
+        if mode is Mode.PATROL and self._path_pending:
+            self._take_path(x)
+        follow = mode in (Mode.PATROL, Mode.RETURN) and self.carrot.has_path
+        if follow:
+            target = self.carrot.update(x, dt, eager=self.minima.escaping(t))
+        elif mode is Mode.LAND or self._landing():
+            target = np.array([self._anchor[0], self._anchor[1], x[2]])
+        else:  # TAKEOFF point, PATROL without a path, DISABLED hold
+            target = self._anchor
+        ev = self.potential.evaluate(x, v, target, agents, aircraft)
+        v_att, v_rep = -eta * ev.grad_attract, -eta * ev.grad_repulsive
+        v_des = self.minima.velocity(t, x, target, v_att, v_rep) if follow else v_att + v_rep
+        if mode is Mode.LAND or self._landing():
+            v_des[2] = -self.config.modes.land_speed
+        return v_des, ev
+
+    def _emergency_velocity(self, x: np.ndarray, v: np.ndarray, agents: Movers, aircraft: Movers,
+                            intruders: np.ndarray) -> tuple[np.ndarray, Evaluation]:
+        """Maximum escape away from the threat's predicted path (seed: "use maximum power to move clear of the
+        paths of piloted aircraft"), bent by the obstacle term so the escape never enters O."""
+        ev = self.potential.evaluate(x, v, None, agents, aircraft)
+        away = self._escape_direction(x, aircraft, intruders)
+        if away is None:
+            return np.zeros(3), ev  # no usable threat geometry: brake as hard as possible
+        v_des = away * self.envelope.max_speed - self.config.descent.gain * ev.grad_obstacles
+        return v_des, ev
+
+    def _escape_direction(self, x: np.ndarray, aircraft: Movers, intruders: np.ndarray) -> np.ndarray | None:
+        for alert in sorted(self._alerts.values(), key=lambda a: (-int(a.other_is_aircraft), -a.severity)):
+            d = np.asarray(alert.escape_direction, dtype=float)
+            n = float(np.linalg.norm(d))
+            if np.all(np.isfinite(d)) and n > 1e-6:
+                return d / n
+            table = self._tracks if alert.other_is_aircraft else self._neighbours
+            if alert.other_id in table:
+                m = table[alert.other_id]
+                return away_from_path(x, m.pos, m.vel, self.config.modes.prediction_horizon)
+        if intruders.any():
+            idx = np.flatnonzero(intruders)
+            k = idx[int(np.argmin(np.linalg.norm(aircraft.pos[idx] - x, axis=1)))]
+            return away_from_path(x, aircraft.pos[k], aircraft.vel[k], self.config.modes.prediction_horizon)
+        return None
+
+
+def away_from_path(x: np.ndarray, pos: np.ndarray, vel: np.ndarray, horizon: float) -> np.ndarray:
+    """Unit vector from the nearest point of the straight predicted path pos + vel·s, s ∈ [0, horizon], to x.
+
+    On the path itself, escape to the right of the threat's motion (ẑ × v̂ rotated: −(ẑ × v̂)), or up if it is
+    vertical; the same "keep right" convention as the local-minimum escape.
+    """
+    seg = np.asarray(vel, dtype=float) * horizon
+    rel = np.asarray(x, dtype=float) - np.asarray(pos, dtype=float)
+    s = float(np.clip(rel @ seg / (seg @ seg), 0.0, 1.0)) if float(seg @ seg) > 0.0 else 0.0
+    d = rel - s * seg
+    n = float(np.linalg.norm(d))
+    if n > 1e-6:
+        return d / n
+    side = -np.cross(_EZ, seg)
+    ns = float(np.linalg.norm(side))
+    return side / ns if ns > 1e-9 else _EZ.copy()

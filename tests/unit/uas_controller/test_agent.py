@@ -1,0 +1,286 @@
+"""The agent core loop without ROS, on a fleet of perfectly tracking (kinematic) vehicles: separation in head-on
+and crossing encounters, yielding to a piloted aircraft, emergency avoidance, fallbacks and mode flows."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from uas_controller.agent import Agent, Alert, OwnState, away_from_path
+from uas_controller.carrot import CarrotStatus
+from uas_controller.config import ControllerConfig
+from uas_controller.modes import Cause, Command, Mode
+from uas_controller.obstacles import Prism
+from uas_sim.vehicle_params import load_vehicle
+
+ENV = load_vehicle()
+ALT = 30.0
+Tracks = Callable[[float], list]
+
+
+class Fleet:
+    """Agents on the ground at ``starts`` whose vehicles follow the reference exactly (pos, vel = reference)."""
+
+    def __init__(self, starts, config: ControllerConfig | None = None, tube_checks: bool = True,
+                 obstacles=()) -> None:
+        self.config = config or ControllerConfig()
+        self.agents = [Agent(i, self.config, ENV, np.array([s[0], s[1], 0.0]), obstacles)
+                       for i, s in enumerate(starts)]
+        self.pos = [a.home.copy() for a in self.agents]
+        self.vel = [np.zeros(3) for _ in self.agents]
+        self.tube_checks = tube_checks
+        self.t = 0.0
+        self.min_pair = np.inf
+        self.transitions = []
+        self.outputs = []
+
+    def assign(self, i: int, waypoints) -> None:
+        self.agents[i].set_assignment(np.asarray(waypoints, dtype=float), 1, self.t)
+
+    def run(self, duration: float, dt: float = 0.05, tracks: Tracks | None = None,
+            each: Callable[[Fleet], None] | None = None) -> None:
+        for _ in range(round(duration / dt)):
+            t = self.t
+            for i, a in enumerate(self.agents):
+                for j in range(len(self.agents)):
+                    if j != i:
+                        a.update_neighbour(j, t, self.pos[j], self.vel[j], t)
+                a.update_tracks(tracks(t) if tracks else [], t)
+                if self.tube_checks:
+                    a.note_tube_check(t)
+            self.outputs = [a.step(t, dt, OwnState(self.pos[i], self.vel[i])) for i, a in enumerate(self.agents)]
+            for i, out in enumerate(self.outputs):
+                self.pos[i], self.vel[i] = out.reference.pos.copy(), out.reference.vel.copy()
+                if out.transition is not None:
+                    self.transitions.append((i, out.transition))
+            for i, j in itertools.combinations(range(len(self.agents)), 2):
+                self.min_pair = min(self.min_pair, float(np.linalg.norm(self.pos[i] - self.pos[j])))
+            if each is not None:
+                each(self)
+            self.t += dt
+
+    def at(self, i: int, goal, tol: float = 1.0) -> bool:
+        return float(np.linalg.norm(self.pos[i] - np.asarray(goal, dtype=float))) < tol
+
+
+def encounter(starts, goals, duration):
+    fleet = Fleet(starts)
+    for i, g in enumerate(goals):
+        fleet.assign(i, [g])
+    fleet.run(duration, dt=0.1)
+    return fleet
+
+
+def test_head_on_swap_keeps_separation_and_both_arrive():
+    goals = [(60.0, 0.0, ALT), (-60.0, 0.0, ALT)]
+    fleet = encounter([(-60.0, 0.0), (60.0, 0.0)], goals, 90.0)
+    assert fleet.min_pair >= fleet.config.separation
+    assert all(fleet.at(i, g) for i, g in enumerate(goals))
+    assert all(a.minima.escapes >= 1 for a in fleet.agents)  # the symmetric meeting is a trap without escape
+
+
+def test_four_way_crossing_keeps_separation_and_all_arrive():
+    starts = [(-80.0, 0.0), (80.0, 0.0), (0.0, -80.0), (0.0, 80.0)]
+    goals = [(80.0, 0.0, ALT), (-80.0, 0.0, ALT), (0.0, 80.0, ALT), (0.0, -80.0, ALT)]
+    fleet = encounter(starts, goals, 150.0)
+    assert fleet.min_pair >= fleet.config.separation
+    assert all(fleet.at(i, g) for i, g in enumerate(goals))
+
+
+@pytest.mark.slow
+def test_five_agents_crossing_at_speed_keep_separation():
+    angles = np.linspace(0.0, 2 * np.pi, 5, endpoint=False) + 0.3
+    starts = [(70 * np.cos(a), 70 * np.sin(a)) for a in angles]
+    goals = [(-70 * np.cos(a), -70 * np.sin(a), ALT) for a in angles]
+    speeds = []
+    fleet = Fleet(starts)
+    for i, g in enumerate(goals):
+        fleet.assign(i, [g])
+    fleet.run(180.0, dt=0.1, each=lambda f: speeds.append(max(np.linalg.norm(v) for v in f.vel)))
+    assert fleet.min_pair >= fleet.config.separation
+    assert all(fleet.at(i, g, tol=2.0) for i, g in enumerate(goals))
+    assert max(speeds) >= 0.7 * fleet.config.carrot.speed  # they did fly at speed
+
+
+def crossing_aircraft(dz: float) -> Tracks:
+    """A 50 m/s aircraft crossing the agent's path (x = 0, y from −100 to 200) at y = 60, dz above it."""
+    return lambda t: [(7, t, np.array([50.0 * (t - 60.0), 60.0, ALT + dz]), np.array([50.0, 0.0, 0.0]))]
+
+
+@pytest.mark.parametrize("dz", [90.0, 0.0], ids=["above-well-clear-g-only", "inside-well-clear-emergency"])
+def test_agent_yields_to_a_fast_aircraft_and_resumes_its_path(dz):
+    tracks = crossing_aircraft(dz)
+    fleet = Fleet([(0.0, -100.0)])
+    fleet.assign(0, [(0.0, -100.0, ALT), (0.0, 200.0, ALT)])
+    dist, waited = [], []
+
+    def watch(f: Fleet) -> None:
+        dist.append(float(np.linalg.norm(f.pos[0] - tracks(f.t)[0][2])))
+        waited.append(f.outputs[0].carrot_status in (CarrotStatus.WAITING, CarrotStatus.FROZEN))
+    fleet.run(170.0, tracks=tracks, each=watch)
+    baseline = Fleet([(0.0, -100.0)])
+    baseline.assign(0, [(0.0, -100.0, ALT), (0.0, 200.0, ALT)])
+    base_dist = []
+    baseline.run(170.0, each=lambda f: base_dist.append(float(np.linalg.norm(f.pos[0] - tracks(f.t)[0][2]))))
+    assert min(dist) >= max(1.5 * min(base_dist), 100.0)  # yielded: much farther than when ignoring it
+    assert any(waited)                                      # the carrot waited (or was frozen) meanwhile
+    assert fleet.at(0, (0.0, 200.0, ALT), tol=2.0)          # and the path was resumed and completed
+    causes = [tr.cause for _, tr in fleet.transitions]
+    assert (Cause.WELL_CLEAR in causes) == (dz == 0.0)
+
+
+def test_tube_alert_freezes_the_carrot_escapes_at_max_accel_and_resumes_after_hold():
+    fleet = Fleet([(0.0, 0.0)])
+    fleet.assign(0, [(0.0, 0.0, ALT), (300.0, 0.0, ALT)])
+    fleet.run(30.0)
+    agent = fleet.agents[0]
+    assert agent.modes.mode is Mode.PATROL
+    carrot = fleet.outputs[0].carrot.copy()
+    escape = np.array([0.0, 1.0, 0.0])
+    alert_until = fleet.t + 4.0
+
+    def alerting(f: Fleet) -> None:
+        if f.t < alert_until:
+            agent.update_alert(Alert(3, False, 1, f.t, escape), f.t)
+    fleet.run(0.5, each=alerting)
+    out = fleet.outputs[0]
+    assert out.mode is Mode.EMERGENCY_AVOID and out.carrot_status is CarrotStatus.FROZEN
+    np.testing.assert_allclose(out.carrot, carrot, atol=fleet.config.carrot.speed * 0.05 + 1e-9)
+    assert np.linalg.norm(out.reference.acc) == pytest.approx(ENV.max_accel)
+    fleet.run(3.5, each=alerting)
+    assert fleet.outputs[0].mode is Mode.EMERGENCY_AVOID and fleet.vel[0][1] > 0.9 * ENV.max_speed
+    agent.update_alert(Alert(3, False, 0, fleet.t, escape), fleet.t)  # CLEAR
+    hold = fleet.config.modes.alert_hold_time
+    fleet.run(hold - 0.2)
+    assert fleet.outputs[0].mode is Mode.EMERGENCY_AVOID
+    fleet.run(0.4)
+    assert fleet.outputs[0].mode is Mode.PATROL and fleet.transitions[-1][1].cause is Cause.THREAT_CLEARED
+
+
+def test_alert_without_refresh_expires():
+    fleet = Fleet([(0.0, 0.0)])
+    fleet.assign(0, [(0.0, 0.0, ALT), (300.0, 0.0, ALT)])
+    fleet.run(30.0)
+    fleet.agents[0].update_alert(Alert(3, True, 2, fleet.t), fleet.t)
+    fleet.run(1.0)
+    assert fleet.outputs[0].mode is Mode.EMERGENCY_AVOID
+    fleet.run(fleet.config.modes.reach_timeout + fleet.config.modes.alert_hold_time + 0.5)
+    assert fleet.outputs[0].mode is Mode.PATROL and fleet.agents[0].stats.alerts_expired == 1
+
+
+def test_away_from_path_points_off_the_predicted_line():
+    d = away_from_path(np.array([100.0, 20.0, 0.0]), np.zeros(3), np.array([10.0, 0.0, 0.0]), 30.0)
+    np.testing.assert_allclose(d, [0.0, 1.0, 0.0])
+    d = away_from_path(np.array([-50.0, 0.0, 0.0]), np.zeros(3), np.array([10.0, 0.0, 0.0]), 30.0)
+    np.testing.assert_allclose(d, [-1.0, 0.0, 0.0])  # behind the aircraft
+    d = away_from_path(np.array([100.0, 0.0, 0.0]), np.zeros(3), np.array([10.0, 0.0, 0.0]), 30.0)
+    np.testing.assert_allclose(d, [0.0, -1.0, 0.0])  # on the path: to the aircraft's right
+
+
+def test_stale_neighbours_are_dropped_and_old_stamps_ignored():
+    agent = Agent(0, ControllerConfig(), ENV, np.zeros(3))
+    agent.update_neighbour(0, 0.0, np.ones(3), np.zeros(3), 0.0)  # own id
+    agent.update_neighbour(1, 1.0, np.ones(3), np.zeros(3), 1.0)
+    agent.update_neighbour(1, 0.5, np.full(3, 9.0), np.zeros(3), 1.0)  # out of order: ignored
+    agent.update_neighbour(2, 1.0, np.ones(3), np.zeros(3), 1.0)
+    assert agent.neighbour_ids == [1, 2]
+    movers = agent._movers(agent._neighbours, 1.0)  # the out-of-order (9, 9, 9) did not replace (1, 1, 1)
+    np.testing.assert_allclose(movers.pos, np.ones((2, 3)))
+    agent.update_neighbour(2, 1.8, np.ones(3), np.zeros(3), 1.8)
+    agent.step(2.5, 0.05, OwnState(np.zeros(3), np.zeros(3)))
+    assert agent.neighbour_ids == [2] and agent.stats.neighbours_dropped == 1
+
+
+def test_empty_assignment_in_patrol_holds_where_the_agent_is():
+    fleet = Fleet([(0.0, 0.0)])
+    fleet.assign(0, [(0.0, 0.0, ALT), (300.0, 0.0, ALT)])
+    fleet.run(30.0)
+    fleet.assign(0, np.zeros((0, 3)))
+    fleet.run(0.05)
+    here = fleet.pos[0].copy()
+    fleet.run(20.0)
+    assert fleet.outputs[0].mode is Mode.PATROL and np.linalg.norm(fleet.pos[0] - here) < 3.0
+    assert np.linalg.norm(fleet.vel[0]) < 0.1
+
+
+def test_without_tube_checks_the_agent_is_conservative():
+    fleet = Fleet([(0.0, 0.0)], tube_checks=False)
+    fleet.assign(0, [(0.0, 0.0, ALT), (300.0, 0.0, ALT)])
+    speeds = []
+    fleet.run(60.0, each=lambda f: speeds.append(np.linalg.norm(f.vel[0])))
+    scale = fleet.config.modes.degraded_speed_scale
+    assert fleet.outputs[0].degraded == ("no tube checks",)
+    assert max(speeds) <= ENV.max_speed * scale + 1e-9 and max(speeds) >= 0.9 * ENV.max_speed * scale
+
+
+def test_lost_link_disables_and_holds():
+    agent = Agent(0, ControllerConfig(), ENV, np.zeros(3))
+    agent.set_assignment(np.array([[0.0, 0.0, ALT], [300.0, 0.0, ALT]]), 1, 0.0)
+    pos, vel, t = np.zeros(3), np.zeros(3), 0.0
+    out = None
+    while t < 30.0:
+        agent.note_tube_check(t) if t < 20.0 else None
+        out = agent.step(t, 0.05, OwnState(pos, vel))
+        pos, vel = out.reference.pos, out.reference.vel
+        t += 0.05
+    assert out.mode is Mode.DISABLED and agent.modes.cause is Cause.LINK_LOST
+    assert agent.modes.disabled_action == "hold" and np.linalg.norm(vel) < 0.5 and pos[2] > 10.0
+
+
+def test_path_through_a_tower_stays_out_of_it_and_arrives():
+    tower = Prism(np.array([[20.0, -15.0], [30.0, -15.0], [30.0, 15.0], [20.0, 15.0]]), 0.0, 80.0, name="tower")
+    fleet = Fleet([(0.0, 0.0)], obstacles=[tower])
+    fleet.assign(0, [(0.0, 0.0, ALT), (60.0, 0.0, ALT)])
+    margin = fleet.config.potential.obstacle_margin
+    clearance = []
+    fleet.run(120.0, each=lambda f: clearance.append(np.linalg.norm(f.pos[0] - tower.nearest_point(f.pos[0]))))
+    assert min(clearance) > margin
+    assert fleet.at(0, (60.0, 0.0, ALT), tol=2.0)
+
+
+def test_return_land_and_idle_on_command():
+    fleet = Fleet([(10.0, 0.0)])
+    fleet.assign(0, [(10.0, 0.0, ALT), (200.0, 0.0, ALT)])
+    fleet.run(40.0)
+    fleet.agents[0].command(Command.RETURN, fleet.t)
+    fleet.run(100.0)
+    assert [tr.cause for _, tr in fleet.transitions] == [Cause.ASSIGNMENT, Cause.TAKEOFF_COMPLETE,
+                                                         Cause.COMMAND_RETURN, Cause.HOME_REACHED, Cause.LANDED]
+    assert np.linalg.norm(fleet.pos[0][:2] - [10.0, 0.0]) < fleet.config.modes.home_tolerance
+    assert fleet.pos[0][2] <= fleet.config.modes.landed_altitude
+
+
+def test_new_assignment_mid_flight_is_flown_from_where_the_agent_is():
+    fleet = Fleet([(0.0, 0.0)])
+    fleet.assign(0, [(0.0, 0.0, ALT), (200.0, 0.0, ALT)])
+    fleet.run(40.0)
+    here = fleet.pos[0].copy()
+    fleet.assign(0, [(here[0], 80.0, ALT), (here[0] - 50.0, 80.0, ALT)])
+    jumps = []
+    fleet.run(1.0, each=lambda f: jumps.append(np.linalg.norm(f.outputs[0].carrot - f.pos[0])))
+    assert max(jumps) < fleet.config.carrot.range  # carrot restarted at the agent, no jump to the new path
+    fleet.run(60.0)
+    assert fleet.at(0, (here[0] - 50.0, 80.0, ALT), tol=2.0)
+
+
+def test_battery_low_returns_and_critical_lands():
+    cfg = ControllerConfig()
+    cfg = dataclasses.replace(cfg, modes=dataclasses.replace(cfg.modes, disabled_action_battery="land"))
+    agent = Agent(0, cfg, ENV, np.zeros(3))
+    agent.set_assignment(np.array([[0.0, 0.0, ALT], [300.0, 0.0, ALT]]), 1, 0.0)
+    pos, vel, t = np.zeros(3), np.zeros(3), 0.0
+    modes = []
+    while t < 80.0:
+        agent.note_tube_check(t)
+        battery = 1.0 if t < 30.0 else 0.2 if t < 40.0 else 0.05
+        out = agent.step(t, 0.05, OwnState(pos, vel), battery=battery)
+        pos, vel = out.reference.pos, out.reference.vel
+        modes.append(out.mode)
+        t += 0.05
+    causes = [tr.cause for tr in agent.modes.history]
+    assert causes[-2:] == [Cause.BATTERY_LOW, Cause.BATTERY_CRITICAL]
+    assert agent.modes.disabled_action == "land" and pos[2] < ALT - 20.0  # descending at land_speed
