@@ -1,5 +1,7 @@
 """LTI tubes against closed-form reachable sets: support functions in many directions (soundness + tightness)."""
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy.integrate import quad
@@ -41,7 +43,7 @@ def double_integrator_support(t, d, p0, v0, amax):
     ss = [0.0, t]
     if d1 != 0 and 0 < -d2 / d1 < t:
         ss.insert(1, -d2 / d1)
-    integral = sum(abs(prim(b) - prim(a)) for a, b in zip(ss, ss[1:], strict=False))
+    integral = sum(abs(prim(b) - prim(a)) for a, b in itertools.pairwise(ss))
     return base + amax * integral
 
 
@@ -91,9 +93,9 @@ def test_taylor_enclosure_contains_expm():
 
 
 def test_options_validation_names_field():
-    with pytest.raises(ValueError, match="reach.time_step"):
+    with pytest.raises(ValueError, match=r"reach\.time_step"):
         ReachOptions(time_step=0.0)
-    with pytest.raises(ValueError, match="reach.horizon"):
+    with pytest.raises(ValueError, match=r"reach\.horizon"):
         ReachOptions(time_step=0.1, horizon=0.01)
-    with pytest.raises(ValueError, match="reach.reduction"):
+    with pytest.raises(ValueError, match=r"reach\.reduction"):
         ReachOptions(reduction="nope")

@@ -93,5 +93,5 @@ def test_split_when_linearisation_too_coarse_and_error_when_impossible():
 
 def test_symbolic_ode_validates_dimensions():
     x = sp.symbols("a b")
-    with pytest.raises(ValueError, match="ode.f"):
+    with pytest.raises(ValueError, match=r"ode\.f"):
         SymbolicODE([x[0]], x, [])
