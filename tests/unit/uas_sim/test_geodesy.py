@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from pyproj import Transformer
+
 from uas_sim.geodesy import (
     WGS84_A,
     WGS84_B,
@@ -95,3 +96,16 @@ def test_track_velocity_round_trip():
 def test_invalid_origin_names_field(field, args):
     with pytest.raises(ValueError, match=field):
         LocalTangentPlane(*args)
+
+
+def test_enu_matches_proj_topocentric():
+    """Oracle: PROJ's own geodetic -> ECEF -> topocentric pipeline at the same origin."""
+    lat0, lon0, h0 = 35.0, 139.7, 40.0
+    topo = Transformer.from_pipeline(
+        "+proj=pipeline +step +proj=cart +ellps=WGS84 "
+        f"+step +proj=topocentric +ellps=WGS84 +lat_0={lat0} +lon_0={lon0} +h_0={h0}"
+    )
+    rng = np.random.default_rng(5)
+    lat, lon, h = lat0 + rng.uniform(-0.5, 0.5, 300), lon0 + rng.uniform(-0.5, 0.5, 300), rng.uniform(0, 12000, 300)
+    expected = np.stack(topo.transform(lon, lat, h), -1)
+    np.testing.assert_allclose(LocalTangentPlane(lat0, lon0, h0).to_enu(lat, lon, h), expected, atol=1e-6)

@@ -1,0 +1,355 @@
+"""Recorded ADS-B replay: OpenSky state-vector CSV and SBS-1 (BaseStation, port 30003) text -> sim-time Reports.
+
+Formats (documented in docs/traffic.md, "Replay formats"):
+- OpenSky CSV with a header; columns found by name, any order. Historical-database names (time, icao24, lat,
+  lon, velocity, heading, vertrate, callsign, onground, baroaltitude, geoaltitude) and REST names (time_position,
+  latitude, longitude, true_track, vertical_rate, on_ground, baro_altitude, geo_altitude) both work. SI units.
+- SBS-1: "MSG,<type>,<session>,<aircraft>,<hex>,<flight>,<date gen>,<time gen>,<date log>,<time log>,<callsign>,
+  <alt ft>,<gs kt>,<track deg>,<lat>,<lon>,<vrate ft/min>,<squawk>,<alert>,<emergency>,<spi>,<on ground>".
+  A position (types 2, 3) becomes an observation with the aircraft's last velocity (type 4, if at most
+  velocity_max_age old) and callsign (type 1). Other lines only update that per-aircraft memory.
+Malformed lines raise ParseError inside the parsers; the loader skips them and counts the cause, never raises.
+Playback: a recording time t_r plays at sim time (t_r - t_first) + time_offset; with loop, again every
+(t_last - t_first + loop_gap) s. loop_gap defaults above the tracker's coop_timeout so the previous lap's tracks
+are dropped before the aircraft reappear at their start positions.
+"""
+
+from __future__ import annotations
+
+import bisect
+import calendar
+import csv
+import dataclasses
+import math
+import time as _time
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from uas_sim.geodesy import LocalTangentPlane
+from uas_sim.traffic.adsb_model import AdsbQuality
+from uas_sim.traffic.observation import AdsbObservation, ParseError, check_observation, observation_to_report
+from uas_sim.traffic.track import Report, Source
+
+FT = 0.3048
+KT = 1852.0 / 3600.0
+FPM = FT / 60.0
+
+_OPENSKY_COLUMNS = {
+    "time": ("time", "time_position", "timestamp", "lastposupdate"),
+    "icao24": ("icao24",),
+    "lat": ("lat", "latitude"),
+    "lon": ("lon", "longitude"),
+    "velocity": ("velocity",),
+    "heading": ("heading", "true_track"),
+    "vertrate": ("vertrate", "vertical_rate"),
+    "callsign": ("callsign",),
+    "onground": ("onground", "on_ground"),
+    "baroaltitude": ("baroaltitude", "baro_altitude"),
+    "geoaltitude": ("geoaltitude", "geo_altitude"),
+}
+_REQUIRED = ("time", "icao24", "lat", "lon")
+
+
+def _float(text: str, name: str) -> float | None:
+    text = text.strip()
+    if text == "" or text.lower() in ("nan", "null", "none"):
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise ParseError(f"{name}: not a number: {text[:20]!r}") from None
+    if not math.isfinite(value):
+        raise ParseError(f"{name}: not finite: {text[:20]!r}")
+    return value
+
+
+def _bool(text: str, name: str) -> bool:
+    t = text.strip().lower()
+    if t in ("true", "1", "-1", "t"):
+        return True
+    if t in ("false", "0", "f", ""):
+        return False
+    raise ParseError(f"{name}: not a boolean: {text[:20]!r}")
+
+
+def _icao(text: str) -> int:
+    t = text.strip().lower()
+    if not 1 <= len(t) <= 6 or any(c not in "0123456789abcdef" for c in t):
+        raise ParseError(f"icao: not a 24-bit hex address: {text[:20]!r}")
+    return int(t, 16)
+
+
+class OpenSkyCsvParser:
+    """Parser for the rows of one OpenSky CSV; built from its header line."""
+
+    def __init__(self, header: str, altitude: str = "baro") -> None:
+        names = [h.strip().lower() for h in _split_csv(header)]
+        self.index: dict[str, int] = {}
+        for key, aliases in _OPENSKY_COLUMNS.items():
+            for alias in aliases:
+                if alias in names:
+                    self.index[key] = names.index(alias)
+                    break
+        missing = [k for k in _REQUIRED if k not in self.index]
+        if missing:
+            raise ParseError(f"header: missing columns {missing}")
+        if altitude not in ("baro", "geo"):
+            raise ValueError(f"replay.altitude: must be 'baro' or 'geo', got {altitude!r}")
+        self.altitude_order = ("baroaltitude", "geoaltitude") if altitude == "baro" else ("geoaltitude", "baroaltitude")
+
+    def parse(self, line: str) -> AdsbObservation:
+        cells = _split_csv(line)
+
+        def cell(key: str) -> str:
+            i = self.index.get(key)
+            return "" if i is None or i >= len(cells) else cells[i]
+
+        if len(cells) <= max(self.index[k] for k in _REQUIRED):
+            raise ParseError(f"row: {len(cells)} cells, too few")
+        t, lat, lon = (_float(cell(k), k) for k in ("time", "lat", "lon"))
+        if t is None or lat is None or lon is None:
+            raise ParseError("row: time, lat and lon are required")
+        alt = None
+        for key in self.altitude_order:
+            if (alt := _float(cell(key), key)) is not None:
+                break
+        return check_observation(
+            AdsbObservation(
+                time=t,
+                icao=_icao(cell("icao24")),
+                lat=lat,
+                lon=lon,
+                alt=alt,
+                ground_speed=_float(cell("velocity"), "velocity"),
+                track=_float(cell("heading"), "heading"),
+                vertical_rate=_float(cell("vertrate"), "vertrate"),
+                callsign=cell("callsign").strip()[:8],
+                on_ground=_bool(cell("onground"), "onground"),
+            )
+        )
+
+
+def _split_csv(line: str) -> list[str]:
+    try:
+        return next(csv.reader([line.rstrip("\r\n")]), [])
+    except csv.Error as exc:
+        raise ParseError(f"csv: {exc}") from None
+
+
+@dataclass(frozen=True)
+class SbsMessage:
+    """One SBS-1 line: tx_type 1..8, icao, time [s since epoch, UTC] and the fields that type carries."""
+
+    tx_type: int
+    icao: int
+    time: float
+    callsign: str = ""
+    alt: float | None = None  # [m]
+    ground_speed: float | None = None  # [m/s]
+    track: float | None = None  # [deg]
+    lat: float | None = None
+    lon: float | None = None
+    vertical_rate: float | None = None  # [m/s]
+    on_ground: bool | None = None
+
+
+def _sbs_time(date: str, clock: str) -> float:
+    try:
+        hms, _, frac = clock.strip().partition(".")
+        if frac and not (frac.isascii() and frac.isdigit()):
+            raise ValueError(frac)
+        st = _time.strptime(f"{date.strip()} {hms}", "%Y/%m/%d %H:%M:%S")
+        return calendar.timegm(st) + (float(f"0.{frac}") if frac else 0.0)
+    except ValueError:
+        raise ParseError(f"time: bad SBS date/time {date[:12]!r} {clock[:14]!r}") from None
+
+
+def parse_sbs_line(line: str) -> SbsMessage:
+    """Parse one BaseStation line; only MSG lines carry data (SEL/ID/AIR/STA/CLK lines raise ParseError)."""
+    f = line.rstrip("\r\n").split(",")
+    if len(f) < 11 or f[0].strip() != "MSG":
+        raise ParseError(f"sbs: not a MSG line with >= 11 fields: {line[:30]!r}")
+    try:
+        tx = int(f[1])
+    except ValueError:
+        raise ParseError(f"sbs: bad transmission type {f[1][:10]!r}") from None
+    if not 1 <= tx <= 8:
+        raise ParseError(f"sbs: transmission type {tx} not in 1..8")
+    date, clock = (f[6], f[7]) if f[6].strip() and f[7].strip() else (f[8], f[9])
+
+    def num(i: int, name: str, scale: float = 1.0) -> float | None:
+        v = _float(f[i], name) if i < len(f) else None
+        return None if v is None else v * scale
+
+    on_ground = _bool(f[21], "on_ground") if len(f) > 21 and f[21].strip() else None
+    return SbsMessage(
+        tx_type=tx,
+        icao=_icao(f[4]),
+        time=_sbs_time(date, clock),
+        callsign=f[10].strip()[:8],
+        alt=num(11, "altitude", FT),
+        ground_speed=num(12, "ground_speed", KT),
+        track=num(13, "track"),
+        lat=num(14, "lat"),
+        lon=num(15, "lon"),
+        vertical_rate=num(16, "vertical_rate", FPM),
+        on_ground=on_ground,
+    )
+
+
+@dataclass
+class _SbsAircraft:
+    callsign: str = ""
+    velocity: tuple[float, float, float | None] | None = None  # (gs, track, vrate)
+    velocity_time: float = -math.inf
+    alt: float | None = None
+    on_ground: bool = False
+
+
+class SbsAssembler:
+    """Combines SBS lines per aircraft into AdsbObservations (one per position message)."""
+
+    def __init__(self, velocity_max_age: float = 5.0) -> None:
+        self.velocity_max_age = velocity_max_age
+        self._aircraft: dict[int, _SbsAircraft] = {}
+
+    def feed(self, msg: SbsMessage) -> AdsbObservation | None:
+        ac = self._aircraft.setdefault(msg.icao, _SbsAircraft())
+        if msg.callsign:
+            ac.callsign = msg.callsign
+        if msg.alt is not None:
+            ac.alt = msg.alt
+        if msg.on_ground is not None:
+            ac.on_ground = msg.on_ground
+        if msg.ground_speed is not None and msg.track is not None:
+            ac.velocity, ac.velocity_time = (msg.ground_speed, msg.track, msg.vertical_rate), msg.time
+        if msg.lat is None or msg.lon is None:
+            return None
+        vel = ac.velocity if msg.time - ac.velocity_time <= self.velocity_max_age else None
+        return check_observation(
+            AdsbObservation(
+                time=msg.time,
+                icao=msg.icao,
+                lat=msg.lat,
+                lon=msg.lon,
+                alt=msg.alt if msg.alt is not None else ac.alt,
+                ground_speed=None if vel is None else vel[0],
+                track=None if vel is None else vel[1],
+                vertical_rate=None if vel is None else vel[2],
+                callsign=ac.callsign,
+                on_ground=ac.on_ground or msg.tx_type == 2,
+            )
+        )
+
+
+@dataclass
+class Recording:
+    """Observations sorted by time, and the count of skipped lines per cause."""
+
+    observations: list[AdsbObservation]
+    skipped: Counter[str] = field(default_factory=Counter)
+    fmt: str = ""
+
+
+def load_recording(lines: Iterable[str], fmt: str = "auto", altitude: str = "baro") -> Recording:
+    """Parse a whole recording ('opensky', 'sbs' or 'auto' by the first non-empty line); never raises on content."""
+    if fmt not in ("auto", "opensky", "sbs"):
+        raise ValueError(f"replay.format: must be auto, opensky or sbs, got {fmt!r}")
+    out, skipped = [], Counter()
+    it = (ln for ln in lines if ln.strip())
+    first = next(it, None)
+    if first is None:
+        return Recording([], skipped, fmt)
+    if fmt == "auto":
+        fmt = "sbs" if first.lstrip().startswith(("MSG", "SEL", "ID,", "AIR", "STA", "CLK")) else "opensky"
+    if fmt == "sbs":
+        assembler = SbsAssembler()
+        for line in _chain(first, it):
+            try:
+                obs = assembler.feed(parse_sbs_line(line))
+            except ParseError as exc:
+                skipped[str(exc).split(":")[0]] += 1
+                continue
+            if obs is not None:
+                out.append(obs)
+    else:
+        try:
+            parser = OpenSkyCsvParser(first, altitude)
+        except ParseError:
+            skipped["header"] += 1
+            return Recording([], skipped + Counter({"row": sum(1 for _ in it)}), fmt)
+        for line in it:
+            try:
+                out.append(parser.parse(line))
+            except ParseError as exc:
+                skipped[str(exc).split(":")[0]] += 1
+    out.sort(key=lambda o: o.time)
+    return Recording(out, skipped, fmt)
+
+
+def _chain(first: str, rest: Iterable[str]) -> Iterable[str]:
+    yield first
+    yield from rest
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    path: str = ""
+    format: str = "auto"
+    altitude: str = "baro"
+    time_offset: float = 0.0  # [s] sim time at which the first observation plays
+    loop: bool = False
+    loop_gap: float = 20.0  # [s] pause between laps (> tracker coop_timeout)
+    quality: AdsbQuality = field(default_factory=AdsbQuality)
+
+    def __post_init__(self) -> None:
+        if self.format not in ("auto", "opensky", "sbs"):
+            raise ValueError(f"replay.format: must be auto, opensky or sbs, got {self.format!r}")
+        if self.altitude not in ("baro", "geo"):
+            raise ValueError(f"replay.altitude: must be 'baro' or 'geo', got {self.altitude!r}")
+        if not self.loop_gap > 0:
+            raise ValueError(f"replay.loop_gap: must be > 0, got {self.loop_gap}")
+
+
+class ReplaySource:
+    """Plays a Recording in sim time as ADS-B Reports (converted to ENU once, at construction)."""
+
+    def __init__(self, recording: Recording, ltp: LocalTangentPlane, config: ReplayConfig = ReplayConfig()) -> None:
+        self.config = config
+        self.skipped = Counter(recording.skipped)
+        self._reports: list[Report] = []
+        self._times: list[float] = []
+        obs = recording.observations
+        t_first = obs[0].time if obs else 0.0
+        for o in obs:
+            try:
+                rep = observation_to_report(o, ltp, config.quality, Source.ADSB, o.time - t_first)
+            except ParseError as exc:
+                self.skipped[str(exc).split(":")[0]] += 1
+                continue
+            self._reports.append(rep)
+            self._times.append(rep.time)
+        self.duration = self._times[-1] if self._times else 0.0
+        self.lap = self.duration + config.loop_gap
+
+    @classmethod
+    def from_file(cls, ltp: LocalTangentPlane, config: ReplayConfig) -> ReplaySource:
+        with open(config.path, encoding="utf-8", errors="replace") as fh:
+            return cls(load_recording(fh, config.format, config.altitude), ltp, config)
+
+    def step(self, t0: float, t1: float) -> list[Report]:
+        """Reports with sim time in (t0, t1]."""
+        if not self._times:
+            return []
+        off = self.config.time_offset
+        laps = range(0, 1)
+        if self.config.loop:
+            laps = range(max(0, math.floor((t0 - off) / self.lap)), max(0, math.floor((t1 - off) / self.lap)) + 1)
+        out = []
+        for lap in laps:
+            base = off + lap * self.lap
+            lo = bisect.bisect_right(self._times, t0 - base)
+            hi = bisect.bisect_right(self._times, t1 - base)
+            out += [dataclasses.replace(r, time=r.time + base) for r in self._reports[lo:hi]]
+        return out
