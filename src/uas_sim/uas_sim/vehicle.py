@@ -123,7 +123,7 @@ class Vehicle(ABC):
         self.shutdown()
 
 
-def _check_dt(dt: float) -> float:
+def check_step_dt(dt: float) -> float:
     if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
         raise ValueError(f"step.dt: must be a finite number > 0, got {dt!r}")
     return float(dt)
@@ -210,7 +210,7 @@ class SimVehicle(Vehicle):
         self._ref = ref
 
     def step(self, dt: float) -> None:
-        self._t_goal += _check_dt(dt)
+        self._t_goal += check_step_dt(dt)
         target = math.floor(self._t_goal / self._h + 1e-9)
         wind = self.disturbances.wind
         while self._steps < target and self._fault is None:
