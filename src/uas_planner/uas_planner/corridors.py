@@ -87,13 +87,13 @@ def _segments(piece: Polygon, v: float, umin: float, umax: float) -> list[tuple[
     inter = piece.intersection(LineString([(umin - 1.0, v), (umax + 1.0, v)]))
     segs = []
     for g in [inter] if inter.geom_type == "LineString" else getattr(inter, "geoms", []):
-        if g.geom_type == "LineString" and g.length > 1e-9:
+        if g.geom_type == "LineString" and g.length > 1e-7:
             xs = [c[0] for c in g.coords]
             segs.append((min(xs), max(xs)))
     segs.sort()
     merged: list[tuple[float, float]] = []
     for a, b in segs:
-        if merged and a <= merged[-1][1] + 1e-9:
+        if merged and a <= merged[-1][1] + 1e-7:
             merged[-1] = (merged[-1][0], max(b, merged[-1][1]))
         else:
             merged.append((a, b))

@@ -49,6 +49,8 @@ def keepout_region(tracks: list[Track], horizon: float, dt: float, radius: float
             continue
         pts = predicted_path(tr, horizon, dt)
         near = (pts[:, 2] >= z_band[0] - vertical) & (pts[:, 2] <= z_band[1] + vertical)
+        near[1:] |= near[:-1].copy()      # widen each run by one sample either side: the band may be entered
+        near[:-1] |= near[1:].copy()      # between samples, so stay conservative
         r = radius + sigma_scale * max(0.0, tr.position_sigma)
         start = None
         for i in range(len(pts) + 1):

@@ -1,0 +1,64 @@
+"""Configuration and coverage-area validation: invalid input is refused with a reason naming the field."""
+
+import math
+
+import pytest
+
+from uas_planner.config import CoverageArea, Mission, PlannerConfig, load_area
+
+SQUARE = ((0, 0), (100, 0), (100, 100), (0, 100))
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"boundary": ((0, 0), (100, 100), (100, 0), (0, 100))}, "area.boundary"),               # bow-tie
+    ({"boundary": ((0, 0), (math.nan, 0), (100, 100))}, "area.boundary"),
+    ({"boundary": ((0, 0), (1, 1))}, "area.boundary"),
+    ({"boundary": SQUARE, "obstacles": [((200, 200), (210, 200), (210, 210))]}, "area.obstacles[0]"),
+    ({"boundary": SQUARE, "obstacles": [((10, 10), (20, 10), (20, 20)), ((90, 90), (110, 90), (110, 110))]},
+     "area.obstacles[1]"),
+    ({"boundary": SQUARE, "obstacles": [((10, 10), (20, 10), (math.inf, 20))]}, "area.obstacles[0]"),
+    ({"boundary": "not a ring"}, "area.boundary"),
+])
+def test_invalid_area_refused_naming_field(kwargs, field):
+    with pytest.raises(ValueError, match=field.replace("[", r"\[").replace("]", r"\]")):
+        CoverageArea(**kwargs)
+
+
+@pytest.mark.parametrize(("sensor", "why"), [(0.0, "> 0"), (-1.0, "> 0"), (math.nan, "> 0"), (150.0, "larger")])
+def test_invalid_sensor_range_refused(sensor, why):
+    with pytest.raises(ValueError, match=f"mission.sensor_range: .*{why}"):
+        Mission(CoverageArea(SQUARE), sensor, 0.0, 60.0, 30.0)
+
+
+@pytest.mark.parametrize(("name", "value"), [("refresh_time", 0.0), ("altitude", -5.0), ("orientation_deg", math.nan)])
+def test_invalid_mission_values(name, value):
+    args = {"area": CoverageArea(SQUARE), "sensor_range": 10.0, "orientation_deg": 0.0, "refresh_time": 60.0,
+            "altitude": 30.0, name: value}
+    with pytest.raises(ValueError, match=f"mission.{name}"):
+        Mission(**args)
+
+
+@pytest.mark.parametrize(("name", "value"), [("speed", 0.0), ("period", -1.0), ("tasks_per_agent", 0),
+                                             ("tasks_per_agent", 1.5), ("covered_fraction", 1.5),
+                                             ("agent_timeout", math.inf), ("grid_resolution", 50.0)])
+def test_invalid_planner_config(name, value):
+    with pytest.raises(ValueError, match=f"planner.{name}"):
+        PlannerConfig(**{name: value})
+
+
+def test_unknown_keys_refused():
+    with pytest.raises(ValueError, match="unknown keys"):
+        PlannerConfig.from_dict({"sensor_rnage": 10.0})
+    with pytest.raises(ValueError, match="unknown keys"):
+        CoverageArea.from_dict({"boundary": SQUARE, "holes": []})
+
+
+def test_defaults_and_roundtrip():
+    cfg = PlannerConfig()
+    assert cfg.cell == cfg.sensor_range / 4
+    area = load_area()
+    assert len(area.obstacles) == 4
+    m = cfg.mission(area)
+    assert Mission.from_dict(m.to_dict()) == m
+    closed = CoverageArea((*SQUARE, SQUARE[0]))          # a closed ring is accepted and stored open
+    assert closed.boundary == tuple((float(x), float(y)) for x, y in SQUARE)

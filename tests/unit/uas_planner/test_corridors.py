@@ -1,0 +1,101 @@
+"""Corridor decomposition: coverage of the free area, no obstacle entered, width, rotation invariance."""
+
+import math
+
+import pytest
+import shapely
+from shapely import affinity
+from shapely.geometry import Polygon
+
+from uas_planner.config import CoverageArea
+from uas_planner.corridors import decompose, strip_anchor, to_uv
+
+W = 20.0
+RECT = CoverageArea(((0, 0), (400, 0), (400, 200), (0, 200)))
+L_SHAPE = CoverageArea(((0, 0), (300, 0), (300, 100), (120, 100), (120, 260), (0, 260)))
+HOLES = CoverageArea(((0, 0), (500, 0), (520, 300), (250, 380), (-20, 300)),
+                     (((60, 60), (140, 60), (140, 110), (60, 110)),            # hangar
+                      ((250, 150), (270, 150), (270, 170), (250, 170)),        # tower (smaller than w)
+                      ((330, 80), (420, 120), (400, 220), (310, 180)),         # rotated hangar
+                      ((150, 250), (260, 240), (250, 300))))                   # triangle
+SHAPES = {"rect": RECT, "L": L_SHAPE, "holes": HOLES}
+
+
+@pytest.mark.parametrize("angle", [0.0, 90.0, 37.0])
+@pytest.mark.parametrize("name", list(SHAPES))
+def test_corridors_tile_free_area_and_avoid_obstacles(name, angle):
+    area = SHAPES[name]
+    free = area.free()
+    cs = decompose(free, W, angle)
+    union = shapely.union_all([c.polygon for c in cs], grid_size=1e-6)   # (GEOS 3.14 cascaded union drops pieces)
+    assert union.area >= 0.995 * free.area
+    assert union.difference(free).area <= 1e-6 * free.area              # never outside the free area
+    assert sum(c.polygon.area for c in cs) == pytest.approx(union.area, rel=1e-6)   # no overlaps
+    obstacles = [Polygon(o).buffer(-1e-6) for o in area.obstacles]   # interiors: running along a wall is fine
+    for c in cs:
+        line = c.centerline()
+        assert free.buffer(1e-6).covers(line), f"corridor {c.id} leaves the free area"
+        assert all(line.intersection(o).length <= 1e-6 for o in obstacles), f"corridor {c.id} crosses an obstacle"
+        assert c.width == W and c.orientation_deg == angle
+        _, vmin, _, vmax = affinity.rotate(c.polygon, -angle, origin=(0, 0)).bounds
+        assert vmax - vmin <= W + 1e-6                                  # a corridor is one strip wide
+        assert c.u0 <= c.u1
+    assert [c.id for c in cs] == list(range(len(cs)))
+
+
+def test_rectangle_strip_count_and_lengths():
+    cs = decompose(RECT.free(), W, 0.0)
+    assert len(cs) == math.ceil(200 / W)
+    assert all(c.length == pytest.approx(400.0) for c in cs)
+    cs90 = decompose(RECT.free(), W, 90.0)
+    assert len(cs90) == math.ceil(400 / W)
+    assert all(c.length == pytest.approx(200.0) for c in cs90)
+
+
+def test_rotation_invariance():
+    """Rotating the area and the orientation together rotates the corridors (same count, lengths, areas).
+
+    The strip lattice is shifted so that no centre line runs exactly along an obstacle wall (there, round-off
+    decides either way, both valid)."""
+    free = HOLES.free()
+    anchor = strip_anchor(free, 0.0) - 3.3
+    base = decompose(free, W, 0.0, anchor=anchor)
+    rot = decompose(affinity.rotate(free, 37.0, origin=(0, 0)), W, 37.0, anchor=anchor)
+    assert len(rot) == len(base)
+    for a, b in zip(base, rot, strict=True):
+        assert b.length == pytest.approx(a.length, abs=1e-6)
+        assert b.polygon.area == pytest.approx(a.polygon.area, rel=1e-6, abs=1e-6)
+        ex, ey = affinity.rotate(shapely.Point(a.start), 37.0, origin=(0, 0)).coords[0]
+        assert math.dist((ex, ey), b.start) < 1e-6
+
+
+def test_obstacle_splits_strips_it_cuts():
+    area = CoverageArea(((0, 0), (300, 0), (300, 100), (0, 100)), (((100, 25), (200, 25), (200, 75), (100, 75)),))
+    cs = decompose(area.free(), W, 0.0)
+    by_strip = {}
+    for c in cs:
+        by_strip.setdefault(c.strip, []).append(c)
+    cut = [k for k, v in by_strip.items() if len(v) == 2]
+    assert sorted(cut) == [1, 2, 3]        # strips 20-40, 40-60, 60-80 have their centre line cut
+    for k in cut:
+        left, right = sorted(by_strip[k], key=lambda c: c.u0)
+        assert left.u1 == pytest.approx(100.0) and right.u0 == pytest.approx(200.0)
+
+
+def test_anchor_keeps_strip_lattice_when_area_shrinks():
+    free = RECT.free()
+    anchor = strip_anchor(free, 37.0)
+    keep_out = shapely.Point(200, 100).buffer(60)
+    cs = decompose(free.difference(keep_out), W, 37.0, anchor=anchor)
+    for c in cs:
+        frac = ((c.v - anchor) / W) % 1.0
+        if abs(frac - 0.5) > 1e-6:                   # only fallback centre lines may sit off the strip middle
+            assert c.polygon.area < W * W
+        assert keep_out.intersection(c.centerline()).length <= 1e-6
+
+
+def test_to_uv_roundtrip():
+    cs = decompose(RECT.free(), W, 37.0)
+    c = cs[3]
+    u, v = to_uv(c.point_at(12.5), 37.0)
+    assert u == pytest.approx(12.5) and v == pytest.approx(c.v)
