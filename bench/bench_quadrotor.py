@@ -1,9 +1,10 @@
-"""Benchmark of the quadrotor model: steps per second of dynamics + tracking controller at 200 Hz physics.
+"""Benchmark of the quadrotor model: steps per second of dynamics + tracking controller at 200 Hz physics,
+and the tracking quality of the flatness tracker (step, circle, figure-eight).
 
 Prints figures, asserts nothing (team rule: benchmarks are not timed tests). Target from issue #3: >= 10,000
 steps/s for one vehicle on one core. One "step" = one tracker.control() + one rk4_step() of h = 5 ms.
 
-    .venv/bin/python bench/bench_quadrotor.py            # full run (~1 min)
+    .venv/bin/python bench/bench_quadrotor.py            # full run (~1 min on an idle core)
     .venv/bin/python bench/bench_quadrotor.py --quick    # shorter runs
 Each figure is the best of --repeats runs (the machine is shared; the best run is the least disturbed one).
 """
@@ -20,6 +21,7 @@ from collections.abc import Callable
 import numpy as np
 
 from uas_sim.quadrotor import rk4_step, rk4_step_batch
+from uas_sim.reference_trajectories import circle, figure_eight
 from uas_sim.tracking import FlatnessTracker, Reference, load_gains
 from uas_sim.vehicle import SimVehicle
 from uas_sim.vehicle_params import load_vehicle
@@ -37,9 +39,36 @@ def best_rate(run: Callable[[int], None], n: int, repeats: int) -> float:
     return n / best
 
 
-def circle_ref(t: float) -> Reference:
-    c, s = math.cos(t), math.sin(t)
-    return Reference(pos=[2 * c, 2 * s, 1.0], vel=[-2 * s, 2 * c, 0.0], acc=[-2 * c, -2 * s, 0.0], yaw=0.0)
+def fly(tracker: FlatnessTracker, ref_of_t: Callable[[float], Reference], T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Closed loop from rest at the origin: times (n+1,), states (n+1, 12)."""
+    n = round(T / H)
+    xs = np.zeros((n + 1, 12))
+    for k in range(n):
+        xs[k + 1] = rk4_step(xs[k], tracker.control(xs[k], ref_of_t(k * H)), tracker.params, H)
+    return np.arange(n + 1) * H, xs
+
+
+def tracking_quality(tracker: FlatnessTracker) -> None:
+    print("\n## tracking quality (Hummingbird, packaged gains, control + RK4 at 200 Hz, no disturbances)")
+    for axis, name in enumerate("xyz"):
+        target = np.zeros(3)
+        target[axis] = 1.0
+        t, xs = fly(tracker, lambda _t, target=target: Reference(pos=target), 8.0)
+        err = np.linalg.norm(xs[:, :3] - target, axis=1)
+        settle = {band: t[np.flatnonzero(err > band)[-1] + 1] for band in (0.05, 0.02)}
+        print(
+            f"1 m step in {name}: overshoot {max(0.0, 100 * (xs[:, axis].max() - 1)):5.2f} %  "
+            f"settling 5 cm {settle[0.05]:.2f} s, 2 cm {settle[0.02]:.2f} s"
+        )
+    for label, traj, T in (
+        ("circle r=2 m, 1 rad/s (2 m/s)", circle, 20.0),
+        ("figure-eight a=3 m, 0.8 rad/s (<= 3.4 m/s)", lambda t: figure_eight(t, omega=0.8), 20.0),
+        ("figure-eight a=3 m, 1.5 rad/s (beyond tilt)", figure_eight, 20.0),
+    ):
+        t, xs = fly(tracker, traj, T)
+        ref = np.array([traj(tk).pos for tk in t])
+        e = np.linalg.norm(xs[:, :3] - ref, axis=1)[t >= 4.0]
+        print(f"{label:<44s} after 4 s: rms {100 * np.sqrt(np.mean(e**2)):6.2f} cm, max {100 * e.max():6.2f} cm")
 
 
 def main() -> None:
@@ -69,7 +98,7 @@ def main() -> None:
     def moving_ref(n: int) -> None:
         x = np.zeros(12)
         for k in range(n):
-            x = rk4_step(x, tracker.control(x, circle_ref(k * H)), params, H)
+            x = rk4_step(x, tracker.control(x, circle(k * H)), params, H)
 
     def sim_vehicle(n: int) -> None:
         v = SimVehicle(params, gains)
@@ -117,6 +146,8 @@ def main() -> None:
         steps = max(10, n1 // (4 * n_veh))
         rate = best_rate(loop, steps, args.repeats)
         print(f"{n_veh:6d} vehicles: {rate:10,.0f} fleet steps/s  {rate * n_veh:12,.0f} vehicle-steps/s")
+
+    tracking_quality(tracker)
 
 
 if __name__ == "__main__":

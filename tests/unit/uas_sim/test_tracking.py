@@ -15,9 +15,10 @@ import sympy
 from scipy.integrate import solve_ivp
 
 from uas_sim.actuators import rotor_thrusts, saturate
-from uas_sim.frames import wrap_angle, wrap_angles
+from uas_sim.frames import wrap_angles
 from uas_sim.math_namespace import sympy_namespace
 from uas_sim.quadrotor import EULER, dynamics, rk4_step
+from uas_sim.reference_trajectories import circle, figure_eight
 from uas_sim.tracking import REF_SIZE, FlatnessTracker, Reference, TrackingGains, load_gains
 from uas_sim.vehicle_params import load_vehicle
 
@@ -38,28 +39,6 @@ def simulate(ref_of_t, T, x0=None):
         x = rk4_step(x, us[k], PARAMS, DT)
         xs[k + 1] = x
     return np.arange(n + 1) * DT, xs, us
-
-
-def circle(t, radius=2.0, w=1.0, z=1.0):
-    c, s = math.cos(w * t), math.sin(w * t)
-    return Reference(
-        pos=[radius * c, radius * s, z],
-        vel=[-radius * w * s, radius * w * c, 0.0],
-        acc=[-radius * w * w * c, -radius * w * w * s, 0.0],
-        yaw=wrap_angle(w * t + math.pi / 2),
-        yaw_rate=w,
-    )
-
-
-def figure_eight(t, a=3.0, w=1.5):
-    """Aggressive: up to 4.5 m/s, 6.75 m/s^2 — beyond the 35 deg tilt limit at the lobes, so saturation is exercised."""
-    return Reference(
-        pos=[a * math.sin(w * t), 0.5 * a * math.sin(2 * w * t), 1.0 + 0.5 * math.sin(w * t)],
-        vel=[a * w * math.cos(w * t), a * w * math.cos(2 * w * t), 0.5 * w * math.cos(w * t)],
-        acc=[-a * w * w * math.sin(w * t), -2 * a * w * w * math.sin(2 * w * t), -0.5 * w * w * math.sin(w * t)],
-        yaw=wrap_angle(0.8 * t),
-        yaw_rate=0.8,
-    )
 
 
 def random_state(max_tilt=0.5):
