@@ -29,6 +29,9 @@ setup(
             "uas-topic = uas_sim.topic_tool:main",
             "topic_tool = uas_sim.topic_tool:main",
             "uas-demo = uas_sim.demo:main",
+            "uas-launch = uas_sim.launcher:main",
+            "uas-clock = uas_sim.clock_node:main",
+            "clock_node = uas_sim.clock_node:main",
         ],
     },
 )

@@ -1,0 +1,106 @@
+"""From a scenario to a launch plan: which processes, with which namespace, name and parameters (core: no rclpy).
+
+The plan is data — a list of `ProcessSpec` and one ROS params file (`/**:` shared defaults plus one section per
+fully qualified node name) — so it is unit-tested without starting anything, and the launcher only executes it.
+Node parameter names are the contract in docs/development.md ("Parameters the launcher sets").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import yaml
+
+from uas_sim.scenario import Scenario
+
+# kind -> console script of the node (installed into the venv's bin/ and, as <kind>_node, into lib/<package>/).
+EXECUTABLES = {
+    "traffic": "uas-traffic",
+    "planner": "uas-planner",
+    "reach": "uas-reach",
+    "agent": "uas-agent",
+    "clock": "uas-clock",
+    "recorder": "uas-record",
+}
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One OS process: node `kind`, its namespace and node name, and an id (agent id; 0 otherwise)."""
+
+    kind: str
+    namespace: str
+    name: str
+    ident: int = 0
+
+    @property
+    def fqn(self) -> str:
+        return f"{self.namespace.rstrip('/')}/{self.name}"
+
+    @property
+    def label(self) -> str:
+        return f"{self.kind}{self.ident}" if self.kind == "agent" else self.kind
+
+    def ros_args(self, params_file: str) -> list[str]:
+        return ["--ros-args", "-r", f"__ns:={self.namespace}", "-r", f"__node:={self.name}",
+                "--params-file", params_file]
+
+
+def _obstacles(scenario: Scenario) -> list[dict]:
+    return [o.as_dict() for o in scenario.area.obstacles]
+
+
+def node_parameters(scenario: Scenario, spec: ProcessSpec, recording: str = "") -> dict[str, Any]:
+    """The parameters of one process (before the scenario's `nodes:` overrides)."""
+    s, safety = scenario, scenario.safety
+    if spec.kind == "traffic":
+        return {
+            "origin": list(s.origin),
+            "flights_yaml": yaml.safe_dump({"runways": list(s.traffic.runways), "flights": list(s.traffic.flights)}),
+            "replay_yaml": yaml.safe_dump([r.__dict__ for r in s.traffic.replay]) if s.traffic.replay else "",
+            "mavlink_urls": list(s.traffic.mavlink) or [""],
+        }
+    if spec.kind == "planner":
+        return {"area_yaml": yaml.safe_dump(s.area.as_dict())}
+    if spec.kind == "reach":
+        return {"agent_separation": safety.agent_separation, "vehicle": s.agents[0].vehicle,
+                "well_clear_horizontal": safety.well_clear_horizontal,
+                "well_clear_vertical": safety.well_clear_vertical,
+                "nmac_horizontal": safety.nmac_horizontal, "nmac_vertical": safety.nmac_vertical}
+    if spec.kind == "agent":
+        agent = next(a for a in s.agents if a.agent_id == spec.ident)
+        return {"agent_id": agent.agent_id, "start": list(agent.start), "vehicle": agent.vehicle,
+                "backend": agent.backend, "agent_separation": safety.agent_separation,
+                "obstacles_yaml": yaml.safe_dump(_obstacles(s)),
+                "patrol_altitude": s.area.patrol_altitude}
+    if spec.kind == "clock":
+        return {"real_time_factor": s.real_time_factor}
+    if spec.kind == "recorder":
+        return {"output": recording}
+    return {}
+
+
+def plan_processes(scenario: Scenario, record: bool = True) -> list[ProcessSpec]:
+    """Processes in start order: recorder first (so it sees everything), the clock last (time starts when all
+    nodes are up)."""
+    specs = [ProcessSpec("recorder", "/", "recorder")] if record else []
+    specs += [ProcessSpec("traffic", "/traffic", "traffic"), ProcessSpec("planner", "/planner", "planner"),
+              ProcessSpec("reach", "/reach", "reach")]
+    specs += [ProcessSpec("agent", f"/uav{a.agent_id}", "agent", a.agent_id) for a in scenario.agents]
+    specs.append(ProcessSpec("clock", "/", "clock"))
+    return specs
+
+
+def params_document(scenario: Scenario, specs: list[ProcessSpec], recording: str = "",
+                    use_sim_time: bool = True) -> dict:
+    """One ROS params file for the whole run: shared `/**` defaults and one section per node."""
+    doc: dict[str, Any] = {"/**": {"ros__parameters": {"use_sim_time": use_sim_time, "seed": scenario.seed}}}
+    for spec in specs:
+        params = node_parameters(scenario, spec, recording)
+        params.update(scenario.nodes.get(spec.kind, {}))
+        if spec.kind == "clock":
+            params["use_sim_time"] = False  # the clock runs on the wall clock
+        if params:
+            doc[spec.fqn] = {"ros__parameters": params}
+    return doc

@@ -1,0 +1,94 @@
+"""The launcher's live view of a run: a node in the launcher's process that watches states, tracks, the corridor map
+and alerts, and keeps the few figures the progress line shows. (The full accounting is the report's, from the
+recording; these figures are for the operator watching the terminal.)"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from uas_msgs.msg import AgentState, CorridorMap, TrafficTracks, TubeAlert
+from uas_sim import qos
+from uas_sim.scenario import Scenario
+
+MODE_NAMES = {v: k[len("MODE_"):].lower() for k, v in vars(AgentState).items() if k.startswith("MODE_")}
+
+
+class RunMonitor:
+    def __init__(self, scenario: Scenario) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node("launch_monitor", context=self.context, start_parameter_services=False)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.sim_time = 0.0
+        self.positions: dict[int, np.ndarray] = {}
+        self.modes: dict[int, int] = {}
+        self.aircraft: dict[int, np.ndarray] = {}
+        self.coverage = 0.0
+        self.alerts = 0
+        self.min_agent_agent = math.inf
+        self.min_agent_aircraft = math.inf
+        n = self.node
+        n.create_subscription(Clock, "/clock", self._on_clock, QoSProfile(depth=1,
+                              reliability=ReliabilityPolicy.RELIABLE))
+        for agent in scenario.agents:
+            n.create_subscription(AgentState, f"/uav{agent.agent_id}/state", self._on_state, qos.periodic())
+        n.create_subscription(TrafficTracks, "/traffic/tracks", self._on_tracks, qos.periodic())
+        n.create_subscription(CorridorMap, "/planner/corridors", self._on_map, qos.latched())
+        n.create_subscription(TubeAlert, "/reach/alerts", self._on_alert, qos.events())
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def _on_state(self, msg: AgentState) -> None:
+        p = np.array([msg.position.x, msg.position.y, msg.position.z])
+        if not np.all(np.isfinite(p)):
+            return
+        self.positions[msg.agent_id] = p
+        self.modes[msg.agent_id] = msg.mode
+        others = [q for i, q in self.positions.items() if i != msg.agent_id]
+        airborne = msg.mode not in (AgentState.MODE_IDLE, AgentState.MODE_DISABLED)
+        if others and airborne:
+            self.min_agent_agent = min(self.min_agent_agent, min(float(np.linalg.norm(p - q)) for q in others))
+        if self.aircraft:
+            self.min_agent_aircraft = min(self.min_agent_aircraft,
+                                          min(float(np.linalg.norm(p - q)) for q in self.aircraft.values()))
+
+    def _on_tracks(self, msg: TrafficTracks) -> None:
+        self.aircraft = {t.track_id: np.array([t.position.x, t.position.y, t.position.z]) for t in msg.tracks}
+
+    def _on_map(self, msg: CorridorMap) -> None:
+        if msg.corridors:
+            covered = sum(c.status == c.STATUS_COVERED for c in msg.corridors)
+            self.coverage = covered / len(msg.corridors)
+
+    def _on_alert(self, msg: TubeAlert) -> None:
+        if msg.severity != TubeAlert.SEVERITY_CLEAR:
+            self.alerts += 1
+
+    def node_fqns(self) -> set[str]:
+        return {f"{ns.rstrip('/')}/{name}" for name, ns in self.node.get_node_names_and_namespaces()}
+
+    def spin(self, seconds: float) -> None:
+        self.executor.spin_once(timeout_sec=seconds)
+
+    def summary(self) -> dict:
+        return {"sim_time": self.sim_time, "coverage": self.coverage, "alerts": self.alerts,
+                "min_agent_agent": self.min_agent_agent, "min_agent_aircraft": self.min_agent_aircraft,
+                "tracks": len(self.aircraft),
+                "modes": dict(Counter(MODE_NAMES.get(m, str(m)) for m in self.modes.values()))}
+
+    def close(self) -> None:
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
+        self.executor.shutdown()
+        rclpy.try_shutdown(context=self.context)

@@ -1,0 +1,50 @@
+"""The launch plan of a scenario: which processes, in which order, with which parameters."""
+
+from __future__ import annotations
+
+import yaml
+
+from uas_sim.launch_plan import EXECUTABLES, params_document, plan_processes
+from uas_sim.scenario import load_scenario
+
+
+def test_processes_recorder_first_clock_last_one_agent_each():
+    scenario = load_scenario("airport")
+    specs = plan_processes(scenario)
+    assert specs[0].kind == "recorder" and specs[-1].kind == "clock"
+    agents = [s for s in specs if s.kind == "agent"]
+    assert [s.namespace for s in agents] == [f"/uav{a.agent_id}" for a in scenario.agents]
+    assert {s.kind for s in specs} == set(EXECUTABLES)
+    assert len({s.fqn for s in specs}) == len(specs)
+    assert [s.kind for s in plan_processes(scenario, record=False)].count("recorder") == 0
+
+
+def test_params_document_is_a_ros_params_file():
+    scenario = load_scenario("airport")
+    specs = plan_processes(scenario)
+    doc = yaml.safe_load(yaml.safe_dump(params_document(scenario, specs, recording="/tmp/r.mcap")))
+    assert doc["/**"]["ros__parameters"] == {"use_sim_time": True, "seed": scenario.seed}
+    assert doc["/clock"]["ros__parameters"]["use_sim_time"] is False
+    assert doc["/recorder"]["ros__parameters"]["output"] == "/tmp/r.mcap"
+    agent = doc["/uav3/agent"]["ros__parameters"]
+    assert agent["agent_id"] == 3 and agent["start"] == list(scenario.agents[3].start)
+    assert len(yaml.safe_load(agent["obstacles_yaml"])) == len(scenario.area.obstacles)
+    area = yaml.safe_load(doc["/planner/planner"]["ros__parameters"]["area_yaml"])
+    assert area["sensor_range"] == scenario.area.sensor_range
+    flights = yaml.safe_load(doc["/traffic/traffic"]["ros__parameters"]["flights_yaml"])
+    assert len(flights["flights"]) == len(scenario.traffic.flights)
+    assert doc["/reach/reach"]["ros__parameters"]["nmac_horizontal"] == 152.0
+
+
+def test_scenario_node_overrides_win():
+    scenario = load_scenario("airport")
+    scenario = type(scenario)(**{**scenario.__dict__, "nodes": {"reach": {"horizon": 4.0, "agent_separation": 9.0}}})
+    doc = params_document(scenario, plan_processes(scenario))
+    assert doc["/reach/reach"]["ros__parameters"]["horizon"] == 4.0
+    assert doc["/reach/reach"]["ros__parameters"]["agent_separation"] == 9.0
+
+
+def test_ros_args_set_namespace_name_and_params_file():
+    spec = plan_processes(load_scenario("airport"))[4]
+    assert spec.ros_args("/p.yaml") == ["--ros-args", "-r", "__ns:=/uav0", "-r", "__node:=agent",
+                                         "--params-file", "/p.yaml"]
