@@ -12,6 +12,7 @@ bound_sigmas * sigma (noise.py), which makes bound = bound_sigmas * sigma a hard
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -108,6 +109,7 @@ class AdsbSensor:
         self._rng = np.random.default_rng(config.seed)
         self._next_slot: dict[int, float] = {}  # icao -> nominal time of the next squitter
         self._outage_until: dict[int, float] = {}
+        self.counters: Counter[str] = Counter()
 
     def step(self, t0: float, t1: float) -> list[Report]:
         """All reports with time in (t0, t1], sorted by time."""
@@ -137,7 +139,11 @@ class AdsbSensor:
                     )
             self._next_slot[ac.icao] = slot
         out.sort(key=lambda r: r.time)
+        self.counters["reports"] += len(out)
         return out
+
+    def close(self) -> None:
+        """Nothing to release (ReportSource protocol)."""
 
     def _received(self, icao: int, t: float) -> bool:
         cfg, rng = self.config, self._rng

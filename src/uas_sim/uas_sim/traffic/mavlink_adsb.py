@@ -124,6 +124,10 @@ class MavlinkAdsbListener:
     def address(self) -> tuple[str, int]:
         return self._sock.getsockname()
 
+    def step(self, t0: float, t1: float) -> list[Report]:
+        """ReportSource protocol: everything that arrived, stamped with receive time t1 (minus tslc)."""
+        return self.poll(t1)
+
     def poll(self, receive_time: float) -> list[Report]:
         """Drain the socket without blocking."""
         out = []

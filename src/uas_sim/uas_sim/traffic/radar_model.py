@@ -12,6 +12,7 @@ polar->ENU map over the polar error box (27-point sampling, x 1.02 margin; Monte
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -92,6 +93,7 @@ class RadarSensor:
         self.site = np.asarray(config.site, dtype=float)
         self._rng = np.random.default_rng(config.seed)
         self._last_look = [-math.inf] * len(self.aircraft)  # the beam sees each aircraft once per revolution
+        self.counters: Counter[str] = Counter()
 
     def in_coverage(self, pos: np.ndarray) -> bool:
         cfg = self.config
@@ -133,4 +135,8 @@ class RadarSensor:
                 cov, bound = self.plot_error_model(measured)
                 out.append(Report(tc, Source.RADAR, self.site + polar_to_enu(measured), cov, bound))
         out.sort(key=lambda r: r.time)
+        self.counters["plots"] += len(out)
         return out
+
+    def close(self) -> None:
+        """Nothing to release (ReportSource protocol)."""

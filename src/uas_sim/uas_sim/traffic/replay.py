@@ -318,6 +318,7 @@ class ReplaySource:
     def __init__(self, recording: Recording, ltp: LocalTangentPlane, config: ReplayConfig = ReplayConfig()) -> None:
         self.config = config
         self.skipped = Counter(recording.skipped)
+        self.counters = self.skipped  # ReportSource protocol: the skipped lines per cause
         self._reports: list[Report] = []
         self._times: list[float] = []
         obs = recording.observations
@@ -353,3 +354,6 @@ class ReplaySource:
             hi = bisect.bisect_right(self._times, t1 - base)
             out += [dataclasses.replace(r, time=r.time + base) for r in self._reports[lo:hi]]
         return out
+
+    def close(self) -> None:
+        """Nothing to release (ReportSource protocol)."""

@@ -1,0 +1,175 @@
+"""Traffic node configuration: one frozen dataclass built from the node's parameters, validated at start.
+
+Parameters (docs/development.md, "Parameters the launcher sets", plus this node's own, docs/traffic.md):
+origin [lat, lon, alt], flights_yaml, replay_yaml, mavlink_urls, publish_rate, seed, sensors, adsb_yaml,
+radar_yaml, tracker_yaml, mavlink_out_yaml. YAML strings are parsed here; every error names the parameter and key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import yaml
+
+from uas_sim.geodesy import LocalTangentPlane
+from uas_sim.traffic.adsb_model import AdsbConfig, AdsbQuality
+from uas_sim.traffic.flights import FlightSpec, Runway
+from uas_sim.traffic.mavlink_adsb import MavlinkInConfig, MavlinkOutConfig
+from uas_sim.traffic.radar_model import RadarConfig
+from uas_sim.traffic.replay import ReplayConfig
+from uas_sim.traffic.tracker import TrackerConfig
+
+SENSOR_KINDS = ("adsb", "radar")  # what looks at the scripted flights
+
+
+@dataclass(frozen=True)
+class TrafficConfig:
+    origin: LocalTangentPlane = field(default_factory=lambda: LocalTangentPlane(0.0, 0.0, 0.0))
+    runways: tuple[Runway, ...] = ()
+    flights: tuple[FlightSpec, ...] = ()
+    sensors: tuple[str, ...] = SENSOR_KINDS
+    adsb: AdsbConfig = field(default_factory=AdsbConfig)
+    radar: RadarConfig = field(default_factory=RadarConfig)
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    replay: tuple[ReplayConfig, ...] = ()
+    mavlink_in: tuple[MavlinkInConfig, ...] = ()
+    mavlink_out: MavlinkOutConfig | None = None
+    broadcast_agents: tuple[int, ...] = ()  # agent ids whose /uavN/state is announced as ADSB_VEHICLE
+    publish_rate: float = 2.0  # [Hz]
+
+    def __post_init__(self) -> None:
+        if not 0 < self.publish_rate <= 100:
+            raise ValueError(f"traffic.publish_rate: must be in (0, 100] Hz, got {self.publish_rate}")
+        for s in self.sensors:
+            if s not in SENSOR_KINDS:
+                raise ValueError(f"traffic.sensors: unknown sensor {s!r}; use {list(SENSOR_KINDS)}")
+
+    @property
+    def runway_map(self) -> dict[str, Runway]:
+        return {r.name: r for r in self.runways}
+
+
+def _yaml(text: str, name: str) -> Any:
+    if not text.strip():
+        return None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{name}: invalid YAML: {str(exc).splitlines()[0]}") from None
+
+
+def _dataclass(cls, mapping: Any, name: str, **fixed):
+    """cls(**mapping) with unknown keys and bad values reported as '<name>.<key>: ...'."""
+    if mapping is None:
+        return cls(**fixed)
+    if not isinstance(mapping, dict):
+        raise ValueError(f"{name}: must be a mapping, got {type(mapping).__name__}")
+    known = {f.name for f in dataclasses.fields(cls)}
+    for key in mapping:
+        if key not in known:
+            raise ValueError(f"{name}.{key}: unknown key; known {sorted(known)}")
+    try:
+        return cls(**{**mapping, **fixed})
+    except TypeError as exc:
+        raise ValueError(f"{name}: {exc}") from None
+
+
+def _mavlink_in(url: str, name: str) -> MavlinkInConfig:
+    """'udpin:HOST:PORT' (or pymavlink's alias 'udp:HOST:PORT') -> a listener bound to HOST:PORT."""
+    scheme, _, rest = url.partition(":")
+    host, _, port = rest.rpartition(":")
+    if scheme not in ("udpin", "udp") or not host or not port.isdigit():
+        raise ValueError(f"{name}: only 'udpin:HOST:PORT' is supported, got {url!r}")
+    return MavlinkInConfig(host=host, port=int(port))
+
+
+def _mavlink_out(text: str, name: str) -> tuple[MavlinkOutConfig | None, tuple[int, ...]]:
+    """YAML {url: 'udpout:HOST:PORT', agents: [ids], ...MavlinkOutConfig fields} or '' (off)."""
+    data = _yaml(text, name)
+    if data is None:
+        return None, ()
+    if not isinstance(data, dict) or "url" not in data:
+        raise ValueError(f"{name}: must be a mapping with 'url' (udpout:HOST:PORT) and 'agents'")
+    data = dict(data)
+    url, agents = str(data.pop("url")), data.pop("agents", [])
+    scheme, _, rest = url.partition(":")
+    host, _, port = rest.rpartition(":")
+    if scheme != "udpout" or not host or not port.isdigit():
+        raise ValueError(f"{name}.url: must be 'udpout:HOST:PORT', got {url!r}")
+    if not isinstance(agents, list) or not all(isinstance(a, int) and 0 <= a < 4096 for a in agents):
+        raise ValueError(f"{name}.agents: must be a list of agent ids in [0, 4096), got {agents!r}")
+    return _dataclass(MavlinkOutConfig, data, name, host=host, port=int(port)), tuple(agents)
+
+
+def config_from_parameters(p: dict[str, Any]) -> TrafficConfig:
+    """Build the validated TrafficConfig from the node's parameter values (names as declared by the node)."""
+    from uas_sim.scenario import flight_spec  # the scenario schema's YAML -> FlightSpec mapping (one place)
+
+    origin = list(p["origin"])
+    if len(origin) != 3:
+        raise ValueError(f"origin: must be [lat_deg, lon_deg, alt_m], got {origin}")
+    ltp = LocalTangentPlane(*map(float, origin))
+    seed = int(p["seed"])
+    traffic = _yaml(p["flights_yaml"], "flights_yaml") or {}
+    if not isinstance(traffic, dict):
+        raise ValueError("flights_yaml: must be a mapping {runways: [...], flights: [...]}")
+    runways = []
+    for i, r in enumerate(traffic.get("runways") or []):
+        try:
+            runways.append(
+                Runway(
+                    str(r["name"]), tuple(float(v) for v in r["threshold"]), float(r["course_deg"]), float(r["length"])
+                )
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"flights_yaml.runways[{i}]: {exc}") from None
+    flights = []
+    for i, f in enumerate(traffic.get("flights") or []):
+        try:
+            flights.append(flight_spec(f))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"flights_yaml.flights[{i}]: {exc}") from None
+    replay = []
+    for i, r in enumerate(_yaml(p["replay_yaml"], "replay_yaml") or []):
+        if not isinstance(r, dict) or "file" not in r:
+            raise ValueError(f"replay_yaml[{i}]: must be a mapping with 'file'")
+        r = {("path" if k == "file" else k): v for k, v in r.items()}
+        replay.append(_dataclass(ReplayConfig, r, f"replay_yaml[{i}]"))
+    mavlink_in = tuple(_mavlink_in(u, f"mavlink_urls[{i}]") for i, u in enumerate(p["mavlink_urls"]) if u)
+    adsb_map = dict(_yaml(p["adsb_yaml"], "adsb_yaml") or {})
+    quality = _dataclass(AdsbQuality, adsb_map.pop("quality", None), "adsb_yaml.quality")
+    radar_map = dict(_yaml(p["radar_yaml"], "radar_yaml") or {})
+    if "site" in radar_map:
+        radar_map["site"] = tuple(radar_map["site"])
+    mavlink_out, agents = _mavlink_out(p["mavlink_out_yaml"], "mavlink_out_yaml")
+    return TrafficConfig(
+        origin=ltp,
+        runways=tuple(runways),
+        flights=tuple(flights),
+        sensors=tuple(s for s in p["sensors"] if s),
+        adsb=_dataclass(AdsbConfig, {"seed": 1000 * seed + 1, **adsb_map}, "adsb_yaml", quality=quality),
+        radar=_dataclass(RadarConfig, {"seed": 1000 * seed + 2, **radar_map}, "radar_yaml"),
+        tracker=_dataclass(TrackerConfig, _yaml(p["tracker_yaml"], "tracker_yaml"), "tracker_yaml"),
+        replay=tuple(replay),
+        mavlink_in=mavlink_in,
+        mavlink_out=mavlink_out,
+        broadcast_agents=agents,
+        publish_rate=float(p["publish_rate"]),
+    )
+
+
+DEFAULT_PARAMETERS: dict[str, Any] = {
+    "origin": [47.4647, 8.5492, 432.0],
+    "flights_yaml": "",
+    "replay_yaml": "",
+    "mavlink_urls": [""],
+    "publish_rate": 2.0,
+    "seed": 0,
+    "sensors": list(SENSOR_KINDS),
+    "adsb_yaml": "",
+    "radar_yaml": "",
+    "tracker_yaml": "",
+    "mavlink_out_yaml": "",
+}
