@@ -19,7 +19,7 @@ evaluation raises math_namespace.EulerSingularityError there instead of returnin
 to VehicleParams.max_tilt < 90 deg, so a tracked vehicle never gets near it.
 
 Entry points
-    dynamics(x, u, params, wind_accel=0, ns=NUMPY)  x' ; any namespace (numpy (12,) or (N, 12), sympy symbols);
+    dynamics(x, u, params, wind_accel=None, ns=NUMPY)  x' ; any namespace (numpy (12,) or (N, 12), sympy symbols);
                                                      for scipy: solve_ivp(lambda t, x: dynamics(x, u, params), ...)
     rk4_step(x, u, params, dt, wind_accel=None)      one fixed RK4 step, lean float path (single vehicle)
     rk4_step_batch(X, U, params, dt, wind_accel=None) the same, vectorised over vehicles (N, 12)
@@ -101,11 +101,13 @@ def components(a: Any) -> list:
     return list(a)
 
 
-def dynamics(x: Any, u: Any, params: VehicleParams, wind_accel: Any = _ZERO3, ns: MathNamespace = NUMPY) -> Any:
-    """x' = f(x, u, w) (module docstring) as ns.array: numpy (12,) / (N, 12), or a sympy column Matrix."""
-    return ns.array(
-        list(state_derivative(components(x), components(u), components(wind_accel), model_constants(params), ns))
-    )
+def dynamics(x: Any, u: Any, params: VehicleParams, wind_accel: Any = None, ns: MathNamespace = NUMPY) -> Any:
+    """x' = f(x, u, w) (module docstring) as ns.array: numpy (12,) / (N, 12), or a sympy column Matrix.
+
+    wind_accel None (or 0) = no wind.
+    """
+    wc = _ZERO3 if wind_accel is None or (isinstance(wind_accel, (int, float)) and wind_accel == 0) else wind_accel
+    return ns.array(list(state_derivative(components(x), components(u), components(wc), model_constants(params), ns)))
 
 
 def _as_floats(a: Any, n: int, name: str) -> list[float]:

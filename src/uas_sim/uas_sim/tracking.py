@@ -240,6 +240,6 @@ class FlatnessTracker:
         tilt = self._tilt_tan if limit_tilt else None
         return ns.array(list(_law(components(x), components(r), self._constants, ns, tilt)))
 
-    def closed_loop(self, x: Any, r: Any, wind_accel: Any = (0.0, 0.0, 0.0), ns: MathNamespace = NUMPY) -> Any:
+    def closed_loop(self, x: Any, r: Any, wind_accel: Any = None, ns: MathNamespace = NUMPY) -> Any:
         """x' of the smooth closed loop f(x, control_law(x, r), w), for uas_reach's linearisation."""
         return dynamics(x, self.control_law(x, r, ns), self.params, wind_accel, ns)

@@ -127,6 +127,7 @@ def test_wind_adds_acceleration():
     u = random_input()
     w = np.array([0.5, -0.25, 1.0])
     np.testing.assert_allclose(dynamics(x, u, PARAMS, w)[3:6] - dynamics(x, u, PARAMS)[3:6], w, atol=1e-14)
+    np.testing.assert_array_equal(dynamics(x, u, PARAMS, 0), dynamics(x, u, PARAMS, [0.0, 0.0, 0.0]))
 
 
 def test_euler_singularity_is_a_clear_error_not_nan():
