@@ -172,9 +172,11 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
          needs_cover: set[int], deadlines: dict[int, float], tasks_per_agent: int, speed: float) -> set[int]:
     """Re-plan the look-ahead (every task after the current one) and top every queue up to `tasks_per_agent`.
 
-    Sequential greedy on arrival: each step gives the (agent, corridor) pair with the smallest distance-to-go
-    (agent's queued path + distance from its queue end to the corridor's nearest end) one task, so the agent that
-    will be nearest a corridor when it is free gets it.  Classes as in the module docstring: cover, then help
+    Sequential greedy on urgency: each step gives the (agent, corridor) pair with the smallest
+    deadline + arrival time one task, arrival = (agent's queued path + distance from its queue end to the corridor's
+    nearest end) / speed.  With equal deadlines (first coverage) this is nearest-end-first (Table 1 rule 1) and the
+    agent that will be nearest a corridor when it is free gets it; among decayed corridors the most overdue win, so
+    none starves.  Classes as in the module docstring: cover, then help
     (agents still without a task), then refresh by earliest deadline + travel time.  Returns agents changed.
     """
     before = {a: [(t.corridor_id, t.entry, t.exit) for t in p.tasks] for a, p in plans.items()}
@@ -197,6 +199,8 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
     if ids and agents:
         s = np.array([corridors[c].start for c in ids])
         e = np.array([corridors[c].end for c in ids])
+        due = np.array([deadlines.get(c, -math.inf) for c in ids])
+        due = np.where(np.isfinite(due), due, due[np.isfinite(due)].min(initial=0.0))
         free = np.ones(len(ids), dtype=bool)
         while free.any():
             open_ = [a for a in agents if len(plans[a].tasks) < tasks_per_agent]
@@ -204,7 +208,8 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
                 break
             p = np.array([start[a] for a in open_])
             d = np.minimum(np.linalg.norm(p[:, None] - s[None], axis=2), np.linalg.norm(p[:, None] - e[None], axis=2))
-            cost = np.where(free[None], d + np.array([togo[a] for a in open_])[:, None], np.inf)
+            eta = (d + np.array([togo[a] for a in open_])[:, None]) / speed
+            cost = np.where(free[None], due[None] + eta, np.inf)
             i, j = np.unravel_index(np.argmin(cost), cost.shape)
             take(open_[i], corridors[ids[j]], TaskKind.COVER)
             free[j] = False

@@ -250,8 +250,9 @@ class Planner:
                 self._passed[a] = passed[-1]
         asg.prune(self.plans, needs, self.corridors)
         asg.switch_approaching(self.plans, pos, self.corridors, cfg.switch_separation)
-        asg.fill(self.plans, pos, self.corridors, needs, {c: t + self.mission.refresh_time for c, t in times.items()},
-                 cfg.tasks_per_agent, cfg.speed)
+        # never covered counts as due at the grid's start (as idleness does)
+        due = {c: max(t + self.mission.refresh_time, self.grid.t0) for c, t in times.items()}
+        asg.fill(self.plans, pos, self.corridors, needs, due, cfg.tasks_per_agent, cfg.speed)
         out = {}
         for a in sorted(active):
             wps = asg.waypoints(self.plans[a], self.mission.altitude, cfg.speed)
