@@ -32,6 +32,13 @@ setup(
             "uas-launch = uas_sim.launcher:main",
             "uas-clock = uas_sim.clock_node:main",
             "clock_node = uas_sim.clock_node:main",
+            "uas-traffic = uas_sim.traffic.traffic_node:main",
+            "traffic_node = uas_sim.traffic.traffic_node:main",
+            "uas-record = uas_sim.recorder_node:main",
+            "recorder_node = uas_sim.recorder_node:main",
+            "uas-replay = uas_sim.replay_node:main",
+            "replay_node = uas_sim.replay_node:main",
+            "uas-report = uas_sim.report_figures:main",
         ],
     },
 )
