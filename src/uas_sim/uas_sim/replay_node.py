@@ -1,0 +1,103 @@
+"""Replay node (`uas-replay <file.mcap> [--rate R] [--loop] [--topics ...]`, `replay_node`).
+
+Republishes a recording with the original types and relative timing (recording.Playback) on a wall-clock timer —
+also /clock when it was recorded, so sim-time nodes follow the replayed time (leave it out with --topics when
+something else owns /clock). Messages are published as the recorded CDR bytes. Each publisher offers the recorded
+QoS (reliability, durability, depth, deadline, liveliness lease), so subscribers that require a deadline or
+transient_local (e.g. the periodic and latched profiles of uas_sim.qos) match the replay as they matched the run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+
+from .node_main import run_node
+from .recorder_node import message_type
+from .recording import OfferedQos, Playback, ReplayConfig, channels, read_messages, topic_list
+
+TICK_S = 0.002   # timer period [s, wall clock]: the timing resolution of the replay
+
+
+def publisher_qos(offers: Sequence[OfferedQos]) -> QoSProfile:
+    """Offer what the recorded publishers offered (the strongest when there were several)."""
+    reliable = not offers or any(o.reliability == "reliable" for o in offers)
+    latched = any(o.durability == "transient_local" for o in offers)
+    qos = QoSProfile(depth=max([10, *(o.depth for o in offers)]),
+                     reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    deadlines = [o.deadline_ns for o in offers if o.deadline_ns > 0]
+    leases = [o.liveliness_lease_ns for o in offers if o.liveliness_lease_ns > 0]
+    if deadlines:
+        qos.deadline = Duration(nanoseconds=min(deadlines))
+    if leases:
+        qos.liveliness = LivelinessPolicy.AUTOMATIC
+        qos.liveliness_lease_duration = Duration(nanoseconds=min(leases))
+    return qos
+
+
+class ReplayNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("replay", **kwargs)
+        self.config = ReplayConfig(
+            input=self.declare_parameter("input", "").value,
+            rate=self.declare_parameter("rate", 1.0).value,
+            loop=self.declare_parameter("loop", False).value,
+            topics=topic_list(self.declare_parameter("topics", "").value),
+            exit_when_done=self.declare_parameter("exit_when_done", True).value,
+        )
+        wanted = list(self.config.topics) or None
+        self.playback = Playback(list(read_messages(self.config.input, wanted)), self.config.rate, self.config.loop)
+        self._pubs = {}
+        self.skipped: dict[str, str] = {}
+        for topic, info in channels(self.config.input).items():
+            if wanted is not None and topic not in wanted:
+                continue
+            try:
+                cls = message_type(info.type_name)
+                self._pubs[topic] = self.create_publisher(cls, topic, publisher_qos(info.offers))
+            except (ModuleNotFoundError, AttributeError, ValueError) as exc:
+                self.skipped[topic] = str(exc)
+                self.get_logger().warning(f"not replaying {topic} [{info.type_name}]: {exc}")
+        self.published = 0
+        self._start = time.monotonic()
+        self.get_logger().info(f"replaying {len(self.playback.messages)} messages on {len(self._pubs)} topics "
+                               f"from {self.config.input} at {self.config.rate}x")
+        self.create_timer(TICK_S, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _tick(self) -> None:
+        for rec in self.playback.due(time.monotonic() - self._start):
+            pub = self._pubs.get(rec.topic)
+            if pub is not None:
+                pub.publish(rec.data)
+                self.published += 1
+        if self.playback.finished and self.config.exit_when_done:
+            self.get_logger().info(f"replay done: {self.published} messages")
+            self.context.try_shutdown()
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv if argv is None else argv
+    parser = argparse.ArgumentParser(prog="uas-replay", description="Republish an MCAP recording.")
+    parser.add_argument("file", nargs="?", help="MCAP recording (default: parameter 'input')")
+    parser.add_argument("--rate", type=float, help="speed factor (default 1)")
+    parser.add_argument("--loop", action="store_true", default=None, help="restart at the end")
+    parser.add_argument("--topics", nargs="+", help="replay only these topics")
+    args = parser.parse_args(remove_ros_args(argv)[1:])
+    given = {"input": args.file, "rate": args.rate, "loop": args.loop,
+             "topics": " ".join(args.topics) if args.topics else None}
+    overrides = [Parameter(k, value=v) for k, v in given.items() if v is not None]
+    return run_node(lambda: ReplayNode(parameter_overrides=overrides), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
