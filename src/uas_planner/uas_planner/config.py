@@ -42,21 +42,41 @@ def _ring(name: str, pts: Any) -> Ring:
     return ring
 
 
+OBSTACLE_KINDS = ("other", "tower", "hangar")
+
+
+@dataclass(frozen=True)
+class ObstacleLabel:
+    """What an obstacle is, for maps and viewers: name, kind (one of OBSTACLE_KINDS), prism height [m]."""
+
+    name: str
+    kind: str = "other"
+    height: float = 0.0        # 0 = not given
+
+
 @dataclass(frozen=True)
 class CoverageArea:
     """Target coverage area in the local ENU frame [m]: an outer boundary ring and obstacle rings (holes).
 
-    Static obstacles (control towers, hangars) are holes; each must lie inside the boundary.  Overlapping obstacles
-    are allowed (their union is removed).
+    Static obstacles (control towers, hangars) are holes whatever their height; each must lie inside the boundary.
+    Overlapping obstacles are allowed (their union is removed).  `labels` names them (defaults filled in).
     """
 
     boundary: Ring
     obstacles: tuple[Ring, ...] = ()
+    labels: tuple[ObstacleLabel, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "boundary", _ring("area.boundary", self.boundary))
         obs = tuple(_ring(f"area.obstacles[{i}]", o) for i, o in enumerate(self.obstacles))
         object.__setattr__(self, "obstacles", obs)
+        labels = tuple(self.labels) + tuple(ObstacleLabel(f"obstacle_{i}") for i in range(len(self.labels), len(obs)))
+        if len(labels) != len(obs):
+            raise ValueError(f"area.labels: {len(labels)} labels for {len(obs)} obstacles")
+        for i, lab in enumerate(labels):
+            if lab.kind not in OBSTACLE_KINDS or not math.isfinite(lab.height) or lab.height < 0:
+                raise ValueError(f"area.obstacles[{i}]: kind must be one of {OBSTACLE_KINDS} and height >= 0")
+        object.__setattr__(self, "labels", labels)
         outer = Polygon(self.boundary)
         for i, o in enumerate(obs):
             if not outer.contains(Polygon(o)):
@@ -76,19 +96,6 @@ class CoverageArea:
         rect = Polygon(self.boundary).minimum_rotated_rectangle
         xs, ys = rect.exterior.coords.xy
         return max(math.dist((xs[i], ys[i]), (xs[i + 1], ys[i + 1])) for i in range(len(xs) - 1))
-
-    def to_dict(self) -> dict:
-        return {"boundary": [list(p) for p in self.boundary],
-                "obstacles": [[list(p) for p in o] for o in self.obstacles]}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> CoverageArea:
-        if not isinstance(d, dict) or "boundary" not in d:
-            raise ValueError("area: must be a mapping with 'boundary' (and optional 'obstacles')")
-        unknown = set(d) - {"boundary", "obstacles"}
-        if unknown:
-            raise ValueError(f"area: unknown keys {sorted(unknown)}")
-        return cls(boundary=d["boundary"], obstacles=tuple(d.get("obstacles") or ()))
 
 
 def validate_sensor_range(area: CoverageArea, sensor_range: float, name: str = "planner.sensor_range") -> None:
@@ -124,14 +131,44 @@ class Mission:
             raise ValueError(f"mission.altitude: must be > 0, got {self.altitude}")
 
     def to_dict(self) -> dict:
-        return {"area": self.area.to_dict(), "sensor_range": self.sensor_range,
-                "orientation_deg": self.orientation_deg, "refresh_time": self.refresh_time,
-                "altitude": self.altitude}
+        """The `area_yaml` schema of the launcher (uas_sim/scenario.py `area:`)."""
+        a = self.area
+        return {"polygon": [list(p) for p in a.boundary],
+                "obstacles": [{"name": lab.name, "kind": lab.kind, "footprint": [list(p) for p in o],
+                               "height": lab.height} for o, lab in zip(a.obstacles, a.labels, strict=True)],
+                "sensor_range": self.sensor_range, "orientation_deg": self.orientation_deg,
+                "decay_time": self.refresh_time, "patrol_altitude": self.altitude}
 
     @classmethod
-    def from_dict(cls, d: dict) -> Mission:
-        return cls(CoverageArea.from_dict(d["area"]), float(d["sensor_range"]), float(d["orientation_deg"]),
-                   float(d["refresh_time"]), float(d["altitude"]))
+    def from_dict(cls, d: Any, defaults: PlannerConfig | None = None) -> Mission:
+        """Mission from the `area_yaml` schema; missing scalars come from `defaults` (PlannerConfig())."""
+        if not isinstance(d, dict) or "polygon" not in d:
+            raise ValueError("area: must be a mapping with 'polygon' (and optional 'obstacles', 'sensor_range', "
+                             "'orientation_deg', 'decay_time', 'patrol_altitude')")
+        known = {"polygon", "obstacles", "sensor_range", "orientation_deg", "decay_time", "patrol_altitude"}
+        if set(d) - known:
+            raise ValueError(f"area: unknown keys {sorted(set(d) - known)}")
+        rings, labels = [], []
+        for i, o in enumerate(d.get("obstacles") or ()):
+            if not isinstance(o, dict) or "footprint" not in o or set(o) - {"name", "kind", "footprint", "height"}:
+                raise ValueError(f"area.obstacles[{i}]: must be {{name, kind, footprint: [[x, y], ...], height}}")
+            rings.append(o["footprint"])
+            try:
+                labels.append(ObstacleLabel(str(o.get("name", f"obstacle_{i}")), str(o.get("kind", "other")),
+                                            float(o.get("height", 0.0))))
+            except (TypeError, ValueError):
+                raise ValueError(f"area.obstacles[{i}].height: must be a number") from None
+        cfg = defaults or PlannerConfig()
+
+        def num(key: str, default: float) -> float:
+            try:
+                return float(d.get(key, default))
+            except (TypeError, ValueError):
+                raise ValueError(f"area.{key}: must be a number, got {d.get(key)!r}") from None
+
+        area = CoverageArea(d["polygon"], tuple(rings), tuple(labels))
+        return cls(area, num("sensor_range", cfg.sensor_range), num("orientation_deg", cfg.orientation_deg),
+                   num("decay_time", cfg.refresh_time), num("patrol_altitude", cfg.altitude))
 
 
 @dataclass(frozen=True)
@@ -206,9 +243,13 @@ class PlannerConfig:
         return Mission(area, self.sensor_range, self.orientation_deg, self.refresh_time, self.altitude)
 
 
-def load_area(text: str | None = None) -> CoverageArea:
-    """Coverage area from YAML text ({boundary: [[x, y], ...], obstacles: [[[x, y], ...], ...]}); None = the
-    packaged default (config/area.yaml, an airport-like area with four obstacles)."""
-    if text is None:
+def load_mission(text: str | None = None, defaults: PlannerConfig | None = None) -> Mission:
+    """Mission from `area_yaml` text (see Mission.from_dict); None or '' = the packaged default
+    (config/area.yaml, an airport-like apron with four obstacles)."""
+    if not text:
         text = resources.files("uas_planner").joinpath("config/area.yaml").read_text()
-    return CoverageArea.from_dict(yaml.safe_load(text))
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ValueError(f"area_yaml: not valid YAML: {e}") from None
+    return Mission.from_dict(doc, defaults)

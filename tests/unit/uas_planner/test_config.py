@@ -3,8 +3,9 @@
 import math
 
 import pytest
+import yaml
 
-from uas_planner.config import CoverageArea, Mission, PlannerConfig, load_area
+from uas_planner.config import CoverageArea, Mission, ObstacleLabel, PlannerConfig, load_mission
 
 SQUARE = ((0, 0), (100, 0), (100, 100), (0, 100))
 
@@ -50,15 +51,37 @@ def test_unknown_keys_refused():
     with pytest.raises(ValueError, match="unknown keys"):
         PlannerConfig.from_dict({"sensor_rnage": 10.0})
     with pytest.raises(ValueError, match="unknown keys"):
-        CoverageArea.from_dict({"boundary": SQUARE, "holes": []})
+        Mission.from_dict({"polygon": SQUARE, "holes": []})
+    with pytest.raises(ValueError, match=r"area.obstacles\[0\]"):
+        Mission.from_dict({"polygon": SQUARE, "obstacles": [{"polygon": SQUARE}]})
+    with pytest.raises(ValueError, match="area_yaml"):
+        load_mission("polygon: [[0, 0], [1")
 
 
 def test_defaults_and_roundtrip():
     cfg = PlannerConfig()
     assert cfg.cell == cfg.sensor_range / 4
-    area = load_area()
-    assert len(area.obstacles) == 4
-    m = cfg.mission(area)
+    m = load_mission()
+    assert len(m.area.obstacles) == 4 and m.area.labels[0] == ObstacleLabel("tower", "tower", 40.0)
     assert Mission.from_dict(m.to_dict()) == m
-    closed = CoverageArea((*SQUARE, SQUARE[0]))          # a closed ring is accepted and stored open
-    assert closed.boundary == tuple((float(x), float(y)) for x, y in SQUARE)
+    assert load_mission(yaml.safe_dump(m.to_dict())) == m
+
+
+AIRPORT_AREA = """
+polygon: [[-400, -700], [400, -700], [400, -300], [-400, -300]]
+obstacles:
+  - {name: tower, kind: tower, footprint: [[142, -408], [158, -408], [158, -392], [142, -392]], height: 40.0}
+  - {name: hangar_west, kind: hangar, footprint: [[-290, -400], [-210, -400], [-210, -360], [-290, -360]], height: 18.0}
+sensor_range: 50.0
+orientation_deg: 0.0
+decay_time: 240.0
+patrol_altitude: 30.0
+"""
+
+
+def test_launcher_area_yaml_is_accepted():
+    """The launcher passes a scenario's `area:` (uas_sim scenario schema, as in scenarios/airport.yaml) verbatim."""
+    m = load_mission(AIRPORT_AREA)
+    assert (m.sensor_range, m.orientation_deg, m.refresh_time, m.altitude) == (50.0, 0.0, 240.0, 30.0)
+    assert [lab.kind for lab in m.area.labels] == ["tower", "hangar"]
+    assert m.area.free().area == pytest.approx(800 * 400 - 16 * 16 - 80 * 40)
