@@ -48,10 +48,11 @@ fi
 
 s=$(cd "$root/src" && stamp_of uas_*/setup.py uas_*/setup.cfg uas_*/package.xml)
 if step_needed pkgs "$s"; then
-  log "installing uas_sim uas_controller uas_planner uas_reach (editable)"
+  log "installing uas_sim uas_controller uas_planner uas_reach uas_bringup (editable)"
   quiet_pip install --no-deps --no-build-isolation \
-    -e "$root/src/uas_sim" -e "$root/src/uas_controller" -e "$root/src/uas_planner" -e "$root/src/uas_reach"
-  "$venv/bin/python" -c 'import uas_sim, uas_controller, uas_planner, uas_reach, uas_msgs.msg' \
+    -e "$root/src/uas_sim" -e "$root/src/uas_controller" -e "$root/src/uas_planner" -e "$root/src/uas_reach" \
+    -e "$root/src/uas_bringup"
+  "$venv/bin/python" -c 'import uas_sim, uas_controller, uas_planner, uas_reach, uas_bringup, uas_msgs.msg' \
     || { echo "[setup] package install failed" >&2; exit 1; }
   step_done pkgs "$s"
 fi

@@ -71,20 +71,20 @@ def test_console_script_exits_cleanly_on_sigint(ros, processes):
 
 @pytest.mark.slow
 def test_colcon_build_and_lib_executable(ros, processes, tmp_path):
-    """`colcon build` builds all five packages; the executable in install/<pkg>/lib/<pkg>/ runs (ros2 run path)."""
+    """`colcon build` builds all six packages; the executable in install/<pkg>/lib/<pkg>/ runs (ros2 run path)."""
     colcon = BIN / "colcon"
     ws = tmp_path / "ws"
     shutil.copytree(REPO / "src", ws / "src", ignore=shutil.ignore_patterns("*.egg-info", "__pycache__"))
     listed = subprocess.run([str(colcon), "list"], cwd=ws, capture_output=True, text=True, check=True).stdout
     for pkg, kind in (("uas_msgs", "ros.ament_cmake"), ("uas_sim", "ros.ament_python"),
                       ("uas_controller", "ros.ament_python"), ("uas_planner", "ros.ament_python"),
-                      ("uas_reach", "ros.ament_python")):
+                      ("uas_reach", "ros.ament_python"), ("uas_bringup", "ros.ament_python")):
         assert any(line.split()[0] == pkg and line.split()[-1] == f"({kind})" for line in listed.splitlines()), listed
     build = subprocess.run([str(colcon), "build", "--merge-install", "--cmake-args", "-DBUILD_TESTING=OFF",
                             f"-DPython3_EXECUTABLE={sys.executable}"],
                            cwd=ws, capture_output=True, text=True, timeout=600)
     assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
-    for pkg in ("uas_sim", "uas_controller", "uas_planner", "uas_reach", "uas_msgs"):
+    for pkg in ("uas_sim", "uas_controller", "uas_planner", "uas_reach", "uas_bringup", "uas_msgs"):
         assert (ws / "install" / "share" / "ament_index" / "resource_index" / "packages" / pkg).exists()
     exe = ws / "install" / "lib" / "uas_sim" / "topic_tool"
     assert exe.exists()

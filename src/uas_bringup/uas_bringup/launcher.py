@@ -24,9 +24,9 @@ from pathlib import Path
 
 import yaml
 
-from uas_sim.launch_plan import EXECUTABLES, ProcessSpec, params_document, plan_processes
+from uas_bringup.launch_plan import EXECUTABLES, ProcessSpec, params_document, plan_processes
 from uas_sim.ros_env import ros_environment
-from uas_sim.scenario import Scenario, load_scenario
+from uas_bringup.scenario import Scenario, load_scenario
 
 STARTUP_TIMEOUT_S = 90.0
 STOP_TIMEOUT_S = 10.0
@@ -132,7 +132,7 @@ def run(scenario: Scenario, out: Path | None = None, domain_id: int | None = Non
         discovery: str = "LOCALHOST", record: bool = True, report: bool = True,
         duration: float | None = None, quiet: bool = False) -> RunResult:
     """Execute a scenario; returns the run folder and the exit code (see module docstring)."""
-    from uas_sim.monitor import RunMonitor  # rclpy only here, so `--help` and validation stay light
+    from uas_bringup.monitor import RunMonitor  # rclpy only here, so `--help` and validation stay light
 
     specs = plan_processes(scenario, record=record)
     run_dir, params_file = prepare_run_dir(scenario, out, specs)

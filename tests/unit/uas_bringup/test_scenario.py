@@ -7,7 +7,7 @@ import copy
 import pytest
 import yaml
 
-from uas_sim.scenario import load_scenario, packaged_scenarios, parse_scenario
+from uas_bringup.scenario import load_scenario, packaged_scenarios, parse_scenario
 
 
 @pytest.fixture(scope="module")

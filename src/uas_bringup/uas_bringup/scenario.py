@@ -403,7 +403,7 @@ def parse_scenario(data: Any, source: str = "<memory>") -> Scenario:
 
 def packaged_scenarios() -> dict[str, Path]:
     """Scenarios shipped with the package, by name (file stem)."""
-    folder = files("uas_sim") / "scenarios"
+    folder = files("uas_bringup") / "scenarios"
     return {Path(str(p)).stem: Path(str(p)) for p in folder.iterdir() if str(p).endswith(".yaml")}
 
 

@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from uas_sim.scenario import Scenario
+from uas_bringup.scenario import Scenario
 
 # kind -> console script of the node (installed into the venv's bin/ and, as <kind>_node, into lib/<package>/).
 EXECUTABLES = {

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import yaml
 
-from uas_sim.launch_plan import EXECUTABLES, params_document, plan_processes
-from uas_sim.scenario import load_scenario
+from uas_bringup.launch_plan import EXECUTABLES, params_document, plan_processes
+from uas_bringup.scenario import load_scenario
 
 
 def test_processes_recorder_first_clock_last_one_agent_each():
