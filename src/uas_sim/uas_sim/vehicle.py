@@ -136,7 +136,10 @@ class SimVehicle(Vehicle):
     optional motor lag; wind sampled; x <- rk4_step(x, u, w, h). The controller therefore runs at the physics rate on
     the noisy estimate, as an autopilot's inner loop would. state() reports that estimate; true_state() the truth.
     step(dt) advances by whole physics steps; fractions of a step carry over to the next call (no drift).
-    There is no ground contact: the model flies wherever the reference sends it.
+    Ground contact (optional, `ground` = height of a flat ground plane [m]): a vehicle that reaches the ground while
+    descending stops there — position clamped, velocity, roll/pitch and body rates zeroed — which is what a landed
+    quadrotor on its skids does; it lifts off again as soon as thrust exceeds its weight. Without `ground` the
+    model flies wherever the reference sends it (the model the reach layer analyses).
     """
 
     def __init__(
@@ -147,7 +150,11 @@ class SimVehicle(Vehicle):
         x0: Sequence[float] | None = None,
         physics_rate: float = 200.0,
         t0: float = 0.0,
+        ground: float | None = None,
     ) -> None:
+        if ground is not None and not (isinstance(ground, (int, float)) and math.isfinite(ground)):
+            raise ValueError(f"sim.ground: must be a finite height [m] or None, got {ground!r}")
+        self._ground = None if ground is None else float(ground)
         if isinstance(physics_rate, bool) or not (isinstance(physics_rate, (int, float)) and physics_rate > 0):
             raise ValueError(f"sim.physics_rate: must be a number > 0 [Hz], got {physics_rate!r}")
         x = np.zeros(STATE_SIZE) if x0 is None else np.array(x0, dtype=float)
@@ -180,13 +187,14 @@ class SimVehicle(Vehicle):
         x0: Sequence[float] | None = None,
         physics_rate: float = 200.0,
         t0: float = 0.0,
+        ground: float | None = None,
     ) -> SimVehicle:
         """Build from names/paths/mappings (what a node's parameters give): vehicle YAML, gains YAML, disturbance
         mapping ({"wind": ..., "noise": ...}, see disturbances.py) with its seed."""
         params = vehicle if isinstance(vehicle, VehicleParams) else load_vehicle(vehicle)
         gains = gains if isinstance(gains, TrackingGains) else load_gains(gains)
         dist = disturbances if isinstance(disturbances, Disturbances) else Disturbances.from_config(disturbances, seed)
-        return cls(params, gains, dist, x0, physics_rate, t0)
+        return cls(params, gains, dist, x0, physics_rate, t0, ground)
 
     @property
     def physics_dt(self) -> float:
@@ -223,6 +231,8 @@ class SimVehicle(Vehicle):
             except ValueError as exc:  # Euler singularity or non-finite state: a fault, never a crash
                 self._fault = f"simulation: {exc}"
                 break
+            if self._ground is not None and x[2] <= self._ground and x[5] <= 0.0:
+                x = _landed(x, self._ground)
             self._x, self._u = x, u
             self._estimate = self._observe(x)
             self._steps += 1
@@ -234,6 +244,15 @@ class SimVehicle(Vehicle):
 
     def shutdown(self) -> None:
         """Nothing to release for the simulator."""
+
+
+def _landed(x: np.ndarray, ground: float) -> np.ndarray:
+    """State resting on the ground: same x, y and yaw; height = ground; no velocity, tilt or rotation."""
+    out = np.zeros_like(x)
+    out[0:2] = x[0:2]
+    out[2] = ground
+    out[8] = x[8]
+    return out
 
 
 def _mavlink_backend(**cfg: Any) -> Vehicle:

@@ -127,3 +127,21 @@ def test_registry_and_factory():
         make_vehicle("px4")
     with pytest.raises(ValueError, match=r"^vehicle\.sim: .*colour"):
         make_vehicle("sim", colour="red")
+
+
+def test_ground_contact_holds_a_vehicle_without_thrust_and_lets_it_take_off():
+    v = SimVehicle.from_config(seed=1, x0=[0.0] * 12, ground=0.0, disturbances={})
+    v.send_reference(Reference(pos=np.array([0.0, 0.0, -5.0])))  # asks to go below the ground
+    v.step(2.0)
+    truth = v.true_state()
+    assert truth.pos[2] == 0.0 and np.all(truth.vel == 0.0)
+    v.send_reference(Reference(pos=np.array([0.0, 0.0, 3.0])))
+    v.step(4.0)
+    assert abs(v.true_state().pos[2] - 3.0) < 0.1
+
+
+def test_without_ground_the_model_falls_through():
+    v = SimVehicle.from_config(seed=1, x0=[0.0] * 12, disturbances={})
+    v.send_reference(Reference(pos=np.array([0.0, 0.0, -5.0])))
+    v.step(2.0)
+    assert v.true_state().pos[2] < -1.0
