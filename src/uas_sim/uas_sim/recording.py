@@ -210,6 +210,8 @@ class ReplayConfig:
     loop: bool = False
     topics: tuple[str, ...] = ()    # replay only these; empty = all
     exit_when_done: bool = True     # shut the process down after the last message (no loop)
+    delay: float = 1.0              # wait before the first message [s, wall]: lets subscribers discover us
+
 
     def __post_init__(self) -> None:
         if not self.input:
@@ -218,6 +220,8 @@ class ReplayConfig:
             raise ValueError(f"replay.input: no such file {self.input!r}")
         if not (self.rate > 0.0) or self.rate == float("inf"):
             raise ValueError(f"replay.rate: must be > 0 and finite, got {self.rate}")
+        if not (self.delay >= 0.0):
+            raise ValueError(f"replay.delay: must be >= 0, got {self.delay}")
 
 
 # ---------------------------------------------------------------------------------------------------- writing

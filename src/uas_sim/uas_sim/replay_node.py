@@ -54,6 +54,7 @@ class ReplayNode(Node):
             loop=self.declare_parameter("loop", False).value,
             topics=topic_list(self.declare_parameter("topics", "").value),
             exit_when_done=self.declare_parameter("exit_when_done", True).value,
+            delay=self.declare_parameter("delay", 1.0).value,
         )
         wanted = list(self.config.topics) or None
         self.playback = Playback(list(read_messages(self.config.input, wanted)), self.config.rate, self.config.loop)
@@ -69,13 +70,16 @@ class ReplayNode(Node):
                 self.skipped[topic] = str(exc)
                 self.get_logger().warning(f"not replaying {topic} [{info.type_name}]: {exc}")
         self.published = 0
-        self._start = time.monotonic()
+        self._start = time.monotonic() + self.config.delay
         self.get_logger().info(f"replaying {len(self.playback.messages)} messages on {len(self._pubs)} topics "
                                f"from {self.config.input} at {self.config.rate}x")
         self.create_timer(TICK_S, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _tick(self) -> None:
-        for rec in self.playback.due(time.monotonic() - self._start):
+        elapsed = time.monotonic() - self._start
+        if elapsed < 0.0:
+            return
+        for rec in self.playback.due(elapsed):
             pub = self._pubs.get(rec.topic)
             if pub is not None:
                 pub.publish(rec.data)
@@ -92,9 +96,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, help="speed factor (default 1)")
     parser.add_argument("--loop", action="store_true", default=None, help="restart at the end")
     parser.add_argument("--topics", nargs="+", help="replay only these topics")
+    parser.add_argument("--delay", type=float, help="wait before the first message [s] (default 1)")
     args = parser.parse_args(remove_ros_args(argv)[1:])
     given = {"input": args.file, "rate": args.rate, "loop": args.loop,
-             "topics": " ".join(args.topics) if args.topics else None}
+             "topics": " ".join(args.topics) if args.topics else None, "delay": args.delay}
     overrides = [Parameter(k, value=v) for k, v in given.items() if v is not None]
     return run_node(lambda: ReplayNode(parameter_overrides=overrides), argv)
 

@@ -1,0 +1,121 @@
+"""Recorder and replay nodes: in-process (discovery, QoS matching, latched late join, sim-time log times) and as
+real processes (`uas-record` closed by SIGINT, `uas-replay` republishing with original types and timing)."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+
+from uas_msgs.msg import AgentState, CorridorMap, TubeAlert
+from uas_sim import qos
+from uas_sim.recorder_node import RecorderNode, decoded
+from uas_sim.recording import McapRecorder, OfferedQos, channels, is_complete, read_messages
+from uas_sim.replay_node import ReplayNode
+
+BIN = Path(sys.executable).parent   # console scripts of this venv
+
+
+def _publishers(node: Node):
+    state = node.create_publisher(AgentState, "/uav0/state", qos.periodic())
+    corridors = node.create_publisher(CorridorMap, "/planner/corridors", qos.latched())
+    alert = node.create_publisher(TubeAlert, "/reach/alerts", QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    return state, corridors, alert
+
+
+def test_recorder_records_every_topic_with_matching_qos(ros, tmp_path):
+    out = tmp_path / "run.mcap"
+    probe = ros.helper_node()
+    state, corridors, alert = _publishers(probe)
+    corridors.publish(CorridorMap(revision=7))          # before the recorder exists: must arrive as late joiner
+    rec = ros.add(RecorderNode(**ros.node_kwargs(output=str(out), poll_period=0.1)))
+    ros.spin_until(lambda: {"/uav0/state", "/planner/corridors", "/reach/alerts", "/clock"} <= set(rec.topics),
+                   timeout=10.0, what="recorder to discover the topics")
+    ros.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in (state, corridors, alert)), timeout=10.0,
+                   what="recorder subscriptions to match")
+    for k in range(20):
+        state.publish(AgentState(agent_id=0, mode=AgentState.MODE_PATROL, plan_revision=k))
+        if k == 10:
+            alert.publish(TubeAlert(agent_id=0, severity=TubeAlert.SEVERITY_NMAC))
+        ros.step(0.05)
+    ros.spin_until(lambda: rec.recorder.message_count >= 22, timeout=5.0, what="messages recorded")
+    rec.destroy_node()
+    ros.nodes.remove(rec)
+    ros.executor.remove_node(rec)
+
+    assert is_complete(out)
+    by_topic: dict[str, list] = {}
+    for r, m in decoded(str(out)):
+        by_topic.setdefault(r.topic, []).append((r.log_time_ns, m))
+    assert [m.plan_revision for _, m in by_topic["/uav0/state"]] == list(range(20))
+    assert [m.revision for _, m in by_topic["/planner/corridors"]] == [7]
+    assert [m.severity for _, m in by_topic["/reach/alerts"]] == [TubeAlert.SEVERITY_NMAC]
+    assert len(by_topic["/clock"]) >= 20
+    log_s = [t * 1e-9 for t, _ in by_topic["/uav0/state"]]
+    assert log_s[0] >= 1000.0 and log_s[-1] - log_s[0] == pytest.approx(0.95, abs=0.051)  # sim time, not wall
+    ch = channels(out)
+    assert ch["/planner/corridors"].offers[0].durability == "transient_local"
+    assert ch["/reach/alerts"].offers[0].reliability == "best_effort"
+    assert ch["/uav0/state"].offers[0].deadline_ns == 1_000_000_000
+
+
+PERIODIC_OFFER = OfferedQos(depth=5, deadline_ns=1_000_000_000, liveliness_lease_ns=1_000_000_000)
+
+
+def _write_recording(path, n=30, dt=0.1):
+    with McapRecorder(path) as rec:
+        rec.add_channel("/uav0/state", "uas_msgs/msg/AgentState", [PERIODIC_OFFER])
+        rec.add_channel("/planner/corridors", "uas_msgs/msg/CorridorMap", [])
+        rec.write("/planner/corridors", serialize_message(CorridorMap(revision=3)), 10**9)
+        for k in range(n):
+            rec.write("/uav0/state", serialize_message(AgentState(plan_revision=k)), 10**9 + round(k * dt * 1e9))
+
+
+def test_replay_republishes_with_types_order_and_relative_timing(ros, tmp_path):
+    path = tmp_path / "in.mcap"
+    _write_recording(path)
+    probe = ros.helper_node()
+    got: list[tuple[float, int]] = []
+    probe.create_subscription(AgentState, "/uav0/state", lambda m: got.append((time.monotonic(), m.plan_revision)),
+                              qos.periodic())   # the run's profile: the replay must offer a compatible deadline
+    replay = ros.add(ReplayNode(**ros.node_kwargs(input=str(path), rate=2.0, exit_when_done=False, delay=0.5)))
+    ros.spin_until(lambda: replay.playback.finished and len(got) == 30, timeout=15.0, what="replayed states")
+    assert [r for _, r in got] == list(range(30))
+    span = got[-1][0] - got[0][0]
+    assert span == pytest.approx(29 * 0.1 / 2.0, abs=0.3)   # recorded 2.9 s at 2x
+
+
+@pytest.mark.system
+def test_record_and_replay_as_processes(processes, ros, tmp_path):
+    exe_record, exe_replay = str(BIN / "uas-record"), str(BIN / "uas-replay")
+    out = tmp_path / "proc.mcap"
+    recorder = processes.start("recorder", [exe_record, "-o", str(out), "/uav0/state", "/planner/corridors"])
+    probe = ros.helper_node()
+    state, corridors, _ = _publishers(probe)
+    corridors.publish(CorridorMap(revision=5))
+    ros.spin_until(lambda: state.get_subscription_count() >= 1 and corridors.get_subscription_count() >= 1,
+                   timeout=15.0, what="recorder process to subscribe")
+    for k in range(10):
+        state.publish(AgentState(plan_revision=k))
+        time.sleep(0.02)   # pacing only
+    ros.spin_until(lambda: [r.topic for r in read_messages(out)].count("/uav0/state") == 10, timeout=10.0,
+                   what="the open file to hold the states (chunks flushed every second)")
+    assert processes.stop(recorder) == 0
+    assert is_complete(out)
+    assert [r.topic for r in read_messages(out)].count("/uav0/state") == 10
+
+    got: list[int] = []
+    probe.create_subscription(AgentState, "/uav0/state", lambda m: got.append(m.plan_revision), qos.periodic())
+    replay = processes.start("replay", [exe_replay, str(out), "--rate", "4"])
+    ros.spin_until(lambda: len(got) == 10, timeout=15.0, what="states from the replay process")
+    assert got == list(range(10))
+    deadline = time.monotonic() + 10.0
+    while replay.popen.poll() is None and time.monotonic() < deadline:
+        ros.executor.spin_once(timeout_sec=0.05)
+    assert replay.popen.poll() == 0, "uas-replay exits 0 after the last message"
