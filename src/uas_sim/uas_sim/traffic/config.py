@@ -15,7 +15,7 @@ import yaml
 
 from uas_sim.geodesy import LocalTangentPlane
 from uas_sim.traffic.adsb_model import AdsbConfig, AdsbQuality
-from uas_sim.traffic.flights import FlightSpec, Runway
+from uas_sim.traffic.flights import FlightSpec, Runway, flight_spec_from_mapping
 from uas_sim.traffic.mavlink_adsb import MavlinkInConfig, MavlinkOutConfig
 from uas_sim.traffic.radar_model import RadarConfig
 from uas_sim.traffic.replay import ReplayConfig
@@ -105,8 +105,6 @@ def _mavlink_out(text: str, name: str) -> tuple[MavlinkOutConfig | None, tuple[i
 
 def config_from_parameters(p: dict[str, Any]) -> TrafficConfig:
     """Build the validated TrafficConfig from the node's parameter values (names as declared by the node)."""
-    from uas_sim.scenario import flight_spec  # the scenario schema's YAML -> FlightSpec mapping (one place)
-
     origin = list(p["origin"])
     if len(origin) != 3:
         raise ValueError(f"origin: must be [lat_deg, lon_deg, alt_m], got {origin}")
@@ -128,7 +126,7 @@ def config_from_parameters(p: dict[str, Any]) -> TrafficConfig:
     flights = []
     for i, f in enumerate(traffic.get("flights") or []):
         try:
-            flights.append(flight_spec(f))
+            flights.append(flight_spec_from_mapping(f))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"flights_yaml.flights[{i}]: {exc}") from None
     replay = []

@@ -252,5 +252,28 @@ FLIGHT_KINDS: dict[str, Callable[[FlightSpec, dict[str, Runway]], Trajectory]] =
 }
 
 
+def flight_spec_from_mapping(spec: dict) -> FlightSpec:
+    """A FlightSpec from its YAML mapping: category by name (case-insensitive), lists -> tuples for points."""
+    if not isinstance(spec, dict):
+        raise ValueError(f"flight: must be a mapping, got {type(spec).__name__}")
+    unknown = sorted(set(spec) - set(FlightSpec.__dataclass_fields__))
+    if unknown:
+        raise ValueError(f"flight.{unknown[0]}: unknown key")
+    kwargs = dict(spec)
+    if "category" in kwargs:
+        name = str(kwargs["category"]).upper()
+        if name not in EmitterCategory.__members__:
+            raise ValueError(f"flight.category: must be one of {list(EmitterCategory.__members__)}, got {name!r}")
+        kwargs["category"] = EmitterCategory[name]
+    try:
+        if "start" in kwargs:
+            kwargs["start"] = tuple(float(v) for v in kwargs["start"])
+        if "waypoints" in kwargs:
+            kwargs["waypoints"] = tuple(tuple(float(v) for v in p) for p in kwargs["waypoints"])
+    except (TypeError, ValueError):
+        raise ValueError("flight.start/waypoints: must be lists of numbers") from None
+    return FlightSpec(**kwargs)
+
+
 def build_flights(specs: Sequence[FlightSpec], runways: dict[str, Runway]) -> list[Trajectory]:
     return [FLIGHT_KINDS[s.kind](s, runways) for s in specs]

@@ -5,7 +5,15 @@ import math
 import numpy as np
 import pytest
 
-from uas_sim.traffic.flights import FLIGHT_KINDS, LINEUP_S, ROTATION_S, TAXI_SPEED, FlightSpec, Runway
+from uas_sim.traffic.flights import (
+    FLIGHT_KINDS,
+    LINEUP_S,
+    ROTATION_S,
+    TAXI_SPEED,
+    FlightSpec,
+    Runway,
+    flight_spec_from_mapping,
+)
 from uas_sim.traffic.performance import G0, performance_for
 from uas_sim.traffic.track import EmitterCategory as C
 
@@ -164,3 +172,23 @@ def test_unknown_runway_and_category_name_field():
         _build(FlightSpec("approach", runway="36"))
     with pytest.raises(ValueError, match=r"flight\.category"):
         _build(FlightSpec("approach", runway="27", category=C.GLIDER))
+
+
+def test_flight_spec_from_yaml_mapping():
+    spec = flight_spec_from_mapping(
+        {
+            "kind": "helicopter",
+            "category": "rotorcraft",
+            "start": [1, 2, 3],
+            "waypoints": [[4, 5]],
+            "cooperative": False,
+        }
+    )
+    assert spec.category is C.ROTORCRAFT and spec.start == (1.0, 2.0, 3.0) and spec.waypoints == ((4.0, 5.0),)
+    for bad, field in [
+        ({"kind": "crossing", "colour": 1}, "flight.colour"),
+        ({"kind": "crossing", "category": "jet"}, "flight.category"),
+        ({"kind": "helicopter", "waypoints": [[1, "x"]]}, "flight.start"),
+    ]:
+        with pytest.raises(ValueError, match=field.replace(".", r"\.")):
+            flight_spec_from_mapping(bad)
