@@ -22,6 +22,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "uas-agent = uas_controller.agent_node:main",
+            "agent_node = uas_controller.agent_node:main",
         ],
     },
 )

@@ -151,6 +151,10 @@ class Agent:
         self._path_pending = True
         self._heard(now)
 
+    def set_obstacles(self, obstacles: Sequence[Prism]) -> None:
+        """Replace the static obstacle set O (e.g. from the planner's corridor map)."""
+        self.potential = Potential(self.config.potential, obstacles)
+
     def command(self, cmd: Command, now: float) -> None:
         """An operator command; consumed by the next step."""
         self._command = cmd
@@ -197,7 +201,6 @@ class Agent:
         self._prune(t)
         agents, aircraft = self._movers(self._neighbours, t), self._movers(self._tracks, t)
         intruders = self._well_clear_intruders(x, aircraft)
-        reach_ok = self._last_tube_check is not None and t - self._last_tube_check <= mc.reach_timeout
         link_ok = self._last_ground is None or t - self._last_ground <= mc.link_timeout
         height = float(x[2] - self.home[2])
         inputs = ModeInputs(t=t, height=height, has_assignment=self._path_pending and self.waypoints.shape[0] > 0,
@@ -209,8 +212,8 @@ class Agent:
         transition = self.modes.step(inputs)
         if transition is not None:
             self._enter(transition, own)
-        degraded = () if reach_ok else ("no tube checks",)
-        scale = 1.0 if reach_ok else mc.degraded_speed_scale
+        degraded = self.degraded(t)
+        scale = mc.degraded_speed_scale if degraded else 1.0
         mode = self.modes.mode
         evaluation: Evaluation | None = None
         urgent = False
@@ -231,6 +234,11 @@ class Agent:
         return AgentOutput(reference=reference, mode=mode, transition=transition, carrot=self.carrot.position(),
                            carrot_status=self.carrot.status, evaluation=evaluation, degraded=degraded,
                            escaping=self.minima.escaping(t), path_complete=self.carrot.complete(x))
+
+    def degraded(self, t: float) -> tuple[str, ...]:
+        """Reasons for conservative behaviour at time t (empty: nominal)."""
+        last = self._last_tube_check
+        return () if last is not None and t - last <= self.config.modes.reach_timeout else ("no tube checks",)
 
     def _landing(self) -> bool:
         return self.modes.mode is Mode.DISABLED and self.modes.disabled_action == "land"

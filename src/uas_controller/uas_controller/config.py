@@ -252,3 +252,49 @@ def load_controller_config(path: str | None = None) -> ControllerConfig:
 def to_dict(config: ControllerConfig) -> dict[str, Any]:
     """Nested plain-dict view (for logging and for the YAML/default agreement test)."""
     return {"schema_version": SCHEMA_VERSION, **dataclasses.asdict(config)}
+
+
+BACKEND_KINDS = ("sim", "mavlink")
+
+
+@dataclass(frozen=True)
+class AgentNodeConfig:
+    """ROS parameters of the agent node (one per vehicle); each field is declared as a parameter of that name."""
+
+    agent_id: int = 0
+    start_pose: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)  # x, y, z [m] ENU, yaw [rad]; also the home position
+    vehicle: str = "hummingbird"      # packaged vehicle name or vehicle YAML path (uas_sim.vehicle_params)
+    gains: str = ""                   # tracking-gains YAML path ("" = packaged default)
+    controller_config: str = ""       # controller YAML path ("" = packaged config/controller.yaml)
+    backend: str = "sim"              # sim | mavlink (uas_sim.vehicle.BACKENDS)
+    backend_config: str = "{}"        # YAML mapping of extra backend keyword arguments (e.g. the MAVLink url)
+    control_rate: float = 10.0        # [Hz] mode machine + descent + reference
+    dynamics_rate: float = 50.0       # [Hz] vehicle.step (sim: integrates physics; mavlink: polls the link)
+    state_rate: float = 10.0          # [Hz] AgentState / PoseStamped publication
+    physics_rate: float = 200.0       # [Hz] sim backend inner rate (tracker + RK4)
+    seed: int = 0                     # sim backend disturbance seed
+    battery_endurance: float = 0.0    # [s] linear battery model: 1 − airborne time / endurance (0 = unknown)
+    discovery_period: float = 1.0     # [s] how often /uav*/state topics are looked for
+
+    def __post_init__(self) -> None:
+        s = "agent"
+        if isinstance(self.agent_id, bool) or not isinstance(self.agent_id, int) or self.agent_id < 0:
+            raise ValueError(f"{s}.agent_id: must be an integer >= 0, got {self.agent_id!r}")
+        pose = tuple(self.start_pose)
+        if len(pose) != 4 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in pose):
+            raise ValueError(f"{s}.start_pose: must be 4 finite numbers (x, y, z, yaw), got {self.start_pose!r}")
+        object.__setattr__(self, "start_pose", tuple(float(v) for v in pose))
+        if self.backend not in BACKEND_KINDS:
+            raise ValueError(f"{s}.backend: must be one of {BACKEND_KINDS}, got {self.backend!r}")
+        _positive(s, self, "control_rate", "dynamics_rate", "state_rate", "physics_rate", "discovery_period")
+        _non_negative(s, self, "battery_endurance")
+        try:
+            extra = yaml.safe_load(self.backend_config) or {}
+        except yaml.YAMLError:
+            extra = None
+        if not isinstance(extra, dict):
+            raise ValueError(f"{s}.backend_config: must be a YAML mapping, got {self.backend_config!r}")
+
+    @property
+    def backend_kwargs(self) -> dict[str, Any]:
+        return dict(yaml.safe_load(self.backend_config) or {})

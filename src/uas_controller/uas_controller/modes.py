@@ -104,6 +104,18 @@ class ModeMachine:
     history: list[Transition] = field(default_factory=list)
     _clear_since: float | None = None
 
+    def accepts(self, command: Command) -> tuple[bool, str]:
+        """Whether ``command`` can act from the current mode (for the set_mode service); reason when not."""
+        allowed = {Command.START: {Mode.IDLE}, Command.RETURN: {Mode.TAKEOFF, Mode.PATROL},
+                   Command.LAND: {Mode.TAKEOFF, Mode.PATROL, Mode.RETURN},
+                   Command.DISABLE: set(Mode) - {Mode.DISABLED, Mode.EMERGENCY_AVOID},
+                   Command.RESET: {Mode.DISABLED}}.get(command, set())
+        if self.mode in allowed:
+            return True, ""
+        if self.mode is Mode.EMERGENCY_AVOID:
+            return False, "deferred: emergency avoidance has priority"
+        return False, f"{command.name.lower()} not allowed in {self.mode.name}"
+
     def step(self, inp: ModeInputs) -> Transition | None:
         """Evaluate the guards; take at most one transition. Returns it, or None."""
         target, cause = self._guard(inp)

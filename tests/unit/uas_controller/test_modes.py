@@ -120,3 +120,18 @@ def test_a_full_mission_cycle():
     assert targets == [Mode.TAKEOFF, Mode.PATROL, Mode.RETURN, Mode.LAND, Mode.IDLE]
     assert [tr.cause for tr in m.history] == [Cause.ASSIGNMENT, Cause.TAKEOFF_COMPLETE, Cause.COMMAND_RETURN,
                                               Cause.HOME_REACHED, Cause.LANDED]
+
+
+@pytest.mark.parametrize("cmd", [Command.START, Command.RETURN, Command.LAND, Command.DISABLE, Command.RESET])
+def test_accepts_agrees_with_what_step_does(cmd):
+    """Oracle: for every mode, accepts(cmd) is True exactly when step() with that command leaves the mode
+    (inputs chosen so that no other guard fires: on the ground for IDLE/DISABLED, mid-air otherwise)."""
+    for mode in Mode:
+        m = machine(mode)
+        ok, reason = m.accepts(cmd)
+        ground = mode in (Mode.IDLE, Mode.DISABLED)
+        inp = inputs(height=0.0 if ground else 10.0, has_assignment=False, command=cmd,
+                     tube_alert=mode is Mode.EMERGENCY_AVOID)
+        moved = m.step(inp) is not None
+        assert ok == moved, (mode, cmd, reason)
+        assert ok or reason

@@ -1,0 +1,217 @@
+"""Agent node: one vehicle, one OS process, namespace /uavN. Wires ROS to ``agent.Agent`` and a ``Vehicle`` backend.
+
+Timers: control (mode machine + descent → reference, ``control_rate``), dynamics (``vehicle.step``,
+``dynamics_rate``), state publication (``state_rate``), neighbour discovery (``discovery_period``). All follow the
+node clock, so with ``use_sim_time`` the node runs on /clock. Topics and QoS: docs/controller.md, "Agent node".
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import time
+from collections import Counter
+from dataclasses import fields
+from functools import partial
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+from uas_controller import conversions as cv
+from uas_controller.agent import Agent
+from uas_controller.config import AgentNodeConfig, load_controller_config
+from uas_controller.modes import Mode
+from uas_msgs.msg import AgentState, Assignment, CorridorMap, ModeCommand, ReachTube, TrafficTracks, TubeAlert
+from uas_msgs.srv import SetAgentMode
+from uas_sim import qos
+from uas_sim.node_main import run_node
+from uas_sim.vehicle import make_vehicle
+from uas_sim.vehicle_params import load_vehicle
+
+STATE_TOPIC = re.compile(r"/uav(\d+)/state")
+MAX_DYNAMICS_STEP = 0.5  # [s] a clock jump larger than this is not integrated in one go
+
+
+class AgentNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("agent", **kwargs)
+        self.cfg = self._declare_config()
+        cfg = self.cfg
+        params = load_vehicle(cfg.vehicle)
+        self.core = Agent(cfg.agent_id, load_controller_config(cfg.controller_config or None), params,
+                          np.array(cfg.start_pose[:3]))
+        self.vehicle = self._make_vehicle(params)
+        self.rejected: Counter[str] = Counter()
+        self.step_times: list[float] = []  # [s] wall time of recent control steps (diagnostics, benchmarks)
+        self._airborne_time = 0.0
+        self._last_control: float | None = None
+        self._last_dynamics: float | None = None
+        self._published_path: np.ndarray | None = None
+        self._neighbour_subs: dict[int, object] = {}
+        self._state_pub = self.create_publisher(AgentState, "state", qos.periodic())
+        self._pose_pub = self.create_publisher(PoseStamped, "pose", qos.periodic())
+        self._path_pub = self.create_publisher(Path, "path", qos.latched())
+        self.create_subscription(Assignment, "assignment", self._on_assignment, qos.latched())
+        self.create_subscription(TubeAlert, "alert", self._on_alert, qos.events())
+        self.create_subscription(ModeCommand, "mode_cmd", self._on_mode_cmd, qos.events())
+        self.create_subscription(TrafficTracks, "/traffic/tracks", self._on_tracks, qos.periodic())
+        self.create_subscription(ReachTube, "/reach/tubes", self._on_tube, qos.newest())
+        self.create_subscription(CorridorMap, "/planner/corridors", self._on_corridors, qos.latched())
+        self.create_service(SetAgentMode, "set_mode", self._on_set_mode)
+        self.create_timer(1.0 / cfg.control_rate, self._control)
+        self.create_timer(1.0 / cfg.dynamics_rate, self._dynamics)
+        self.create_timer(1.0 / cfg.state_rate, self._publish_state)
+        self.create_timer(cfg.discovery_period, self._discover)
+
+    # ---- setup -------------------------------------------------------------------------------------------------
+    def _declare_config(self) -> AgentNodeConfig:
+        dynamic = ParameterDescriptor(dynamic_typing=True)
+        values = {}
+        for f in fields(AgentNodeConfig):
+            default = list(f.default) if isinstance(f.default, tuple) else f.default
+            values[f.name] = self.declare_parameter(f.name, default, dynamic).value
+        values["start_pose"] = tuple(values["start_pose"])
+        return AgentNodeConfig(**values)
+
+    def _make_vehicle(self, params):
+        cfg = self.cfg
+        if cfg.backend == "sim":
+            x, y, z, yaw = cfg.start_pose
+            return make_vehicle("sim", vehicle=params, gains=cfg.gains or None, seed=cfg.seed,
+                                x0=[x, y, z, 0, 0, 0, 0, 0, yaw, 0, 0, 0], physics_rate=cfg.physics_rate)
+        return make_vehicle(cfg.backend, **cfg.backend_kwargs)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _reject(self, cause: str) -> None:
+        """Count a rejected input; log each cause once."""
+        self.rejected[cause] += 1
+        if self.rejected[cause] == 1:
+            self.get_logger().warning(f"rejecting input: {cause} (counted; logged once)")
+
+    # ---- inputs ------------------------------------------------------------------------------------------------
+    def _discover(self) -> None:
+        """Subscribe to every /uavN/state but our own, as they appear (agents may join at any time)."""
+        for name, types in self.get_topic_names_and_types():
+            m = STATE_TOPIC.fullmatch(name)
+            if m is None or name == self._state_pub.topic_name or "uas_msgs/msg/AgentState" not in types:
+                continue
+            nid = int(m.group(1))
+            if nid not in self._neighbour_subs:
+                self._neighbour_subs[nid] = self.create_subscription(
+                    AgentState, name, partial(self._on_neighbour, nid), qos.periodic())
+
+    def _on_neighbour(self, expected_id: int, msg: AgentState) -> None:
+        now = self._now()
+        try:
+            nid, stamp, pos, vel = cv.neighbour_from_msg(msg, expected_id)
+        except cv.BadMessageError as exc:
+            return self._reject(f"neighbour state: {exc}")
+        if now - stamp > self.core.config.neighbour_timeout:
+            return self._reject("neighbour state: stale")
+        self.core.update_neighbour(nid, stamp, pos, vel, now)
+
+    def _on_tracks(self, msg: TrafficTracks) -> None:
+        try:
+            self.core.update_tracks(cv.tracks_from_msg(msg), self._now())
+        except cv.BadMessageError as exc:
+            self._reject(f"tracks: {exc}")
+
+    def _on_alert(self, msg: TubeAlert) -> None:
+        try:
+            self.core.update_alert(cv.alert_from_msg(msg, self.cfg.agent_id), self._now())
+        except cv.BadMessageError as exc:
+            self._reject(f"alert: {exc}")
+
+    def _on_tube(self, msg: ReachTube) -> None:
+        if msg.owner_kind == ReachTube.OWNER_AGENT and msg.owner_id == self.cfg.agent_id:
+            self.core.note_tube_check(self._now())
+
+    def _on_assignment(self, msg: Assignment) -> None:
+        try:
+            waypoints, revision = cv.assignment_from_msg(msg, self.cfg.agent_id)
+        except cv.BadMessageError as exc:
+            return self._reject(f"assignment: {exc}")
+        self.core.set_assignment(waypoints, revision, self._now())
+
+    def _on_corridors(self, msg: CorridorMap) -> None:
+        try:
+            self.core.set_obstacles(cv.obstacles_from_msg(msg))
+        except cv.BadMessageError as exc:
+            self._reject(f"corridor map: {exc}")
+
+    def _on_mode_cmd(self, msg: ModeCommand) -> None:
+        try:
+            self.core.command(cv.command_from_code(msg.command), self._now())
+        except cv.BadMessageError as exc:
+            self._reject(f"mode command: {exc}")
+
+    def _on_set_mode(self, request: SetAgentMode.Request, response: SetAgentMode.Response) -> SetAgentMode.Response:
+        try:
+            cmd = cv.command_from_code(request.command)
+            response.accepted, response.reason = self.core.modes.accepts(cmd)
+        except cv.BadMessageError as exc:
+            response.accepted, response.reason = False, str(exc)
+        if response.accepted:
+            self.core.command(cmd, self._now())
+        response.mode = cv.MODE_CODES[self.core.modes.mode]
+        return response
+
+    # ---- loops -------------------------------------------------------------------------------------------------
+    def _battery(self) -> float:
+        e = self.cfg.battery_endurance
+        return float("nan") if e <= 0.0 else max(0.0, 1.0 - self._airborne_time / e)
+
+    def _control(self) -> None:
+        t = self._now()
+        dt = 1.0 / self.cfg.control_rate if self._last_control is None else t - self._last_control
+        if dt <= 0.0:
+            return
+        self._last_control = t
+        battery = self._battery()
+        wall = time.perf_counter()
+        out = self.core.step(t, dt, cv.own_state(self.vehicle.state()),
+                             battery=1.0 if np.isnan(battery) else battery, healthy=self.vehicle.healthy())
+        self.step_times = [*self.step_times[-99:], time.perf_counter() - wall]
+        self.vehicle.send_reference(out.reference)
+        if out.mode is not Mode.IDLE:
+            self._airborne_time += dt
+        if out.transition is not None:
+            tr = out.transition
+            self.get_logger().info(f"mode {tr.source.name} -> {tr.target.name}: {cv.cause_text(tr.cause)}")
+        path = self.core.carrot.path
+        if self._published_path is None or not np.array_equal(path, self._published_path):
+            self._published_path = path
+            self._path_pub.publish(cv.path_msg(t, list(path)))
+
+    def _dynamics(self) -> None:
+        t = self._now()
+        elapsed = 0.0 if self._last_dynamics is None else t - self._last_dynamics
+        if self._last_dynamics is None or elapsed > 0.0:
+            self._last_dynamics = t
+        if elapsed > 0.0:
+            self.vehicle.step(min(elapsed, MAX_DYNAMICS_STEP))
+
+    def _publish_state(self) -> None:
+        t, vs, modes = self._now(), self.vehicle.state(), self.core.modes
+        fault = self.vehicle.fault()
+        degraded = self.core.degraded(t)
+        health = (AgentState.HEALTH_FAULT if fault else AgentState.HEALTH_DEGRADED if degraded
+                  else AgentState.HEALTH_OK)
+        detail = fault or ", ".join(degraded)
+        self._state_pub.publish(cv.state_msg(self.cfg.agent_id, t, vs, modes.mode, cv.cause_text(modes.cause),
+                                             modes.since, self.core.carrot.position(), self._battery(), health,
+                                             detail, self.core.revision))
+        self._pose_pub.publish(cv.pose_msg(t, vs))
+
+    def destroy_node(self) -> None:
+        self.vehicle.shutdown()
+        super().destroy_node()
+
+
+def main() -> None:
+    sys.exit(run_node(AgentNode))
