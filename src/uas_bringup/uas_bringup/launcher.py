@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import math
 import os
 import signal
@@ -25,8 +26,8 @@ from pathlib import Path
 import yaml
 
 from uas_bringup.launch_plan import EXECUTABLES, ProcessSpec, params_document, plan_processes
-from uas_sim.ros_env import ros_environment
 from uas_bringup.scenario import Scenario, load_scenario
+from uas_sim.ros_env import ros_environment
 
 STARTUP_TIMEOUT_S = 90.0
 STOP_TIMEOUT_S = 10.0
@@ -73,6 +74,7 @@ class ProcessSet:
                                      stdin=subprocess.DEVNULL, start_new_session=True)
         proc = Running(spec, popen, log)
         self.running.append(proc)
+        (self.log_dir.parent / "pids.json").write_text(json.dumps({p.spec.label: p.popen.pid for p in self.running}))
         return proc
 
     def find(self, kind: str, ident: int = 0) -> Running | None:

@@ -15,9 +15,9 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from uas_bringup.scenario import Scenario
 from uas_msgs.msg import AgentState, CorridorMap, TrafficTracks, TubeAlert
 from uas_sim import qos
-from uas_bringup.scenario import Scenario
 
 MODE_NAMES = {v: k[len("MODE_"):].lower() for k, v in vars(AgentState).items() if k.startswith("MODE_")}
 
