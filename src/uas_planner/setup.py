@@ -22,6 +22,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "uas-planner = uas_planner.planner_node:main",
+            "planner_node = uas_planner.planner_node:main",
         ],
     },
 )

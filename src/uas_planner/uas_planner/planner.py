@@ -116,6 +116,7 @@ class Planner:
         self.adopted = 0                  # agents whose current corridor was taken over from their motion
         self._published: dict[int, tuple[Waypoint, ...]] = {}
         self._passed: dict[int, tuple[float, float]] = {}   # last waypoint each agent came within tolerance of
+        self._started = now
         self._install(mission, now)
 
     # ---- mission -------------------------------------------------------------------------------------------
@@ -233,7 +234,9 @@ class Planner:
     def step(self, now: float) -> PlanOutput:
         cfg = self.config
         active = self._active(now)
-        lost = tuple(sorted(a for a in self.plans if a not in active))
+        # plans restored from a file wait one agent timeout for their agent's first state
+        grace = now - self._started <= cfg.agent_timeout
+        lost = tuple(sorted(a for a in self.plans if a not in active and not (grace and a not in self.agents)))
         for a in lost:
             del self.plans[a]
             self._published.pop(a, None)

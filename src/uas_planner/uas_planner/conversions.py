@@ -1,0 +1,147 @@
+"""The one place where uas_planner touches message types: uas_msgs <-> core dataclasses (planner.py, config.py).
+
+Times: builtin_interfaces/Time <-> float seconds on the node's clock (sim time when use_sim_time).
+"""
+
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, Point32, Polygon
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from uas_msgs.msg import AgentState, Assignment, Corridor, CorridorMap, Obstacle, TrafficTracks, Waypoint
+
+from .config import CoverageArea, Mission, ObstacleLabel
+from .keepout import Track
+from .planner import AgentObservation, CorridorStatus
+from .planner import Assignment as CoreAssignment
+from .planner import CorridorMap as CoreMap
+
+_KIND_TO_MSG = {"other": Obstacle.KIND_OTHER, "tower": Obstacle.KIND_TOWER, "hangar": Obstacle.KIND_HANGAR}
+_MSG_TO_KIND = {v: k for k, v in _KIND_TO_MSG.items()}
+# Modes in which an agent may be given a path, and in which its sensor footprint counts (airborne, patrolling).
+_ASSIGNABLE = {AgentState.MODE_IDLE, AgentState.MODE_TAKEOFF, AgentState.MODE_PATROL, AgentState.MODE_EMERGENCY_AVOID}
+_SENSING = {AgentState.MODE_PATROL, AgentState.MODE_EMERGENCY_AVOID}
+_STATUS = {CorridorStatus.UNCOVERED: Corridor.STATUS_UNCOVERED, CorridorStatus.COVERED: Corridor.STATUS_COVERED,
+           CorridorStatus.DECAYED: Corridor.STATUS_DECAYED}
+
+
+def to_sec(t: Time) -> float:
+    return t.sec + t.nanosec * 1e-9
+
+
+def to_time(s: float | None) -> Time:
+    """Seconds -> Time; None (never) -> zero, as Corridor.msg specifies."""
+    if s is None or not math.isfinite(s) or s <= 0.0:
+        return Time()
+    sec = math.floor(s)
+    return Time(sec=int(sec), nanosec=min(999_999_999, round((s - sec) * 1e9)))
+
+
+def observation(msg: AgentState) -> AgentObservation:
+    """AgentState -> AgentObservation (DISABLED, RETURN, LAND or a FAULT make the agent unavailable)."""
+    p, v = msg.position, msg.velocity
+    ok = msg.health != AgentState.HEALTH_FAULT
+    return AgentObservation(int(msg.agent_id), (p.x, p.y, p.z), to_sec(msg.header.stamp), (v.x, v.y, v.z),
+                            available=ok and msg.mode in _ASSIGNABLE, sensing=ok and msg.mode in _SENSING,
+                            plan_revision=int(msg.plan_revision))
+
+
+def tracks(msg: TrafficTracks) -> list[Track]:
+    """TrafficTracks -> core tracks; the horizontal sigma is the larger of the E/N sigmas."""
+    out = []
+    for t in msg.tracks:
+        if t.on_ground:
+            continue
+        s = t.position_sigma
+        out.append(Track(str(t.track_id), (t.position.x, t.position.y, t.position.z),
+                         (t.velocity.x, t.velocity.y, t.velocity.z), max(s.x, s.y)))
+    return out
+
+
+def _ring(poly: Polygon) -> list[tuple[float, float]]:
+    return [(p.x, p.y) for p in poly.points]
+
+
+def _polygon(ring) -> Polygon:
+    return Polygon(points=[Point32(x=float(x), y=float(y), z=0.0) for x, y in ring])
+
+
+def mission(req) -> Mission:
+    """SetCoverageArea request -> Mission; raises ValueError naming the field when invalid."""
+    labels = []
+    for i, o in enumerate(req.obstacles):
+        if o.kind not in _MSG_TO_KIND:
+            raise ValueError(f"area.obstacles[{i}].kind: must be tower, hangar or other, got {o.kind}")
+        labels.append(ObstacleLabel(o.name or f"obstacle_{i}", _MSG_TO_KIND[o.kind], float(o.height)))
+    area = CoverageArea(_ring(req.area), tuple(_ring(o.footprint) for o in req.obstacles), tuple(labels))
+    return Mission(area, float(req.sensor_range), float(req.orientation_deg), float(req.decay_time),
+                   float(req.patrol_altitude))
+
+
+def _header(stamp: Time) -> Header:
+    return Header(stamp=stamp, frame_id="world")
+
+
+def corridor_map(m: CoreMap, stamp: Time) -> CorridorMap:
+    ms, z = m.mission, m.mission.altitude
+    obstacles = [Obstacle(name=lab.name, kind=_KIND_TO_MSG[lab.kind], footprint=_polygon(o), height=lab.height)
+                 for o, lab in zip(ms.area.obstacles, ms.area.labels, strict=True)]
+    keep_out = [Obstacle(name=f"keep_out_{i}", kind=Obstacle.KIND_KEEP_OUT, footprint=_polygon(r), height=0.0)
+                for i, r in enumerate(m.keepout)]
+    corridors = []
+    for info in m.corridors:
+        c = info.corridor
+        corridors.append(Corridor(
+            corridor_id=c.id, start=Point(x=c.start[0], y=c.start[1], z=z), end=Point(x=c.end[0], y=c.end[1], z=z),
+            width=c.width, orientation_deg=c.orientation_deg, last_covered=to_time(info.last_covered),
+            decay_deadline=to_time(info.deadline), assigned_agent=info.assigned_agent, status=_STATUS[info.status]))
+    return CorridorMap(header=_header(stamp), revision=m.revision, area=_polygon(ms.area.boundary),
+                       obstacles=obstacles, keep_out=keep_out, sensor_range=ms.sensor_range,
+                       orientation_deg=ms.orientation_deg, decay_time=ms.refresh_time, patrol_altitude=z,
+                       corridors=corridors)
+
+
+def assignment(a: CoreAssignment, stamp: Time) -> Assignment:
+    wps = [Waypoint(position=Point(x=w.x, y=w.y, z=w.z), speed=w.speed, corridor_id=w.corridor_id)
+           for w in a.waypoints]
+    return Assignment(header=_header(stamp), agent_id=a.agent_id, revision=a.revision, waypoints=wps,
+                      corridor_ids=list(a.corridor_ids))
+
+
+_COLORS = {Corridor.STATUS_UNCOVERED: (0.6, 0.6, 0.6), Corridor.STATUS_COVERED: (0.1, 0.8, 0.2),
+           Corridor.STATUS_DECAYED: (0.9, 0.6, 0.1)}
+
+
+def markers(msg: CorridorMap) -> MarkerArray:
+    """Viewer markers: corridor centre lines coloured by status, keep-out zones red, obstacles blue."""
+    out = MarkerArray(markers=[Marker(header=msg.header, action=Marker.DELETEALL)])
+    lines = Marker(header=msg.header, ns="corridors", id=0, type=Marker.LINE_LIST, action=Marker.ADD)
+    lines.scale.x = 2.0
+    lines.pose.orientation.w = 1.0
+    for c in msg.corridors:
+        r, g, b = _COLORS.get(c.status, (1.0, 1.0, 1.0))
+        lines.points += [c.start, c.end]
+        lines.colors += [ColorRGBA(r=r, g=g, b=b, a=1.0)] * 2
+    out.markers.append(lines)
+    for ns, rgb, obs in (("obstacles", (0.2, 0.3, 0.9), msg.obstacles), ("keep_out", (0.9, 0.1, 0.1), msg.keep_out)):
+        for i, o in enumerate(obs):
+            mk = Marker(header=msg.header, ns=ns, id=i, type=Marker.LINE_STRIP, action=Marker.ADD)
+            mk.scale.x = 3.0
+            mk.pose.orientation.w = 1.0
+            mk.color = ColorRGBA(r=rgb[0], g=rgb[1], b=rgb[2], a=1.0)
+            pts = [Point(x=p.x, y=p.y, z=msg.patrol_altitude) for p in o.footprint.points]
+            mk.points = [*pts, pts[0]] if pts else []
+            out.markers.append(mk)
+    return out
+
+
+def diagnostics(stamp: Time, name: str, level_ok: bool, message: str, values: dict) -> DiagnosticArray:
+    level = DiagnosticStatus.OK if level_ok else DiagnosticStatus.WARN
+    st = DiagnosticStatus(level=level, name=name, message=message, hardware_id="planner",
+                          values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+    return DiagnosticArray(header=Header(stamp=stamp), status=[st])

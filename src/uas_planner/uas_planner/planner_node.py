@@ -1,0 +1,162 @@
+"""Planner node: owns the shared corridor map and assigns agents to corridors (seed Table 1; core in planner.py).
+
+Topics (node in namespace /planner): publishes `corridors` (CorridorMap, latched), `/uavN/assignment` (Assignment,
+latched, one per discovered agent), `~/markers`, `/diagnostics`; subscribes `/uavN/state` (agents discovered at run
+time from the graph) and `/traffic/tracks`; serves `set_coverage_area`.  An agent is lost when its liveliness
+lapses, its state is older than `agent_timeout`, or it reports DISABLED/RETURN/LAND/FAULT.  With `state_file` set,
+the planner saves its state every `state_save_period` and recovers it after a restart (else from the agents).
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import time
+from dataclasses import fields
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+from visualization_msgs.msg import MarkerArray
+
+from uas_msgs.msg import AgentState, Assignment, CorridorMap, TrafficTracks
+from uas_msgs.srv import SetCoverageArea
+from uas_sim.node_main import run_node
+from uas_sim.qos import latched, newest, periodic
+
+from . import conversions as conv
+from .config import PlannerConfig, load_mission
+from .planner import Planner
+
+STATE_TOPIC = re.compile(r"^/uav(\d+)/state$")
+FUTURE_TOLERANCE_S = 1.0
+
+
+class PlannerNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("planner", **kwargs)
+        dyn = ParameterDescriptor(dynamic_typing=True)
+        self.cfg = PlannerConfig(**{f.name: self.declare_parameter(f.name, getattr(PlannerConfig(), f.name), dyn).value
+                                    for f in fields(PlannerConfig)})
+        area_yaml = self.declare_parameter("area_yaml", "").value
+        self.state_file = self.declare_parameter("state_file", "").value
+        self.save_period = float(self.declare_parameter("state_save_period", 5.0, dyn).value)
+        self.planner = self._start(load_mission(area_yaml, self.cfg))
+        self.map_pub = self.create_publisher(CorridorMap, "corridors", latched())
+        self.marker_pub = self.create_publisher(MarkerArray, "~/markers", newest())
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", newest())
+        self.create_subscription(TrafficTracks, "/traffic/tracks", self._on_tracks, periodic())
+        self.create_service(SetCoverageArea, "set_coverage_area", self._on_set_area)
+        self.agents: dict[int, tuple] = {}          # agent id -> (state subscription, assignment publisher)
+        self.rejected: dict[str, int] = {}
+        self._last_save = -1e18
+        self._told_adoption = False
+        self.create_timer(self.cfg.period, self._cycle)
+        self.create_timer(1.0, self._discover)
+        self._discover()
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _start(self, mission) -> Planner:
+        """Recover from the state file if there is a usable one, else start from the mission and the agents."""
+        now, log = self._now(), self.get_logger()
+        if self.state_file:
+            try:
+                p = Planner.load(self.state_file, self.cfg, now)
+                log.info(f"recovered from state file {self.state_file}: map revision {p.map_revision}, "
+                         f"{len(p.plans)} agent plans")
+                return p
+            except ValueError as e:
+                log.warning(f"no usable state file ({e}); recovering from the agents' states")
+        p = Planner(self.cfg, mission, now)
+        p.recovered_from = "agents"
+        log.info(f"map built from area_yaml: {len(p.corridors)} corridors; agent plans from their states")
+        return p
+
+    def _reject(self, cause: str) -> None:
+        self.rejected[cause] = self.rejected.get(cause, 0) + 1
+        if self.rejected[cause] == 1:
+            self.get_logger().warning(f"rejected input: {cause} (logged once, counted in /diagnostics)")
+
+    # ---- agents ------------------------------------------------------------------------------------------------
+    def _discover(self) -> None:
+        for name, _ in self.get_topic_names_and_types():
+            m = STATE_TOPIC.match(name)
+            if m:
+                self._agent(int(m.group(1)))
+
+    def _agent(self, aid: int) -> tuple:
+        if aid not in self.agents:
+            events = SubscriptionEventCallbacks(
+                liveliness=lambda info, a=aid: self.planner.set_alive(a, info.alive_count > 0),
+                deadline=lambda _info: self._reject("agent state deadline missed"))
+            sub = self.create_subscription(AgentState, f"/uav{aid}/state", lambda msg, a=aid: self._on_state(a, msg),
+                                           periodic(), event_callbacks=events)
+            pub = self.create_publisher(Assignment, f"/uav{aid}/assignment", latched())
+            self.agents[aid] = (sub, pub)
+            self.get_logger().info(f"agent {aid} discovered")
+        return self.agents[aid]
+
+    def _on_state(self, aid: int, msg: AgentState) -> None:
+        if msg.agent_id != aid:
+            return self._reject("agent_id does not match topic")
+        if conv.to_sec(msg.header.stamp) > self._now() + FUTURE_TOLERANCE_S:
+            return self._reject("agent state stamped in the future")
+        reason = self.planner.observe(conv.observation(msg))
+        if reason:
+            self._reject(f"agent state: {reason}")
+
+    def _on_tracks(self, msg: TrafficTracks) -> None:
+        self.planner.set_tracks(conv.tracks(msg))
+
+    # ---- service -----------------------------------------------------------------------------------------------
+    def _on_set_area(self, req, resp):
+        try:
+            mission = conv.mission(req)
+        except ValueError as e:
+            resp.accepted, resp.reason, resp.revision = False, str(e), self.planner.map_revision
+            self.get_logger().warning(f"set_coverage_area refused: {e}")
+            return resp
+        resp.accepted, resp.reason = True, ""
+        resp.revision = self.planner.set_mission(mission, self._now())
+        self.get_logger().info(f"coverage area replaced: {len(self.planner.corridors)} corridors")
+        self._cycle()
+        resp.revision = self.planner.map_revision
+        return resp
+
+    # ---- the planning period -----------------------------------------------------------------------------------
+    def _cycle(self) -> None:
+        t0, now = time.perf_counter(), self._now()
+        out = self.planner.step(now)
+        stamp = self.get_clock().now().to_msg()
+        for aid, a in out.assignments.items():
+            self._agent(aid)[1].publish(conv.assignment(a, stamp))
+        for aid in out.lost:
+            self.get_logger().warning(f"agent {aid} lost: its corridors are open to the others")
+        cmap = conv.corridor_map(out.map, stamp)
+        self.map_pub.publish(cmap)
+        self.marker_pub.publish(conv.markers(cmap))
+        if self.state_file and now - self._last_save >= self.save_period:
+            self.planner.save(self.state_file, now)
+            self._last_save = now
+        if not self._told_adoption and self.planner.recovered_from == "agents" and self.planner.plans:
+            self._told_adoption = True
+            self.get_logger().info(f"recovered from agents: {self.planner.adopted} of {len(self.planner.plans)} "
+                                   "continue the corridor they were flying")
+        ms = 1e3 * (time.perf_counter() - t0)
+        self.diag_pub.publish(conv.diagnostics(stamp, "planner", not self.rejected, "ok" if not self.rejected else
+                                               "inputs rejected", {"recovered_from": self.planner.recovered_from,
+                                                                    "map_revision": out.map.revision,
+                                                                    "corridors": len(out.map.corridors),
+                                                                    "agents": len(self.planner.plans),
+                                                                    "cycle_ms": f"{ms:.1f}", **self.rejected}))
+
+
+def main() -> None:
+    sys.exit(run_node(PlannerNode))
+
+
+if __name__ == "__main__":
+    main()
