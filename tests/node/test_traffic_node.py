@@ -101,7 +101,9 @@ def test_scripted_tracks_at_fixed_rate_with_markers_and_diagnostics(ros):
         assert np.all(err <= [msg.position_bound.x, msg.position_bound.y, msg.position_bound.z])
         assert msg.position_sigma.x > 0 and msg.velocity_bound.x > 0
     markers = probe.markers[-1].markers
-    assert markers[0].action == Marker.DELETEALL and len(markers) == 1 + 3 * len(last.tracks)
+    assert len(probe.markers) == pytest.approx(30, abs=2)  # 1 Hz
+    assert markers[0].action == Marker.DELETEALL and len(markers) == 2 + 2 * len(last.tracks)
+    assert markers[1].type == Marker.LINE_LIST and len(markers[1].points) == 2 * len(last.tracks)
     names = {s.name for d in probe.diag for s in d.status}
     assert "traffic: tracker_rejected" in names and "traffic: scripted_radar" in names
 

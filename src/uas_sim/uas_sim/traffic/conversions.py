@@ -70,25 +70,26 @@ def _label(tr: Track) -> str:
 
 
 def tracks_to_markers(tracks: list[Track], stamp: TimeMsg) -> MarkerArray:
-    """Per track: the hard-bound box, a 10 s velocity leader and a label; the first marker clears old ones."""
+    """Per track its hard-bound box and a label; one LINE_LIST with every 10 s velocity leader; the first marker
+    clears the previous picture. 2 markers per track + 2 keeps 500 aircraft cheap to build and to draw."""
     header = Header(stamp=stamp, frame_id=FRAME)
-    markers = [Marker(header=header, ns="traffic", action=Marker.DELETEALL)]
-    life = DurationMsg(sec=2)
+    base = {"header": header, "ns": "traffic", "action": Marker.ADD, "lifetime": DurationMsg(sec=2)}
+    leaders = Marker(**base, id=0, type=Marker.LINE_LIST)
+    leaders.pose.orientation.w, leaders.scale.x = 1.0, 6.0
+    markers = [Marker(header=header, ns="traffic", action=Marker.DELETEALL), leaders]
     for tr in tracks:
         r, g, b = _COLORS[tr.source]
-        base = {"header": header, "ns": "traffic", "action": Marker.ADD, "lifetime": life}
+        color = ColorRGBA(r=r, g=g, b=b, a=1.0)
         pos = Point(x=float(tr.pos[0]), y=float(tr.pos[1]), z=float(tr.pos[2]))
-        box = Marker(**base, id=3 * tr.track_id, type=Marker.CUBE, color=ColorRGBA(r=r, g=g, b=b, a=0.35))
+        lead = tr.pos + VELOCITY_LEADER_S * tr.vel
+        leaders.points += [pos, Point(x=float(lead[0]), y=float(lead[1]), z=float(lead[2]))]
+        leaders.colors += [color, color]
+        box = Marker(**base, id=2 * tr.track_id + 1, type=Marker.CUBE, color=ColorRGBA(r=r, g=g, b=b, a=0.35))
         box.pose.position, box.pose.orientation.w = pos, 1.0
         box.scale = _vec([max(2.0 * v, 1.0) for v in tr.pos_bound])
-        lead = tr.pos + VELOCITY_LEADER_S * tr.vel
-        arrow = Marker(**base, id=3 * tr.track_id + 1, type=Marker.ARROW, color=ColorRGBA(r=r, g=g, b=b, a=1.0))
-        arrow.points = [pos, Point(x=float(lead[0]), y=float(lead[1]), z=float(lead[2]))]
-        arrow.scale = Vector3(x=8.0, y=16.0, z=16.0)
-        arrow.pose.orientation.w = 1.0
         text = Marker(
             **base,
-            id=3 * tr.track_id + 2,
+            id=2 * tr.track_id + 2,
             type=Marker.TEXT_VIEW_FACING,
             text=_label(tr),
             color=ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0),
@@ -96,7 +97,7 @@ def tracks_to_markers(tracks: list[Track], stamp: TimeMsg) -> MarkerArray:
         text.pose.position = Point(x=pos.x, y=pos.y, z=pos.z + float(tr.pos_bound[2]) + 30.0)
         text.pose.orientation.w = 1.0
         text.scale.z = 40.0
-        markers += [box, arrow, text]
+        markers += [box, text]
     return MarkerArray(markers=markers)
 
 

@@ -45,6 +45,7 @@ class TrackerConfig:
     new_track_vel_sigma: float = 100.0  # [m/s] velocity sigma of a track started from a radar plot
     duplicate_window: float = 5.0  # [s] a far report consistent with the previous far one within this window
     max_future: float = 1.0  # [s] reports stamped further ahead of `now` are rejected
+    max_lag: float = 1.0  # [s] a report at most this much older than its track still updates it (out of sequence)
     plot_history: int = 6  # radar plots kept per radar-only track for its velocity bound
 
     def __post_init__(self) -> None:
@@ -134,7 +135,7 @@ class TrackManager:
             s.plots.clear()
         else:
             s = self._tracks[tid]
-            if r.time < s.t - 1e-9:
+            if r.time < s.t - self.config.max_lag:
                 self._reject("out_of_order")
                 return
             if not self._fits(s, r):
@@ -148,11 +149,13 @@ class TrackManager:
 
     def _fits(self, s: _State, r: Report) -> bool:
         """Inside the jump gate of its own track, or consistent with the track's and the report's hard bounds."""
-        x, p = kalman.predict(s.x, s.p, r.time - s.t, self.config.q)
+        dt = r.time - s.t  # < 0 for an out-of-sequence report: predict backwards, inflate by |dt|
+        x = kalman.transition(dt) @ s.x
+        p = kalman.transition(dt) @ s.p @ kalman.transition(dt).T + kalman.process_noise(abs(dt), self.config.q)
         e = r.pos - x[:3]
         if kalman.mahalanobis2(e, p[:3, :3] + r.pos_cov) <= self.config.jump_chi2:
             return True
-        dt = r.time - s.t
+        dt = abs(dt)
         reach = s.pos_bound + s.vel_bound * dt + 0.5 * self.config.max_accel * dt**2 + r.pos_bound
         return bool(np.all(np.abs(e) <= reach))
 
@@ -238,21 +241,27 @@ class TrackManager:
             self._coast(s, r.time)
             lag = 0.0
         prev_x = s.x
+        q_lag = kalman.process_noise(lag, cfg.q)
         if r.vel is None:
-            h, z, rr = kalman.position_h(lag), r.pos, r.pos_cov + kalman.process_noise(lag, cfg.q)[:3, :3]
-        else:
-            h, z = np.eye(6), np.concatenate([r.pos, r.vel])
-            rr = np.zeros((6, 6))
-            rr[:3, :3], rr[3:, 3:] = r.pos_cov, r.vel_cov
+            h, z, rr = kalman.position_h(lag), r.pos, r.pos_cov + q_lag[:3, :3]
+        else:  # z = (p - lag v, v) at the report time; the lag's process noise widens R
+            h, z = (
+                np.vstack([kalman.position_h(lag), np.hstack([np.zeros((3, 3)), np.eye(3)])]),
+                np.concatenate([r.pos, r.vel]),
+            )
+            rr = q_lag.copy()
+            rr[:3, :3] += r.pos_cov
+            rr[3:, 3:] += r.vel_cov
         s.x, s.p = kalman.update(s.x, s.p, z, h, rr)
         # hard bounds: the new estimate is within |x_new - x_old| of the old (bounded) one, and within
-        # |x_new - z| + b_z of the measurement (propagated over the lag for an older plot)
-        drift = s.vel_bound * lag + 0.5 * cfg.max_accel * lag**2
+        # |x_new - z| + b_z of the measurement, propagated over the lag with the new velocity's bound
+        vel_from_old = np.abs(s.x[3:] - prev_x[3:]) + s.vel_bound
+        drift = vel_from_old * lag + 0.5 * cfg.max_accel * lag**2
         meas_pos = np.abs(s.x[:3] - (r.pos + s.x[3:] * lag)) + r.pos_bound + drift
         s.pos_bound = np.minimum(np.abs(s.x[:3] - prev_x[:3]) + s.pos_bound, meas_pos)
-        vel_from_old = np.abs(s.x[3:] - prev_x[3:]) + s.vel_bound
         if r.vel is not None:
-            s.vel_bound = np.minimum(vel_from_old, np.abs(s.x[3:] - r.vel) + r.vel_bound)
+            meas_vel = np.abs(s.x[3:] - r.vel) + r.vel_bound + cfg.max_accel * lag
+            s.vel_bound = np.minimum(vel_from_old, meas_vel)
         else:
             s.vel_bound = np.minimum(vel_from_old, np.abs(s.x[3:]) + cfg.max_speed)
 

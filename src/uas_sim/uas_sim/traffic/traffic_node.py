@@ -26,6 +26,7 @@ from uas_sim.traffic.service import TrafficService
 
 AGENT_STALE_S = 2.0  # agent states older than this are not announced
 DIAGNOSTICS_PERIOD_S = 1.0
+MARKERS_PERIOD_S = 1.0  # viewers need no more; markers cost as much as the tracks themselves at 500 aircraft
 
 
 class TrafficNode(Node):
@@ -47,7 +48,7 @@ class TrafficNode(Node):
         self._mavlink_out = MavlinkAdsbPublisher(cfg.origin, cfg.mavlink_out) if cfg.mavlink_out else None
         for agent_id in cfg.broadcast_agents:
             self.create_subscription(AgentState, f"/uav{agent_id}/state", self._on_agent_state, qos.periodic())
-        self._last_diag = -1e18
+        self._last_diag = self._last_markers = -1e18
         self.tick_seconds_max = 0.0
         self.create_timer(1.0 / cfg.publish_rate, self._tick)
         self.get_logger().info(
@@ -66,7 +67,9 @@ class TrafficNode(Node):
         tracks = self.service.tick(now)
         stamp = conversions.time_msg(now + self._offset)
         self._tracks_pub.publish(conversions.tracks_to_msg(tracks, stamp, self._offset))
-        self._markers_pub.publish(conversions.tracks_to_markers(tracks, stamp))
+        if now - self._last_markers >= MARKERS_PERIOD_S:
+            self._last_markers = now
+            self._markers_pub.publish(conversions.tracks_to_markers(tracks, stamp))
         if self._mavlink_out is not None:
             fresh = [a for t, a in self._agents.values() if now - t <= AGENT_STALE_S]
             self._mavlink_out.send(fresh, now)

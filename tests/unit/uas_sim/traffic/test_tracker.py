@@ -136,7 +136,7 @@ def _steady_track():
     [
         (_adsb(5.0, [np.nan, 0, 500]), "nonfinite"),
         (_adsb(5.0, [250, 0, 500], vel=[500.0, 0, 0]), "impossible_speed"),
-        (_adsb(4.0, [200, 0, 500]), "out_of_order"),
+        (_adsb(3.0, [150, 0, 500]), "out_of_order"),  # 1.5 s older than the track (max_lag 1 s)
         (_adsb(9.0, [450, 0, 500]), "bad_time"),
         (_adsb(5.0, [250, 8000, 500]), "jump"),
         (_plot(5.0, [250, np.inf, 500]), "nonfinite"),
@@ -149,6 +149,15 @@ def test_bad_reports_are_rejected_counted_and_do_not_change_the_track(report, ca
     (after,) = tm.tracks(5.0)
     assert tm.rejected[cause] == 1 and sum(tm.rejected.values()) == 1
     np.testing.assert_allclose(after.pos, before.pos)
+
+
+def test_slightly_late_report_updates_out_of_sequence():
+    tm = _steady_track()  # last report at 4.5 s
+    tm.update([_plot(5.0, [250, 0, 500])], 5.0)
+    tm.update([_adsb(4.8, [240, 0, 500])], 5.0)  # older than the radar update, newer than max_lag
+    assert sum(tm.rejected.values()) == 0
+    (tr,) = tm.tracks(5.0)
+    assert tr.pos[0] == pytest.approx(250, abs=5)
 
 
 def test_duplicated_icao_from_another_place_is_counted_and_ignored():
