@@ -1,0 +1,79 @@
+"""Benchmark: one agent's control step (Agent.step: picture update, mode machine, carrot, J_a and its gradient,
+reference shaping) and the J_a evaluation alone, against the number of neighbours (1–50). Prints figures.
+
+    .venv/bin/python bench/bench_controller.py [--repeats 400]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from uas_controller.agent import Agent, OwnState
+from uas_controller.config import ControllerConfig
+from uas_controller.modes import Mode
+from uas_controller.obstacles import Prism
+from uas_controller.potential import Movers
+from uas_sim.vehicle_params import load_vehicle
+
+COUNTS = (1, 2, 5, 10, 20, 30, 40, 50)
+T0 = 100.0  # [s] time of the picture; the agent reaches PATROL before it
+
+
+def patrolling_agent(neighbours: Movers, aircraft: Movers) -> tuple[Agent, OwnState]:
+    """An agent flown (perfect tracking) through TAKEOFF into PATROL on a 200 m path, then given the neighbours
+    (all within the communication radius), 2 aircraft tracks and a tower inside the obstacle influence distance."""
+    tower = Prism(np.array([[15.0, 5.0], [25.0, 5.0], [25.0, 15.0], [15.0, 15.0]]), 0.0, 60.0, name="tower")
+    agent = Agent(0, ControllerConfig(), load_vehicle(), np.zeros(3), [tower])
+    agent.set_assignment(np.array([[0.0, 0.0, 30.0], [200.0, 0.0, 30.0]]), 1, 0.0)
+    own, t = OwnState(np.zeros(3), np.zeros(3)), 0.0
+    while agent.modes.mode is not Mode.PATROL:
+        agent.note_tube_check(t)
+        ref = agent.step(t, 0.1, own).reference
+        own, t = OwnState(ref.pos, ref.vel), t + 0.1
+    for i, (p, v) in enumerate(zip(neighbours.pos, neighbours.vel, strict=True)):
+        agent.update_neighbour(i + 1, T0, p, v, T0)
+    agent.update_tracks([(100 + k, T0, p, v) for k, (p, v) in enumerate(zip(aircraft.pos, aircraft.vel,
+                                                                             strict=True))], T0)
+    agent.note_tube_check(T0)
+    return agent, own
+
+
+def timed(fn, repeats: int) -> np.ndarray:
+    out = np.empty(repeats)
+    for k in range(repeats):
+        t0 = time.perf_counter()
+        fn(k)
+        out[k] = time.perf_counter() - t0
+    return out * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=400)
+    args = parser.parse_args()
+    rng = np.random.default_rng(0)
+    print("agent control step vs neighbours (µs per call; 10 Hz control leaves 100 000 µs per period)")
+    print(f"{'neighbours':>10} {'step median':>12} {'step p95':>9} {'J_a+grad median':>16} {'J_a+grad p95':>13}")
+    aircraft = Movers.of([[-2000.0, 300.0, 300.0], [1500.0, -800.0, 500.0]], [[60.0, 0.0, -3.0], [-50.0, 10.0, 0.0]])
+    for n in COUNTS:
+        agents = Movers(rng.uniform([-150, -150, 10], [150, 150, 60], size=(n, 3)), rng.normal(size=(n, 3)) * 3)
+        agent, own = patrolling_agent(agents, aircraft)
+
+        def step(k: int, agent=agent, own=own) -> None:
+            agent.step(T0 + 1e-4 * k, 0.1, own)  # the picture stays fresh: nothing is pruned
+
+        steps = timed(step, args.repeats)
+        carrot = agent.carrot.position()
+
+        def evaluate(k: int, agent=agent, agents=agents, own=own, carrot=carrot) -> None:
+            agent.potential.evaluate(own.pos, own.vel, carrot, agents, aircraft)
+
+        evals = timed(evaluate, args.repeats)
+        print(f"{n:>10} {np.median(steps):>12.0f} {np.percentile(steps, 95):>9.0f} {np.median(evals):>16.0f} "
+              f"{np.percentile(evals, 95):>13.0f}")
+
+if __name__ == "__main__":
+    main()
