@@ -193,8 +193,8 @@ class TrackManager:
             qpp = np.abs(lag_c) ** 3 / 3 * np.diag(q)
             ppos = p[:, :3, :3] + lag_c * (p[:, :3, 3:] + p[:, 3:, :3]) + lag_c**2 * p[:, 3:, 3:] + qpp
             d2 = kalman.mahalanobis2(r.pos - pos, ppos + r.pos_cov)
-            k = int(np.argmin(d2))
-            if d2[k] <= self.config.gate_chi2:
+            k = self._choose(cands, d2, r, pos, lag)
+            if k is not None:
                 s = cands[k]
                 self._apply(s, r)
                 s.last_radar, s.hits = r.time, s.hits + 1
@@ -207,6 +207,23 @@ class TrackManager:
         s = self._new_track(r)
         s.last_radar = r.time
         s.plots.append((r.time, r.pos, r.pos_bound))
+
+    def _choose(self, cands: list[_State], d2: np.ndarray, r: Report, pos: np.ndarray, lag: np.ndarray) -> int | None:
+        """Track index for a plot: inside the gate, cooperative tracks first (identity and better accuracy);
+        outside every gate, a track whose hard bounds are consistent with the plot's (a plot in the 0.1 % tail
+        must not start a duplicate track that then steals the plots of a well-tracked aircraft)."""
+        gated = d2 <= self.config.gate_chi2
+        coop = np.array([s.icao is not None for s in cands])
+        for mask in (gated & coop, gated):
+            if mask.any():
+                return int(np.flatnonzero(mask)[np.argmin(d2[mask])])
+        alag = np.abs(lag)[:, None]
+        pos_bound = np.array([s.pos_bound for s in cands])
+        reach = pos_bound + np.array([s.vel_bound for s in cands]) * alag + 0.5 * self.config.max_accel * alag**2
+        consistent = np.all(np.abs(r.pos - pos) <= reach + r.pos_bound, axis=1)
+        if consistent.any():
+            return int(np.flatnonzero(consistent)[np.argmin(d2[consistent])])
+        return None
 
     def _plot_velocity_bound(self, s: _State) -> np.ndarray:
         """|v_hat - v| from plot differences: v(t_n) in (z_n - z_i)/T +- (b_n + b_i)/T +- max_accel T / 2."""
