@@ -211,6 +211,6 @@ def test_agent_yields_to_a_fast_aircraft_and_resumes(ros, controller_yaml):
     world.run_until(lambda: np.linalg.norm(world.pos(0) - [0.0, 120.0, ALT]) < 1.5, 150.0, "path end")
     modes = {s.mode for s in world.states[0]}
     assert AgentState.MODE_EMERGENCY_AVOID in modes
-    assert "well clear" in {s.mode_cause for s in world.states[0]}
+    assert "well clear: aircraft 7" in {s.mode_cause for s in world.states[0]}
     # without yielding the agent would be at y ≈ 40 when the aircraft passes x = 0: tens of metres from it
     assert world.min_aircraft > 80.0

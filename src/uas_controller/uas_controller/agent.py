@@ -111,6 +111,7 @@ class Agent:
         self._last_ground: float | None = None
         self._last_tube_check: float | None = None
         self._anchor = self.home.copy()   # takeoff / hold / land point, set on mode entry
+        self.cause_detail = ""            # what caused the last transition, e.g. "aircraft 7 (severity 3)"
 
     # ---- world picture -------------------------------------------------------------------------------------
     def _heard(self, t: float) -> None:
@@ -212,6 +213,8 @@ class Agent:
         transition = self.modes.step(inputs)
         if transition is not None:
             self._enter(transition, own)
+            self.cause_detail = self._threat_detail(x, aircraft, intruders) if \
+                transition.target is Mode.EMERGENCY_AVOID else ""
         degraded = self.degraded(t)
         scale = mc.degraded_speed_scale if degraded else 1.0
         mode = self.modes.mode
@@ -305,8 +308,22 @@ class Agent:
         v_des = away * self.envelope.max_speed - self.config.descent.gain * ev.grad_obstacles
         return v_des, ev
 
+    def _alerts_by_priority(self) -> list[Alert]:
+        """Aircraft before agents (piloted aircraft always have priority), then by severity."""
+        return sorted(self._alerts.values(), key=lambda a: (-int(a.other_is_aircraft), -a.severity))
+
+    def _threat_detail(self, x: np.ndarray, aircraft: Movers, intruders: np.ndarray) -> str:
+        alerts = self._alerts_by_priority()
+        if alerts:
+            a = alerts[0]
+            return f"{'aircraft' if a.other_is_aircraft else 'agent'} {a.other_id} (severity {a.severity})"
+        ids = list(self._tracks)
+        idx = np.flatnonzero(intruders)
+        k = idx[int(np.argmin(np.linalg.norm(aircraft.pos[idx] - x, axis=1)))]
+        return f"aircraft {ids[k]}"
+
     def _escape_direction(self, x: np.ndarray, aircraft: Movers, intruders: np.ndarray) -> np.ndarray | None:
-        for alert in sorted(self._alerts.values(), key=lambda a: (-int(a.other_is_aircraft), -a.severity)):
+        for alert in self._alerts_by_priority():
             d = np.asarray(alert.escape_direction, dtype=float)
             n = float(np.linalg.norm(d))
             if np.all(np.isfinite(d)) and n > 1e-6:

@@ -111,8 +111,8 @@ class AgentNode(Node):
             nid, stamp, pos, vel = cv.neighbour_from_msg(msg, expected_id)
         except cv.BadMessageError as exc:
             return self._reject(f"neighbour state: {exc}")
-        if now - stamp > self.core.config.neighbour_timeout:
-            return self._reject("neighbour state: stale")
+        if abs(now - stamp) > self.core.config.neighbour_timeout:
+            return self._reject("neighbour state: stale" if stamp < now else "neighbour state: stamp in the future")
         self.core.update_neighbour(nid, stamp, pos, vel, now)
 
     def _on_tracks(self, msg: TrafficTracks) -> None:
@@ -181,8 +181,9 @@ class AgentNode(Node):
         if out.mode is not Mode.IDLE:
             self._airborne_time += dt
         if out.transition is not None:
-            tr = out.transition
-            self.get_logger().info(f"mode {tr.source.name} -> {tr.target.name}: {cv.cause_text(tr.cause)}")
+            tr, detail = out.transition, self.core.cause_detail
+            self.get_logger().info(f"mode {tr.source.name} -> {tr.target.name}: {cv.cause_text(tr.cause)}"
+                                   + (f" ({detail})" if detail else ""))
         path = self.core.carrot.path
         if self._published_path is None or not np.array_equal(path, self._published_path):
             self._published_path = path
@@ -203,7 +204,8 @@ class AgentNode(Node):
         health = (AgentState.HEALTH_FAULT if fault else AgentState.HEALTH_DEGRADED if degraded
                   else AgentState.HEALTH_OK)
         detail = fault or ", ".join(degraded)
-        self._state_pub.publish(cv.state_msg(self.cfg.agent_id, t, vs, modes.mode, cv.cause_text(modes.cause),
+        cause = cv.cause_text(modes.cause) + (f": {self.core.cause_detail}" if self.core.cause_detail else "")
+        self._state_pub.publish(cv.state_msg(self.cfg.agent_id, t, vs, modes.mode, cause,
                                              modes.since, self.core.carrot.position(), self._battery(), health,
                                              detail, self.core.revision))
         self._pose_pub.publish(cv.pose_msg(t, vs))

@@ -149,6 +149,7 @@ def test_tube_alert_freezes_the_carrot_escapes_at_max_accel_and_resumes_after_ho
     fleet.run(0.5, each=alerting)
     out = fleet.outputs[0]
     assert out.mode is Mode.EMERGENCY_AVOID and out.carrot_status is CarrotStatus.FROZEN
+    assert agent.cause_detail == "agent 3 (severity 1)"
     np.testing.assert_allclose(out.carrot, carrot, atol=fleet.config.carrot.speed * 0.05 + 1e-9)
     assert np.linalg.norm(out.reference.acc) == pytest.approx(ENV.max_accel)
     fleet.run(3.5, each=alerting)
