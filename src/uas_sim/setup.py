@@ -36,7 +36,6 @@ setup(
             "recorder_node = uas_sim.recorder_node:main",
             "uas-replay = uas_sim.replay_node:main",
             "replay_node = uas_sim.replay_node:main",
-            "uas-report = uas_sim.report_figures:main",
         ],
     },
 )

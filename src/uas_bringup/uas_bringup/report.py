@@ -1,0 +1,425 @@
+"""Run report metrics from the decoded messages of a recording (core: numpy/shapely and the planner's and reach's
+core modules; no rclpy, no matplotlib — messages are read by attribute, constants from their own classes).
+
+Why from the recording: the same figures for a run that just ended, for an old run, and for a replay of either.
+Times are the messages' header stamps (the time the data refers to; a replay keeps them, so a replayed recording
+reproduces the report), or the log time for messages without a stamp.
+
+Metrics (issue #8 item 4; thresholds from the scenario's `safety` section, see `Thresholds`):
+- closest approach agent–agent and agent–aircraft: minimum 3-D distance with its horizontal / vertical parts;
+  agents are compared at the first agent's state times, aircraft tracks (~1–2 Hz) are linearly interpolated onto
+  the agent's state times (~10–20 Hz), never across a track gap longer than `max_track_gap`;
+- violations, counted as episodes (entries into the volume) per pair, plus the time spent inside: well clear
+  (horizontal < 610 m AND vertical < 76 m), NMAC (152 m / 30 m), agent–agent separation (3-D < agent_separation).
+  Only airborne agents count (mode not IDLE / DISABLED: an agent parked on the ground is not in the airspace);
+- alerts per severity (from /reach/alerts; from the per-agent /uavN/alert copies only when that is absent);
+- alert-to-EMERGENCY latency per agent: first TubeAlert with severity >= SEPARATION for the agent -> first
+  AgentState of that agent in MODE_EMERGENCY_AVOID at or after it (header stamps: includes the reach computation);
+- time in each mode per agent (zero-order hold between states);
+- coverage fraction over time and average / worst idleness (Machado et al. 2002) with the planner's own
+  CoverageGrid and metrics (uas_planner.coverage / .metrics): the free area of the last CorridorMap, a sensor
+  footprint of radius sensor_range / 2 swept between consecutive states in PATROL or EMERGENCY_AVOID (the
+  planner's sensing modes);
+- reach compute time p50 / p99 and overruns from /diagnostics: KeyValue `compute_ms` per computation and the
+  cumulative counter `overruns` (the largest value seen is reported).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from shapely.geometry import Polygon
+
+from uas_planner.coverage import CoverageGrid
+from uas_planner.metrics import coverage_fraction, idleness
+from uas_reach.zonotope import Zonotope
+
+GROUND_MODES = ("IDLE", "DISABLED")
+SENSING_MODES = ("PATROL", "EMERGENCY_AVOID")
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    agent_separation: float = 5.0        # [m] 3-D
+    well_clear_horizontal: float = 610.0  # [m]
+    well_clear_vertical: float = 76.0     # [m]
+    nmac_horizontal: float = 152.0        # [m]
+    nmac_vertical: float = 30.0           # [m]
+
+    @classmethod
+    def from_safety(cls, safety: Any, agent_separation: float | None = None) -> Thresholds:
+        """From a scenario's Safety section (uas_bringup.scenario.Safety), optionally overriding the separation."""
+        base = cls() if safety is None else cls(safety.agent_separation, safety.well_clear_horizontal,
+                                                safety.well_clear_vertical, safety.nmac_horizontal,
+                                                safety.nmac_vertical)
+        if agent_separation is None:
+            return base
+        if not (agent_separation > 0.0):
+            raise ValueError(f"agent_separation: must be > 0, got {agent_separation}")
+        return cls(agent_separation, *list(asdict(base).values())[1:])
+
+
+@dataclass(frozen=True)
+class ReportOptions:
+    coverage_cell: float = 0.0       # [m] grid cell; 0 = sensor_range / 4 (the planner's default)
+    coverage_dt: float = 1.0         # [s] sampling of the coverage series
+    max_track_gap: float = 5.0       # [s] no interpolation of a track across a longer gap
+    max_tubes: int = 6               # tubes kept for the map (the last one of each of this many owners)
+
+    def __post_init__(self) -> None:
+        if self.coverage_cell < 0.0:
+            raise ValueError(f"coverage_cell: must be >= 0, got {self.coverage_cell}")
+        if not (self.coverage_dt > 0.0):
+            raise ValueError(f"coverage_dt: must be > 0, got {self.coverage_dt}")
+        if not (self.max_track_gap > 0.0):
+            raise ValueError(f"max_track_gap: must be > 0, got {self.max_track_gap}")
+
+
+# ---------------------------------------------------------------------------------------------------- extraction
+@dataclass
+class Track:
+    """Time series of one agent or aircraft: t (n,) [s], p (n, 3) [m ENU]; mode (n,) for agents."""
+
+    t: np.ndarray
+    p: np.ndarray
+    mode: np.ndarray | None = None
+
+
+@dataclass
+class MapInfo:
+    area: list[tuple[float, float]]
+    obstacles: list[list[tuple[float, float]]]
+    corridors: list[tuple[tuple[float, float], tuple[float, float], float]]   # (start, end, width)
+    sensor_range: float
+    decay_time: float
+
+    def free(self):
+        free = Polygon(self.area)
+        for o in self.obstacles:
+            if len(o) >= 3:
+                free = free.difference(Polygon(o))
+        return free
+
+
+@dataclass
+class Alert:
+    t: float
+    agent_id: int
+    other_id: int
+    other_kind: int
+    severity: int
+
+
+@dataclass
+class RunData:
+    """What the report needs from a recording, in plain arrays."""
+
+    agents: dict[int, Track] = field(default_factory=dict)
+    aircraft: dict[int, Track] = field(default_factory=dict)
+    alerts: list[Alert] = field(default_factory=list)
+    map: MapInfo | None = None
+    tubes: list[tuple[str, int, list[np.ndarray]]] = field(default_factory=list)   # (kind, owner, xy polygons)
+    compute_ms: list[float] = field(default_factory=list)
+    overruns: int = 0
+    mode_names: dict[int, str] = field(default_factory=dict)
+    severity_names: dict[int, str] = field(default_factory=dict)
+    t_start: float = math.nan
+    t_end: float = math.nan
+
+    def mode_value(self, name: str) -> int | None:
+        return next((v for v, n in self.mode_names.items() if n == name), None)
+
+
+def _constants(cls: type, prefix: str) -> dict[int, str]:
+    return {v: k[len(prefix):] for k, v in vars(cls).items() if k.startswith(prefix) and isinstance(v, int)}
+
+
+def _stamp(msg: Any, log_time: float) -> float:
+    st = getattr(getattr(msg, "header", None), "stamp", None)
+    if st is None or (st.sec == 0 and st.nanosec == 0):
+        return log_time
+    return st.sec + st.nanosec * 1e-9
+
+
+def _xyz(p: Any) -> tuple[float, float, float]:
+    return (float(p.x), float(p.y), float(p.z))
+
+
+def _tube_polygons(msg: Any) -> list[np.ndarray]:
+    polys = []
+    for z in msg.sets:
+        dims = list(z.dimensions)
+        if "x" not in dims or "y" not in dims or z.num_generators * len(dims) != len(z.generators):
+            continue
+        g = np.asarray(z.generators, dtype=float).reshape(len(dims), z.num_generators)
+        zono = Zonotope(np.asarray(z.center, dtype=float), g).project([dims.index("x"), dims.index("y")])
+        polys.append(zono.vertices_2d())
+    return polys
+
+
+def extract(messages: Iterable[tuple[str, float, Any]], options: ReportOptions = ReportOptions()) -> RunData:
+    """(topic, log time [s], decoded message) -> RunData. Message kinds are recognised by class name."""
+    data = RunData()
+    agents: dict[int, list] = {}
+    aircraft: dict[int, list] = {}
+    per_agent_alerts: list[Alert] = []
+    tubes: dict[tuple[str, int], list[np.ndarray]] = {}
+    t_lo, t_hi = math.inf, -math.inf
+    for topic, log_time, msg in messages:
+        kind = type(msg).__name__
+        t = _stamp(msg, log_time)
+        t_lo, t_hi = min(t_lo, log_time), max(t_hi, log_time)
+        if kind == "AgentState":
+            if not data.mode_names:
+                data.mode_names = _constants(type(msg), "MODE_")
+            p = _xyz(msg.position)
+            if all(math.isfinite(v) for v in p):
+                agents.setdefault(int(msg.agent_id), []).append((t, *p, int(msg.mode)))
+        elif kind == "TrafficTracks":
+            for tr in msg.tracks:
+                p = _xyz(tr.position)
+                if all(math.isfinite(v) for v in p):
+                    aircraft.setdefault(int(tr.track_id), []).append((t, *p))
+        elif kind == "TubeAlert":
+            if not data.severity_names:
+                data.severity_names = _constants(type(msg), "SEVERITY_")
+            a = Alert(t, int(msg.agent_id), int(msg.other_id), int(msg.other_kind), int(msg.severity))
+            (data.alerts if topic == "/reach/alerts" else per_agent_alerts).append(a)
+        elif kind == "CorridorMap":
+            data.map = MapInfo([(p.x, p.y) for p in msg.area.points],
+                               [[(p.x, p.y) for p in o.footprint.points] for o in msg.obstacles],
+                               [((c.start.x, c.start.y), (c.end.x, c.end.y), c.width) for c in msg.corridors],
+                               float(msg.sensor_range), float(msg.decay_time))
+        elif kind == "ReachTube":
+            owner = ("aircraft" if msg.owner_kind == type(msg).OWNER_AIRCRAFT else "agent", int(msg.owner_id))
+            tubes.pop(owner, None)
+            tubes[owner] = _tube_polygons(msg)
+        elif kind == "DiagnosticArray":
+            for status in msg.status:
+                for kv in status.values:
+                    try:
+                        value = float(kv.value)
+                    except ValueError:
+                        continue
+                    if kv.key == "compute_ms" and math.isfinite(value):
+                        data.compute_ms.append(value)
+                    elif kv.key == "overruns" and math.isfinite(value):
+                        data.overruns = max(data.overruns, int(value))
+    if not data.alerts:
+        data.alerts = per_agent_alerts
+    for ident, rows in agents.items():
+        a = np.array(sorted(rows, key=lambda r: r[0]))
+        data.agents[ident] = Track(a[:, 0], a[:, 1:4], a[:, 4].astype(int))
+    for ident, rows in aircraft.items():
+        a = np.unique(np.array(rows), axis=0)   # sorted by time; duplicates from repeated pictures removed
+        data.aircraft[ident] = Track(a[:, 0], a[:, 1:4])
+    data.tubes = [(k, i, polys) for (k, i), polys in list(tubes.items())[-options.max_tubes:]]
+    data.t_start, data.t_end = (t_lo, t_hi) if t_lo <= t_hi else (math.nan, math.nan)
+    return data
+
+
+# ---------------------------------------------------------------------------------------------------- geometry
+def interpolate(track: Track, t: np.ndarray, max_gap: float) -> tuple[np.ndarray, np.ndarray]:
+    """Positions of `track` linearly interpolated at times t (m,), and a mask of the times it is defined at:
+    inside the track's span and not inside a gap between samples longer than max_gap."""
+    if track.t.size == 0:
+        return np.full((t.size, 3), np.nan), np.zeros(t.size, dtype=bool)
+    p = np.column_stack([np.interp(t, track.t, track.p[:, k]) for k in range(3)])
+    i = np.searchsorted(track.t, t, side="right")
+    inside = (t >= track.t[0]) & (t <= track.t[-1])
+    lo, hi = np.clip(i - 1, 0, track.t.size - 1), np.clip(i, 0, track.t.size - 1)
+    ok = inside & ((track.t[hi] - track.t[lo] <= max_gap) | (track.t[lo] == t))
+    return p, ok
+
+
+def mode_at(track: Track, t: np.ndarray) -> np.ndarray:
+    """Zero-order hold of the agent's mode at times t (the first mode before its first state)."""
+    i = np.clip(np.searchsorted(track.t, t, side="right") - 1, 0, track.t.size - 1)
+    return track.mode[i]
+
+
+@dataclass
+class PairSeries:
+    """Distances of one pair at common times t (m,): 3-D, horizontal, vertical [m]."""
+
+    a: int
+    b: int
+    t: np.ndarray
+    d3: np.ndarray
+    dh: np.ndarray
+    dv: np.ndarray
+
+
+def _airborne(data: RunData, track: Track, t: np.ndarray) -> np.ndarray:
+    ground = [v for v in (data.mode_value(n) for n in GROUND_MODES) if v is not None]
+    return ~np.isin(mode_at(track, t), ground)
+
+
+def pair_series(data: RunData, options: ReportOptions) -> tuple[list[PairSeries], list[PairSeries]]:
+    """(agent–agent pairs, agent–aircraft pairs) with airborne agents only, at the (first) agent's state times."""
+    def series(a: int, b: int, ta: Track, other: Track, mask_other) -> PairSeries | None:
+        pb, ok = interpolate(other, ta.t, options.max_track_gap)
+        ok &= _airborne(data, ta, ta.t) & mask_other(ta.t)
+        if not ok.any():
+            return None
+        d = ta.p[ok] - pb[ok]
+        return PairSeries(a, b, ta.t[ok], np.linalg.norm(d, axis=1), np.hypot(d[:, 0], d[:, 1]), np.abs(d[:, 2]))
+
+    ids = sorted(data.agents)
+    aa = [s for i, a in enumerate(ids) for b in ids[i + 1:]
+          if (s := series(a, b, data.agents[a], data.agents[b],
+                          lambda t, b=b: _airborne(data, data.agents[b], t))) is not None]
+    ac = [s for a in ids for b in sorted(data.aircraft)
+          if (s := series(a, b, data.agents[a], data.aircraft[b], lambda t: np.ones(t.size, bool))) is not None]
+    return aa, ac
+
+
+def episodes(inside: np.ndarray, t: np.ndarray) -> tuple[int, float]:
+    """Number of entries into a volume (rising edges, counting a start inside) and the time spent inside [s]
+    (sample-and-hold: each inside sample counts until the next sample)."""
+    if inside.size == 0:
+        return 0, 0.0
+    entries = int(inside[0]) + int(np.count_nonzero(inside[1:] & ~inside[:-1]))
+    dt = np.diff(t, append=t[-1])
+    return entries, float(dt[inside].sum())
+
+
+def _closest(pairs: list[PairSeries], a_name: str, b_name: str) -> dict | None:
+    best = None
+    for s in pairs:
+        k = int(np.argmin(s.d3))
+        if best is None or s.d3[k] < best["distance"]:
+            best = {"distance": float(s.d3[k]), "horizontal": float(s.dh[k]), "vertical": float(s.dv[k]),
+                    "time": float(s.t[k]), a_name: s.a, b_name: s.b}
+    return best
+
+
+def _violations(pairs: list[PairSeries], inside_of, b_name: str) -> dict:
+    by_pair, count, time_in = [], 0, 0.0
+    for s in pairs:
+        n, dur = episodes(inside_of(s), s.t)
+        if n:
+            by_pair.append({"agent": s.a, b_name: s.b, "count": n, "time_s": dur})
+            count, time_in = count + n, time_in + dur
+    return {"count": count, "time_s": time_in, "by_pair": by_pair}
+
+
+# ---------------------------------------------------------------------------------------------------- coverage
+@dataclass
+class CoverageResult:
+    t: np.ndarray
+    fraction: np.ndarray            # covered at least once
+    fraction_recent: np.ndarray     # covered within the decay time
+    average_idleness: np.ndarray    # [s]
+    worst_idleness: np.ndarray      # [s]
+    grid: CoverageGrid
+
+
+def coverage(data: RunData, options: ReportOptions) -> CoverageResult | None:
+    """Coverage and idleness over time from agent positions (see module docstring). None without a map."""
+    if data.map is None or len(data.map.area) < 3 or not data.agents or data.map.sensor_range <= 0.0:
+        return None
+    m = data.map
+    sensing = [v for v in (data.mode_value(n) for n in SENSING_MODES) if v is not None]
+    events = sorted((t, a, i) for a, tr in data.agents.items() for i, t in enumerate(tr.t))
+    t0 = events[0][0]
+    grid = CoverageGrid(m.free(), options.coverage_cell or m.sensor_range / 4.0, t0)
+    radius, jump = 0.5 * m.sensor_range, 3.0 * m.sensor_range
+    samples: list[tuple[float, float, float, float, float]] = []
+    next_sample = t0
+
+    def sample(now: float) -> None:
+        idl = idleness(grid, now)
+        window = m.decay_time if m.decay_time > 0 else None
+        samples.append((now, coverage_fraction(grid),
+                        coverage_fraction(grid, now, window) if window else coverage_fraction(grid),
+                        idl.average, idl.worst))
+
+    for t, a, i in events:
+        while next_sample <= t:
+            sample(next_sample)
+            next_sample += options.coverage_dt
+        tr = data.agents[a]
+        if tr.mode[i] not in sensing:
+            continue
+        p1 = tr.p[i, :2]
+        p0 = tr.p[i - 1, :2] if i > 0 and tr.mode[i - 1] in sensing else p1
+        if np.linalg.norm(p1 - p0) > jump:   # a gap in the states: no swept swath
+            p0 = p1
+        grid.sweep(a, p0, p1, float(t), radius)
+    sample(events[-1][0])
+    s = np.array(samples)
+    return CoverageResult(s[:, 0], s[:, 1], s[:, 2], s[:, 3], s[:, 4], grid)
+
+
+# ---------------------------------------------------------------------------------------------------- metrics
+def time_in_modes(data: RunData) -> dict[str, dict[str, float]]:
+    out = {}
+    for a, tr in sorted(data.agents.items()):
+        dt = np.diff(tr.t)
+        per: dict[str, float] = {}
+        for mode, d in zip(tr.mode[:-1], dt, strict=True):
+            name = data.mode_names.get(int(mode), str(int(mode))).lower()
+            per[name] = per.get(name, 0.0) + float(d)
+        out[str(a)] = per
+    return out
+
+
+def alert_latency(data: RunData) -> dict[str, Any]:
+    sep = next((v for v, n in data.severity_names.items() if n == "SEPARATION"), 1)
+    emergency = data.mode_value("EMERGENCY_AVOID")
+    per: dict[str, float | None] = {}
+    for a in sorted({al.agent_id for al in data.alerts if al.severity >= sep}):
+        t_alert = min(al.t for al in data.alerts if al.agent_id == a and al.severity >= sep)
+        tr = data.agents.get(a)
+        later = [] if tr is None or emergency is None else tr.t[(tr.t >= t_alert) & (tr.mode == emergency)]
+        per[str(a)] = float(later[0] - t_alert) if len(later) else None
+    values = [v for v in per.values() if v is not None]
+    return {"per_agent": per, "max": max(values) if values else None,
+            "mean": float(np.mean(values)) if values else None,
+            "agents_without_emergency": sorted(k for k, v in per.items() if v is None)}
+
+
+def compute_report(data: RunData, thresholds: Thresholds = Thresholds(),
+                   options: ReportOptions = ReportOptions()) -> tuple[dict, list[PairSeries], list[PairSeries],
+                                                                      CoverageResult | None]:
+    """The metrics dict (JSON-ready) plus the series the figures draw."""
+    th = thresholds
+    aa, ac = pair_series(data, options)
+    cov = coverage(data, options)
+    severities: dict[str, int] = {n.lower(): 0 for n in data.severity_names.values()}
+    for al in data.alerts:
+        name = data.severity_names.get(al.severity, str(al.severity)).lower()
+        severities[name] = severities.get(name, 0) + 1
+    ms = np.asarray(data.compute_ms)
+    report = {
+        "time": {"start": data.t_start, "end": data.t_end, "duration": data.t_end - data.t_start},
+        "counts": {"agents": len(data.agents), "aircraft": len(data.aircraft), "alerts": len(data.alerts)},
+        "thresholds": asdict(th),
+        "closest_approach": {"agent_agent": _closest(aa, "agent_a", "agent_b"),
+                             "agent_aircraft": _closest(ac, "agent", "track")},
+        "violations": {
+            "well_clear": _violations(ac, lambda s: (s.dh < th.well_clear_horizontal)
+                                      & (s.dv < th.well_clear_vertical), "track"),
+            "nmac": _violations(ac, lambda s: (s.dh < th.nmac_horizontal) & (s.dv < th.nmac_vertical), "track"),
+            "agent_separation": _violations(aa, lambda s: s.d3 < th.agent_separation, "other_agent"),
+        },
+        "alerts": {"total": len(data.alerts), "by_severity": severities},
+        "alert_to_emergency_latency_s": alert_latency(data),
+        "time_in_mode_s": time_in_modes(data),
+        "coverage": None if cov is None else {
+            "final_fraction": float(cov.fraction[-1]), "final_fraction_within_decay": float(cov.fraction_recent[-1]),
+            "average_idleness_s": float(cov.average_idleness.mean()), "worst_idleness_s": float(
+                cov.worst_idleness.max()), "cell_m": cov.grid.cell,
+            "series": {"t": cov.t.tolist(), "fraction": cov.fraction.tolist(),
+                       "fraction_within_decay": cov.fraction_recent.tolist(),
+                       "average_idleness_s": cov.average_idleness.tolist()}},
+        "reach": {"samples": int(ms.size), "compute_ms_p50": float(np.percentile(ms, 50)) if ms.size else None,
+                  "compute_ms_p99": float(np.percentile(ms, 99)) if ms.size else None, "overruns": data.overruns},
+    }
+    return report, aa, ac, cov
+

@@ -1,0 +1,222 @@
+"""Run report from a synthetic recording with known geometry (oracles are closed-form, not snapshots).
+
+Scene (t relative to T0, states at 10 Hz for t in [0, 10] s, all stamps exact in nanoseconds):
+- uav0 flies p = (10 t, 0, 10) in PATROL, EMERGENCY_AVOID for t in [4.3, 6.0);
+- uav1 hovers at (50, 3, 10) in PATROL;  uav2 sits IDLE on the ground at (50, 1, 8) (must never count);
+- aircraft 7 flies (50, 100 (t - 5), 35), tracked at 1 Hz at t = 0.5, 1.5, ... (the closest approach to uav0,
+  25 m straight above at t = 5, lies between two track samples: only interpolation finds it);
+- aircraft 9 flies 5 km away (no violation).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, Point32, Polygon
+from rclpy.serialization import serialize_message
+from shapely.geometry import LineString
+from shapely.geometry import Point as SPoint
+from shapely.geometry import Polygon as SPolygon
+
+from uas_bringup.report import ReportOptions, Thresholds, Track, compute_report, episodes, extract, interpolate
+from uas_bringup.report_figures import main as report_main
+from uas_bringup.report_figures import write_report
+from uas_msgs.msg import AgentState, CorridorMap, Obstacle, ReachTube, TrafficTrack, TrafficTracks, TubeAlert, Zonotope
+from uas_sim.recording import McapRecorder
+
+T0_NS = 1000 * 10**9
+AREA = [(0, -20), (100, -20), (100, 20), (0, 20)]
+HANGAR = [(80, 10), (90, 10), (90, 20), (80, 20)]
+SENSOR = 10.0
+
+
+def _time(ns: int) -> Time:
+    return Time(sec=ns // 10**9, nanosec=ns % 10**9)
+
+
+def _state(agent: int, ns: int, p, mode: int) -> AgentState:
+    m = AgentState(agent_id=agent, mode=mode)
+    m.header.stamp = _time(ns)
+    m.position = Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+    return m
+
+
+def _alert(ns: int, agent: int, severity: int) -> TubeAlert:
+    m = TubeAlert(agent_id=agent, other_id=7, other_kind=TubeAlert.OTHER_AIRCRAFT, severity=severity)
+    m.header.stamp = _time(ns)
+    return m
+
+
+def scene_messages() -> list[tuple[str, int, object]]:
+    """(topic, log time ns, message) of the scene in the module docstring."""
+    out = []
+    cmap = CorridorMap(sensor_range=SENSOR, decay_time=1000.0, patrol_altitude=10.0)
+    cmap.area = Polygon(points=[Point32(x=float(x), y=float(y)) for x, y in AREA])
+    cmap.obstacles = [Obstacle(name="hangar", kind=Obstacle.KIND_HANGAR, height=8.0,
+                               footprint=Polygon(points=[Point32(x=float(x), y=float(y)) for x, y in HANGAR]))]
+    out.append(("/planner/corridors", T0_NS, cmap))
+    for k in range(101):
+        ns = T0_NS + k * 10**8
+        t = k / 10
+        mode0 = AgentState.MODE_EMERGENCY_AVOID if 43 <= k < 60 else AgentState.MODE_PATROL
+        out.append(("/uav0/state", ns, _state(0, ns, (10 * t, 0, 10), mode0)))
+        out.append(("/uav1/state", ns, _state(1, ns, (50, 3, 10), AgentState.MODE_PATROL)))
+        out.append(("/uav2/state", ns, _state(2, ns, (50, 1, 8), AgentState.MODE_IDLE)))
+    for k in range(10):
+        ns = T0_NS + 5 * 10**8 + k * 10**9
+        t = 0.5 + k
+        msg = TrafficTracks(tracks=[TrafficTrack(track_id=7, position=Point(x=50.0, y=100 * (t - 5), z=35.0)),
+                                    TrafficTrack(track_id=9, position=Point(x=5000.0, y=0.0, z=35.0))])
+        msg.header.stamp = _time(ns)
+        out.append(("/traffic/tracks", ns + 10**6, msg))
+    for t_s, agent, sev in ((3.0, 1, TubeAlert.SEVERITY_SEPARATION), (4.0, 0, TubeAlert.SEVERITY_WELL_CLEAR),
+                            (4.1, 0, TubeAlert.SEVERITY_NMAC), (7.0, 0, TubeAlert.SEVERITY_CLEAR)):
+        ns = T0_NS + round(t_s * 1e9)
+        out.append(("/reach/alerts", ns, _alert(ns, agent, sev)))
+        out.append((f"/uav{agent}/alert", ns, _alert(ns, agent, sev)))   # the per-agent copy: not counted again
+    for k in range(1, 101):
+        values = [KeyValue(key="compute_ms", value=str(float(k))), KeyValue(key="overruns", value=str(k // 40)),
+                  KeyValue(key="note", value="n/a")]
+        out.append(("/diagnostics", T0_NS + k * 10**8, DiagnosticArray(status=[DiagnosticStatus(
+            name="reach", values=values)])))
+    box = Zonotope(dimensions=["x", "y", "z"], center=[20.0, 0.0, 10.0], num_generators=3,
+                   generators=[2.0, 0, 0, 0, 1.0, 0, 0, 0, 0.5])
+    tube = ReachTube(owner_id=0, owner_kind=ReachTube.OWNER_AGENT, sets=[box], t_start=[_time(T0_NS)],
+                     t_end=[_time(T0_NS + 10**9)])
+    out.append(("/reach/tubes", T0_NS + 2 * 10**9, tube))
+    return out
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    path = tmp_path_factory.mktemp("rec") / "recording.mcap"
+    types = {}
+    with McapRecorder(path) as rec:
+        for topic, ns, msg in sorted(scene_messages(), key=lambda x: x[1]):
+            if topic not in types:
+                types[topic] = f"{type(msg).__module__.split('.')[0]}/msg/{type(msg).__name__}"
+                rec.add_channel(topic, types[topic])
+            rec.write(topic, serialize_message(msg), ns)
+    return path
+
+
+@pytest.fixture(scope="module")
+def metrics(recording, tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    paths = write_report(recording, out, options=ReportOptions(coverage_cell=0.5))
+    assert [p.name for p in paths] == ["metrics.json", "map.png", "coverage_age.png", "separation.png", "modes.png"]
+    assert all(p.stat().st_size > 1000 for p in paths[1:])
+    return json.loads(paths[0].read_text())
+
+
+def test_closest_approach_agent_agent(metrics):
+    ca = metrics["closest_approach"]["agent_agent"]
+    assert (ca["agent_a"], ca["agent_b"]) == (0, 1)            # uav2 is on the ground: excluded
+    assert ca["distance"] == pytest.approx(3.0) and ca["horizontal"] == pytest.approx(3.0)
+    assert ca["vertical"] == pytest.approx(0.0) and ca["time"] == pytest.approx(1005.0)
+
+
+def test_closest_approach_agent_aircraft_needs_interpolation(metrics):
+    ca = metrics["closest_approach"]["agent_aircraft"]
+    assert (ca["agent"], ca["track"]) == (0, 7)
+    assert ca["distance"] == pytest.approx(25.0, abs=1e-6)     # nearest-sample hold would give sqrt(50² + 25²)
+    assert ca["horizontal"] == pytest.approx(0.0, abs=1e-6) and ca["vertical"] == pytest.approx(25.0)
+
+
+def _samples_in(lo: float, hi: float) -> int:
+    """State samples (0.1 s apart, t in [0, 10]) strictly inside (lo, hi)."""
+    return sum(lo < k / 10 < hi for k in range(101))
+
+
+def test_violation_counts_and_durations(metrics):
+    v = metrics["violations"]
+    # NMAC uav0: 100.499 |t - 5| < 152; uav1: |100 (t - 5) - 3| < 152 (dv = 25 < 30 throughout)
+    r0 = 152.0 / math.hypot(10.0, 100.0)
+    n0, n1 = _samples_in(5 - r0, 5 + r0), _samples_in(5 + (3 - 152) / 100, 5 + (3 + 152) / 100)
+    assert v["nmac"]["count"] == 2
+    assert v["nmac"]["time_s"] == pytest.approx(0.1 * (n0 + n1))
+    # well clear: 610 m reaches beyond the track's span [0.5, 9.5] s for both agents; aircraft 9 never
+    assert v["well_clear"]["count"] == 2 and {p["track"] for p in v["well_clear"]["by_pair"]} == {7}
+    assert v["well_clear"]["time_s"] == pytest.approx(2 * 9.0)   # the whole span: the last sample has no successor
+    # separation uav0-uav1: sqrt((10 t - 50)² + 9) < 5  <=>  |t - 5| < 0.4
+    assert v["agent_separation"]["count"] == 1
+    assert v["agent_separation"]["time_s"] == pytest.approx(0.1 * _samples_in(4.6, 5.4))
+
+
+def test_alerts_and_latency(metrics):
+    assert metrics["alerts"]["total"] == 4
+    assert metrics["alerts"]["by_severity"] == {"clear": 1, "separation": 1, "well_clear": 1, "nmac": 1}
+    lat = metrics["alert_to_emergency_latency_s"]
+    assert lat["per_agent"]["0"] == pytest.approx(0.3)         # alert at 4.0 s, EMERGENCY from 4.3 s
+    assert lat["per_agent"]["1"] is None and lat["agents_without_emergency"] == ["1"]
+
+
+def test_time_in_modes(metrics):
+    tm = metrics["time_in_mode_s"]
+    assert tm["0"]["patrol"] == pytest.approx(4.3 + 4.0) and tm["0"]["emergency_avoid"] == pytest.approx(1.7)
+    assert tm["1"] == {"patrol": pytest.approx(10.0)} and tm["2"] == {"idle": pytest.approx(10.0)}
+
+
+def test_coverage_against_exact_geometry(metrics):
+    free = SPolygon(AREA).difference(SPolygon(HANGAR))
+    seen = LineString([(0, 0), (100, 0)]).buffer(SENSOR / 2).union(SPoint(50, 3).buffer(SENSOR / 2))
+    exact = seen.intersection(free).area / free.area
+    cov = metrics["coverage"]
+    assert cov["final_fraction"] == pytest.approx(exact, abs=0.01)
+    assert cov["worst_idleness_s"] == pytest.approx(10.0)      # never-covered cells at the last state
+    assert cov["series"]["t"][0] == pytest.approx(1000.0) and len(cov["series"]["t"]) == 12
+    assert np.all(np.diff(cov["series"]["fraction"]) >= 0)
+
+
+def test_reach_compute_statistics(metrics):
+    r = metrics["reach"]
+    ms = np.arange(1.0, 101.0)
+    assert r["samples"] == 100 and r["overruns"] == 2
+    assert r["compute_ms_p50"] == pytest.approx(np.percentile(ms, 50))
+    assert r["compute_ms_p99"] == pytest.approx(np.percentile(ms, 99))
+
+
+def test_tubes_are_projected_to_xy():
+    data = extract([(t, ns * 1e-9, m) for t, ns, m in scene_messages()])
+    (kind, owner, polys), = data.tubes
+    assert (kind, owner) == ("agent", 0)
+    corners = {(round(x, 6), round(y, 6)) for x, y in polys[0]}
+    assert corners == {(18.0, -1.0), (22.0, -1.0), (22.0, 1.0), (18.0, 1.0)}
+
+
+def test_separation_threshold_override_changes_only_the_separation():
+    data = extract([(t, ns * 1e-9, m) for t, ns, m in scene_messages()])
+    wide, *_ = compute_report(data, Thresholds.from_safety(None, agent_separation=100.0))
+    assert wide["violations"]["agent_separation"]["time_s"] == pytest.approx(10.0)   # all the run
+    assert wide["violations"]["nmac"]["count"] == 2
+    with pytest.raises(ValueError, match="agent_separation"):
+        Thresholds.from_safety(None, agent_separation=0.0)
+
+
+def test_interpolation_respects_gaps_and_span():
+    tr = Track(np.array([0.0, 1.0, 10.0, 11.0]), np.array([[0, 0, 0], [1, 0, 0], [10, 0, 0], [11, 0, 0.0]]))
+    p, ok = interpolate(tr, np.array([-0.5, 0.5, 5.0, 10.5, 11.0, 12.0]), max_gap=5.0)
+    assert ok.tolist() == [False, True, False, True, True, False]
+    assert p[ok, 0] == pytest.approx([0.5, 10.5, 11.0])
+
+
+def test_episodes_count_entries():
+    t = np.arange(6.0)
+    assert episodes(np.array([True, False, True, True, False, True]), t) == (3, 3.0)
+    assert episodes(np.array([], dtype=bool), t[:0]) == (0, 0.0)
+
+
+def test_cli_writes_report_next_to_recording(recording, capsys):
+    assert report_main([str(recording), "--separation", "4"]) == 0
+    out = recording.parent / "report"
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["thresholds"]["agent_separation"] == 4.0
+    assert doc["violations"]["agent_separation"]["time_s"] == pytest.approx(0.1 * _samples_in(5 - 0.264575,
+                                                                                               5 + 0.264575))
+    assert str(out / "map.png") in capsys.readouterr().out
+    assert report_main([str(recording.parent / "none.mcap")]) == 2
