@@ -214,3 +214,28 @@ def test_agent_yields_to_a_fast_aircraft_and_resumes(ros, controller_yaml):
     assert "well clear: aircraft 7" in {s.mode_cause for s in world.states[0]}
     # without yielding the agent would be at y ≈ 40 when the aircraft passes x = 0: tens of metres from it
     assert world.min_aircraft > 80.0
+
+
+def test_conversions_edge_cases():
+    from geometry_msgs.msg import Point32
+
+    from uas_controller import conversions as cv
+    from uas_msgs.msg import CorridorMap, Obstacle
+    from uas_sim.vehicle import VehicleState
+
+    for t in (0.0, 1000.25, 1234.999999999):
+        assert cv.seconds(cv.time_msg(t)) == pytest.approx(t, abs=1e-9)
+    x = np.zeros(12)
+    x[8] = 2.0  # yaw
+    pose = cv.pose_msg(1.0, VehicleState(1.0, x, np.zeros(4)))
+    assert (pose.pose.orientation.w, pose.pose.orientation.z) == pytest.approx((np.cos(1.0), np.sin(1.0)))
+    good = Obstacle(name="tower", height=30.0)
+    good.footprint.points = [Point32(x=0.0, y=0.0), Point32(x=4.0, y=0.0), Point32(x=4.0, y=4.0)]
+    (prism,) = cv.obstacles_from_msg(CorridorMap(obstacles=[good]))
+    assert prism.contains(np.array([3.0, 1.0, 29.0])) and not prism.contains(np.array([3.0, 1.0, 31.0]))
+    flat = Obstacle(name="flat", height=30.0)
+    flat.footprint.points = [Point32(x=0.0, y=0.0), Point32(x=4.0, y=0.0)]
+    with pytest.raises(cv.BadMessageError, match="invalid obstacle"):
+        cv.obstacles_from_msg(CorridorMap(obstacles=[good, flat]))
+    assert {cv.command_from_code(c) for c in range(1, 7)} == set(cv.Command) - {cv.Command.NONE}
+    assert set(cv.MODE_CODES) == set(Mode)
