@@ -77,6 +77,36 @@ class _State:
     plots: deque = field(default_factory=deque)  # (t, z, bound) of the last radar plots (radar-only tracks)
 
 
+class _Stack:
+    """Every track's state as arrays for one batch of plots (vectorised gating); rows follow `states` and are
+    refreshed after each update."""
+
+    def __init__(self, states: list[_State]) -> None:
+        self.states = states
+        self.x = np.array([s.x for s in states]).reshape(-1, 6)
+        self.p = np.array([s.p for s in states]).reshape(-1, 6, 6)
+        self.t = np.array([s.t for s in states], dtype=float)
+        self.last_radar = np.array([s.last_radar for s in states], dtype=float)
+        self.pos_bound = np.array([s.pos_bound for s in states]).reshape(-1, 3)
+        self.vel_bound = np.array([s.vel_bound for s in states]).reshape(-1, 3)
+        self.coop = np.array([s.icao is not None for s in states], dtype=bool)
+
+    def refresh(self, k: int) -> None:
+        s = self.states[k]
+        self.x[k], self.p[k], self.t[k], self.last_radar[k] = s.x, s.p, s.t, s.last_radar
+        self.pos_bound[k], self.vel_bound[k], self.coop[k] = s.pos_bound, s.vel_bound, s.icao is not None
+
+    def append(self, s: _State) -> None:
+        self.states.append(s)
+        self.x, self.p = np.vstack([self.x, s.x]), np.concatenate([self.p, s.p[None]])
+        self.t, self.last_radar = np.append(self.t, s.t), np.append(self.last_radar, s.last_radar)
+        self.pos_bound, self.vel_bound = (
+            np.vstack([self.pos_bound, s.pos_bound]),
+            np.vstack([self.vel_bound, s.vel_bound]),
+        )
+        self.coop = np.append(self.coop, s.icao is not None)
+
+
 class TrackManager:
     """Feed `update(reports, now)`, read `tracks(now)`; all times are sim time [s]."""
 
@@ -98,8 +128,10 @@ class TrackManager:
             self._cooperative(r)
         self._drop_stale(now)
         plots = sorted((r for r in good if r.icao is None), key=lambda r: r.time)
-        for r in plots:
-            self._radar(r)
+        if plots:
+            stack = _Stack(list(self._tracks.values()))
+            for r in plots:
+                self._radar(r, stack)
 
     def tracks(self, now: float) -> list[Track]:
         """Confirmed tracks coasted to `now` (the stored state is not changed), sorted by id."""
@@ -182,20 +214,20 @@ class TrackManager:
         return best
 
     # -- radar plots ------------------------------------------------------------------------------------------------
-    def _radar(self, r: Report) -> None:
-        cands = [s for s in self._tracks.values() if r.time - s.last_radar >= self.config.radar_revisit]
-        if cands:
-            lag = np.array([r.time - s.t for s in cands])  # > 0: predict forward; < 0: plot older than the track
-            pos = np.array([s.x[:3] for s in cands]) + lag[:, None] * np.array([s.x[3:] for s in cands])
-            p = np.array([s.p for s in cands])
+    def _radar(self, r: Report, stack: _Stack) -> None:
+        idx = np.flatnonzero(r.time - stack.last_radar >= self.config.radar_revisit)
+        if idx.size:
+            lag = r.time - stack.t[idx]  # > 0: predict forward; < 0: plot older than the track
+            x, p = stack.x[idx], stack.p[idx]
+            pos = x[:, :3] + lag[:, None] * x[:, 3:]
             lag_c = lag[:, None, None]
-            q = self.config.q
-            qpp = np.abs(lag_c) ** 3 / 3 * np.diag(q)
+            qpp = np.abs(lag_c) ** 3 / 3 * np.diag(self.config.q)
             ppos = p[:, :3, :3] + lag_c * (p[:, :3, 3:] + p[:, 3:, :3]) + lag_c**2 * p[:, 3:, 3:] + qpp
             d2 = kalman.mahalanobis2(r.pos - pos, ppos + r.pos_cov)
-            k = self._choose(cands, d2, r, pos, lag)
-            if k is not None:
-                s = cands[k]
+            j = self._choose(stack, idx, d2, r, pos, lag)
+            if j is not None:
+                k = int(idx[j])
+                s = stack.states[k]
                 self._apply(s, r)
                 s.last_radar, s.hits = r.time, s.hits + 1
                 if s.icao is None:
@@ -203,23 +235,25 @@ class TrackManager:
                     while len(s.plots) > self.config.plot_history:
                         s.plots.popleft()
                     s.vel_bound = np.minimum(s.vel_bound, self._plot_velocity_bound(s))
+                stack.refresh(k)
                 return
         s = self._new_track(r)
         s.last_radar = r.time
         s.plots.append((r.time, r.pos, r.pos_bound))
+        stack.append(s)
 
-    def _choose(self, cands: list[_State], d2: np.ndarray, r: Report, pos: np.ndarray, lag: np.ndarray) -> int | None:
-        """Track index for a plot: inside the gate, cooperative tracks first (identity and better accuracy);
+    def _choose(
+        self, stack: _Stack, idx: np.ndarray, d2: np.ndarray, r: Report, pos: np.ndarray, lag: np.ndarray
+    ) -> int | None:
+        """Index into idx for a plot: inside the gate, cooperative tracks first (identity and better accuracy);
         outside every gate, a track whose hard bounds are consistent with the plot's (a plot in the 0.1 % tail
         must not start a duplicate track that then steals the plots of a well-tracked aircraft)."""
         gated = d2 <= self.config.gate_chi2
-        coop = np.array([s.icao is not None for s in cands])
-        for mask in (gated & coop, gated):
+        for mask in (gated & stack.coop[idx], gated):
             if mask.any():
                 return int(np.flatnonzero(mask)[np.argmin(d2[mask])])
         alag = np.abs(lag)[:, None]
-        pos_bound = np.array([s.pos_bound for s in cands])
-        reach = pos_bound + np.array([s.vel_bound for s in cands]) * alag + 0.5 * self.config.max_accel * alag**2
+        reach = stack.pos_bound[idx] + stack.vel_bound[idx] * alag + 0.5 * self.config.max_accel * alag**2
         consistent = np.all(np.abs(r.pos - pos) <= reach + r.pos_bound, axis=1)
         if consistent.any():
             return int(np.flatnonzero(consistent)[np.argmin(d2[consistent])])
