@@ -1,0 +1,386 @@
+"""Batch simulation: one scenario run in one Python loop with fixed steps — no rclpy, no DDS (core).
+
+Why: a multi-process run costs about real time on a 2-core machine, so a 600-run campaign (docs/campaign.md) cannot
+be multi-process. This module composes *the same core objects the nodes wrap*, built from the same parameters the
+launcher gives the nodes (`launch_plan.node_parameters`), and replaces only the middleware:
+
+* traffic: `TrafficService` built by the traffic node's `config_from_parameters` (scripted truth seen through the
+  ADS-B / radar models and the track manager), ticked at its `publish_rate`;
+* planner: `Planner` (uas_planner.planner) fed every agent state (`observe`) and the tracks (`set_tracks`), stepped
+  every `PlannerConfig.period`; its assignments go to the agents (`Agent.set_assignment`), its map's obstacles to
+  their potential (`Agent.set_obstacles`), as the planner and agent nodes do over topics;
+* agents: `Agent` (uas_controller.agent) + `SimVehicle.from_config(..., ground=0.0)` with the scenario's seeded
+  wind (`nodes.agent.wind_yaml`), control at 10 Hz, physics at 200 Hz, the neighbours' states every control step;
+* reach (mode ``full``): a `ReachLayer` — the reach node's core — gives tube checks and alerts to the agents.
+  Mode ``no_reach``: every agent is told its tube check is fine (`note_tube_check`) and never alerted. Mode
+  ``orca``: as ``no_reach``, and the agents' avoidance velocity comes from the ORCA-3D baseline
+  (uas_controller.orca_baseline.OrcaAvoidance) instead of −η ∇J_a; mode logic, carrot and reference shaping stay
+  the Agent's.
+
+Every run records the simulated TRUTH (vehicle true states, aircraft truth trajectories) at every control step;
+`RunResult.metrics` computes the safety metrics with uas_bringup.safety_metrics and coverage/idleness with
+uas_planner.metrics on a coverage grid swept by the true positions. Differences from the multi-process system (no
+transport latency, states delivered at the control rate, one clock) are listed in docs/campaign.md.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any, Protocol
+
+import numpy as np
+
+from uas_bringup.launch_plan import ProcessSpec, node_parameters
+from uas_bringup.randomize import wind_config
+from uas_bringup.safety_metrics import PairSeries, closest, in_cylinder, in_sphere, violations
+from uas_bringup.scenario import Scenario
+from uas_controller.agent import Agent, Alert, OwnState
+from uas_controller.config import load_controller_config
+from uas_controller.modes import Mode
+from uas_controller.obstacles import Prism
+from uas_controller.potential import Evaluation, Movers
+from uas_planner.config import PlannerConfig, load_mission
+from uas_planner.coverage import CoverageGrid
+from uas_planner.keepout import Track as PlannerTrack
+from uas_planner.metrics import coverage_fraction, idleness
+from uas_planner.planner import AgentObservation, Planner
+from uas_sim.traffic.config import DEFAULT_PARAMETERS as TRAFFIC_DEFAULTS
+from uas_sim.traffic.config import config_from_parameters
+from uas_sim.traffic.service import TrafficService
+from uas_sim.traffic.track import Track
+from uas_sim.vehicle import SimVehicle, VehicleState
+from uas_sim.vehicle_params import load_vehicle
+
+MODES = ("full", "no_reach", "orca")
+# The planner node's reading of AgentState modes (uas_planner/conversions.py: _ASSIGNABLE, _SENSING).
+ASSIGNABLE = frozenset({Mode.IDLE, Mode.TAKEOFF, Mode.PATROL, Mode.EMERGENCY_AVOID})
+SENSING = frozenset({Mode.PATROL, Mode.EMERGENCY_AVOID})
+
+
+@dataclass(frozen=True)
+class BatchConfig:
+    """Fixed steps of the batch loop and metric thresholds not in the scenario (SI units)."""
+
+    control_rate: float = 10.0       # [Hz] agent control (AgentNodeConfig.control_rate), also the metric sampling
+    physics_rate: float = 200.0      # [Hz] SimVehicle inner rate (AgentNodeConfig.physics_rate)
+    collision_distance: float = 0.5  # [m] agent-agent collision: about 2 x arm length (0.17 m) + rotor radius
+    airborne_height: float = 0.5     # [m] an agent lower than this (truth) is on the ground, not in the airspace
+    coverage_sample: float = 1.0     # [s] sampling of the coverage / idleness series
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ValueError(f"batch.{f.name}: must be > 0, got {v!r}")
+        if self.physics_rate < self.control_rate:
+            raise ValueError(f"batch.physics_rate: must be >= control_rate ({self.control_rate}), "
+                             f"got {self.physics_rate}")
+
+
+class ReachLayer(Protocol):
+    """The reach node's core as the batch loop needs it: every `period` seconds, from the agents' states and the
+    traffic tracks, which agents' tubes were checked and which alerts go to which agent."""
+
+    period: float
+
+    def step(self, t: float, agents: dict[int, VehicleState], tracks: Sequence[Track]
+             ) -> tuple[set[int], list[tuple[int, Alert]]]: ...
+
+
+@dataclass
+class AgentRecord:
+    """Truth and mode per control step of one agent."""
+
+    pos: list[np.ndarray] = field(default_factory=list)
+    mode: list[Mode] = field(default_factory=list)
+
+
+@dataclass
+class RunResult:
+    """Everything a run produced: truth series, counters, timings; `metrics()` turns it into the campaign's row."""
+
+    scenario: Scenario
+    mode: str
+    t: np.ndarray                          # (n,) [s] sample times
+    agent_pos: dict[int, np.ndarray]       # id -> (n, 3) truth [m]
+    agent_mode: dict[int, list[Mode]]      # id -> n modes
+    aircraft_pos: dict[int, np.ndarray]    # index -> (n, 3) truth [m] (NaN when absent or on the ground)
+    coverage: dict[str, float]
+    alerts: Counter                        # severity name -> alerts delivered to agents
+    emergency_causes: Counter              # cause name -> EMERGENCY_AVOID entries
+    wall_time: float                       # [s]
+    timings: dict[str, float]              # [s] per component
+    faults: dict[int, str]
+    errors: dict[str, int]                 # exceptions raised by a component's core, by cause (counted, run goes on)
+
+    def metrics(self, config: BatchConfig | None = None) -> dict[str, Any]:
+        """The per-run safety / coverage figures (JSON-ready), on the simulated truth."""
+        cfg = config or BatchConfig()
+        s = self.scenario.safety
+        dt = 1.0 / cfg.control_rate
+        airborne = {a: p[:, 2] > cfg.airborne_height for a, p in self.agent_pos.items()}
+        ids = sorted(self.agent_pos)
+        aa = [ps for i, a in enumerate(ids) for b in ids[i + 1:]
+              if (ps := PairSeries.from_positions(a, b, self.t, self.agent_pos[a], self.agent_pos[b],
+                                                  airborne[a] | airborne[b])) is not None]
+        ac = [ps for a in ids for c, pc in sorted(self.aircraft_pos.items())
+              if (ps := PairSeries.from_positions(a, c, self.t, self.agent_pos[a], pc,
+                                                  airborne[a] & np.isfinite(pc[:, 0]))) is not None]
+        emergency = {a: dt * sum(m is Mode.EMERGENCY_AVOID for m in ms) for a, ms in self.agent_mode.items()}
+        wc = violations(ac, in_cylinder(s.well_clear_horizontal, s.well_clear_vertical), "aircraft")
+        nmac = violations(ac, in_cylinder(s.nmac_horizontal, s.nmac_vertical), "aircraft")
+        sep = violations(aa, in_sphere(s.agent_separation), "other_agent")
+        col = violations(aa, in_sphere(cfg.collision_distance), "other_agent")
+        return {
+            "scenario": self.scenario.name, "mode": self.mode, "duration": float(self.t[-1]) if self.t.size else 0.0,
+            "agents": len(self.agent_pos), "aircraft": len(self.aircraft_pos),
+            "obstacles": len(self.scenario.area.obstacles),
+            "nmac": nmac["count"], "well_clear": wc["count"], "separation": sep["count"], "collisions": col["count"],
+            "nmac_pairs": nmac["by_pair"], "collision_pairs": col["by_pair"],
+            "well_clear_time_s": wc["time_s"], "nmac_time_s": nmac["time_s"],
+            "closest_agent_aircraft": closest(ac, "agent", "aircraft"),
+            "closest_agent_agent": closest(aa, "agent", "other_agent"),
+            "alerts": dict(self.alerts), "alerts_total": int(sum(self.alerts.values())),
+            "emergency_entries": dict(self.emergency_causes),
+            "emergency_time_s": float(sum(emergency.values())),
+            **self.coverage,
+            "faults": {str(k): v for k, v in self.faults.items()}, "errors": self.errors,
+            "wall_time_s": self.wall_time, "timings_s": self.timings,
+        }
+
+
+class OrcaAgent(Agent):
+    """An Agent whose avoidance law is the ORCA-3D baseline: the documented seam of orca_baseline.py ("this module
+    replaces its _descent_velocity"). The Agent's own descent still runs first (it advances the carrot, takes new
+    paths and keeps the land / take-off targets); ORCA then picks the velocity toward the same target."""
+
+    def __init__(self, *args, avoidance, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.avoidance = avoidance
+
+    def _descent_velocity(self, t: float, dt: float, x: np.ndarray, v: np.ndarray, agents: Movers,
+                          aircraft: Movers, mode: Mode) -> tuple[np.ndarray, Evaluation]:
+        v_pf, ev = super()._descent_velocity(t, dt, x, v, agents, aircraft, mode)
+        following = mode in (Mode.PATROL, Mode.RETURN) and self.carrot.has_path
+        target = self.carrot.position() if following else self._anchor
+        if mode is Mode.LAND or self._landing():
+            target = np.array([self._anchor[0], self._anchor[1], x[2]])
+        v_des = self.avoidance.velocity(x, v, target, agents, aircraft)
+        if mode is Mode.LAND or self._landing():
+            v_des[2] = v_pf[2]
+        return v_des, ev
+
+
+def _derived_seed(*parts: int) -> int:
+    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0] % 2**31)
+
+
+def traffic_service(scenario: Scenario) -> TrafficService:
+    """The traffic node's service, from the parameters the launcher would give it."""
+    params = {**TRAFFIC_DEFAULTS, "seed": scenario.seed,
+              **node_parameters(scenario, ProcessSpec("traffic", "/traffic", "traffic")),
+              **scenario.nodes.get("traffic", {})}
+    return TrafficService(config_from_parameters(params))
+
+
+def planner_for(scenario: Scenario) -> Planner:
+    """The planner node's core, from the launcher's area_yaml and the scenario's planner overrides."""
+    known = {f.name for f in fields(PlannerConfig)}
+    cfg = PlannerConfig(**{k: v for k, v in scenario.nodes.get("planner", {}).items() if k in known})
+    area_yaml = node_parameters(scenario, ProcessSpec("planner", "/planner", "planner"))["area_yaml"]
+    return Planner(cfg, load_mission(area_yaml, cfg), 0.0)
+
+
+def map_obstacles(planner: Planner) -> tuple[Prism, ...]:
+    """The corridor map's static obstacles as the agents take them: prisms from the ground to their height."""
+    area = planner.mission.area
+    return tuple(Prism(np.asarray(ring, float), 0.0, lab.height, name=lab.name)
+                 for ring, lab in zip(area.obstacles, area.labels, strict=True) if lab.height > 0.0)
+
+
+def _track_tuples(tracks: Sequence[Track]) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
+    """What the agent node hands Agent.update_tracks: (track id, last update, pos, vel)."""
+    return [(tr.track_id, tr.last_update, tr.pos, tr.vel) for tr in tracks]
+
+
+def _planner_tracks(tracks: Sequence[Track]) -> list[PlannerTrack]:
+    """What the planner node hands Planner.set_tracks: airborne tracks, horizontal sigma = max(E, N)."""
+    return [PlannerTrack(str(tr.track_id), tuple(tr.pos), tuple(tr.vel), float(max(tr.pos_sigma[:2])))
+            for tr in tracks if not tr.on_ground]
+
+
+class BatchRun:
+    """One scenario in one loop (module docstring). `run()` returns a RunResult."""
+
+    def __init__(self, scenario: Scenario, mode: str = "no_reach", config: BatchConfig | None = None,
+                 reach: ReachLayer | None = None, orca_factory: Callable[[Any], Any] | None = None) -> None:
+        if mode not in MODES:
+            raise ValueError(f"batch.mode: must be one of {list(MODES)}, got {mode!r}")
+        if mode == "full" and reach is None:
+            raise ValueError("batch.mode: 'full' needs a reach layer")
+        self.scenario, self.mode, self.config = scenario, mode, config or BatchConfig()
+        self.reach = reach if mode == "full" else None
+        self.traffic = traffic_service(scenario)
+        self.planner = planner_for(scenario)
+        controller = load_controller_config(None)
+        wind = wind_config(scenario)
+        self.agents: dict[int, Agent] = {}
+        self.vehicles: dict[int, SimVehicle] = {}
+        for spec in scenario.agents:
+            params = load_vehicle(spec.vehicle)
+            start = np.asarray(spec.start, float)
+            if mode == "orca":
+                if orca_factory is None:
+                    from uas_controller.orca_baseline import OrcaAvoidance, OrcaConfig
+
+                    def orca_factory(envelope, sep=scenario.safety.agent_separation):
+                        return OrcaAvoidance(OrcaConfig(separation=sep), envelope)
+                agent: Agent = OrcaAgent(spec.agent_id, controller, params, start, avoidance=orca_factory(params))
+            else:
+                agent = Agent(spec.agent_id, controller, params, start)
+            self.agents[spec.agent_id] = agent
+            self.vehicles[spec.agent_id] = SimVehicle.from_config(
+                params, disturbances=wind, seed=_derived_seed(scenario.seed, spec.agent_id),
+                x0=[*start, 0, 0, 0, 0, 0, 0, 0, 0, 0], physics_rate=self.config.physics_rate, ground=0.0)
+        obstacles = map_obstacles(self.planner)
+        for agent in self.agents.values():
+            agent.set_obstacles(obstacles)
+
+    def run(self, duration: float | None = None) -> RunResult:
+        cfg, sc = self.config, self.scenario
+        dt = 1.0 / cfg.control_rate
+        steps = round((duration if duration is not None else sc.duration) / dt)
+        traffic_period = 1.0 / self.traffic.config.publish_rate
+        planner_period = self.planner.config.period
+        reach_period = self.reach.period if self.reach is not None else None
+        next_traffic, next_planner = traffic_period, planner_period
+        next_reach = reach_period
+        timings: Counter = Counter()
+        started = time.perf_counter()
+        ids = sorted(self.agents)
+        records = {a: AgentRecord() for a in ids}
+        aircraft = self.traffic.aircraft
+        aircraft_pos = {c: np.full((steps, 3), np.nan) for c in range(len(aircraft))}
+        refs = {}
+        truth_grid = CoverageGrid(self.planner.static_free, self.planner.grid.cell, 0.0,
+                                  self.planner.config.redundancy_window)
+        radius, jump = 0.5 * self.planner.mission.sensor_range, 3.0 * self.planner.mission.sensor_range
+        last_sensed: dict[int, np.ndarray] = {}
+        cov_t, cov_avg, cov_worst = [], [], []
+        alerts: Counter = Counter()
+        causes: Counter = Counter()
+        errors: Counter = Counter()
+        tracks: list[Track] = []
+        times = np.arange(1, steps + 1) * dt
+        for k, t in enumerate(times):
+            tick = time.perf_counter()
+            for a in ids:
+                if a in refs:
+                    self.vehicles[a].send_reference(refs[a])
+                self.vehicles[a].step(dt)
+            timings["physics"] += time.perf_counter() - tick
+            t = float(t)
+            states = {a: self.vehicles[a].state() for a in ids}
+            tick = time.perf_counter()
+            if t >= next_traffic - 1e-9:
+                next_traffic += traffic_period
+                tracks = self.traffic.tick(t)
+                for agent in self.agents.values():
+                    agent.update_tracks(_track_tuples(tracks), t)
+                self.planner.set_tracks(_planner_tracks(tracks))
+            timings["traffic"] += time.perf_counter() - tick
+            tick = time.perf_counter()
+            for a in ids:
+                st, mode = states[a], self.agents[a].modes.mode
+                healthy = self.vehicles[a].healthy()
+                self.planner.observe(AgentObservation(
+                    a, tuple(map(float, st.pos)), t, tuple(map(float, st.vel)),
+                    available=healthy and mode in ASSIGNABLE, sensing=healthy and mode in SENSING,
+                    plan_revision=self.agents[a].revision))
+            if t >= next_planner - 1e-9:
+                next_planner += planner_period
+                try:
+                    out = self.planner.step(t)
+                except Exception as exc:  # the planner node would die here; count it and keep the last plans
+                    errors[f"planner: {type(exc).__name__}: {str(exc)[:80]}"] += 1
+                    out = None
+                for a, asg in (out.assignments.items() if out is not None else ()):
+                    if a in self.agents:
+                        wps = np.array([[w.x, w.y, w.z] for w in asg.waypoints]).reshape(-1, 3)
+                        self.agents[a].set_assignment(wps, asg.revision, t)
+            timings["planner"] += time.perf_counter() - tick
+            tick = time.perf_counter()
+            if self.reach is not None:
+                if t >= next_reach - 1e-9:
+                    next_reach += reach_period
+                    checked, delivered = self.reach.step(t, states, tracks)
+                    for a in checked:
+                        if a in self.agents:
+                            self.agents[a].note_tube_check(t)
+                    for a, alert in delivered:
+                        if a in self.agents:
+                            alerts[_severity_name(alert.severity)] += 1
+                            self.agents[a].update_alert(alert, t)
+            else:
+                for agent in self.agents.values():
+                    agent.note_tube_check(t)
+            timings["reach"] += time.perf_counter() - tick
+            tick = time.perf_counter()
+            for a in ids:
+                agent = self.agents[a]
+                for b in ids:
+                    if b != a:
+                        agent.update_neighbour(b, t, states[b].pos, states[b].vel, t)
+                st = states[a]
+                out = agent.step(t, dt, OwnState(np.array(st.pos), np.array(st.vel), float(st.euler[2])),
+                                 healthy=self.vehicles[a].healthy())
+                refs[a] = out.reference
+                if out.transition is not None and out.transition.target is Mode.EMERGENCY_AVOID:
+                    causes[out.transition.cause.name.lower()] += 1
+            timings["agents"] += time.perf_counter() - tick
+            # ---- truth -------------------------------------------------------------------------------------
+            for a in ids:
+                p = self.vehicles[a].true_state().pos.copy()
+                records[a].pos.append(p)
+                mode = self.agents[a].modes.mode
+                records[a].mode.append(mode)
+                if mode in SENSING:
+                    p0 = last_sensed.get(a, p)
+                    truth_grid.sweep(a, (p0 if np.linalg.norm(p[:2] - p0[:2]) <= jump else p)[:2], p[:2], t, radius)
+                    last_sensed[a] = p
+                else:
+                    last_sensed.pop(a, None)
+            for c, ac in enumerate(aircraft):
+                s = ac.state(t)
+                if s is not None and not s.on_ground:
+                    aircraft_pos[c][k] = s.pos
+            if (k + 1) % max(1, round(cfg.coverage_sample / dt)) == 0:
+                idl = idleness(truth_grid, t)
+                cov_t.append(t)
+                cov_avg.append(idl.average)
+                cov_worst.append(idl.worst)
+        wall = time.perf_counter() - started
+        end = float(times[-1]) if steps else 0.0
+        decay = self.planner.mission.refresh_time
+        coverage = {"coverage_fraction": coverage_fraction(truth_grid),
+                    "coverage_fraction_within_decay": coverage_fraction(truth_grid, end, decay),
+                    "idleness_average_s": float(np.mean(cov_avg)) if cov_avg else 0.0,
+                    "idleness_worst_s": float(np.max(cov_worst)) if cov_worst else 0.0,
+                    "idleness_final_average_s": float(cov_avg[-1]) if cov_avg else 0.0}
+        return RunResult(
+            scenario=sc, mode=self.mode, t=times,
+            agent_pos={a: np.array(r.pos).reshape(-1, 3) for a, r in records.items()},
+            agent_mode={a: r.mode for a, r in records.items()}, aircraft_pos=aircraft_pos, coverage=coverage,
+            alerts=alerts, emergency_causes=causes, wall_time=wall, timings=dict(timings),
+            faults={a: f for a, v in self.vehicles.items() if (f := v.fault()) is not None}, errors=dict(errors))
+
+
+_SEVERITIES = {0: "clear", 1: "separation", 2: "well_clear", 3: "nmac"}
+
+
+def _severity_name(severity: int) -> str:
+    return _SEVERITIES.get(int(severity), str(severity))
+

@@ -1,0 +1,86 @@
+"""Pairwise safety metrics on sampled positions (core: numpy only) — the one place for them.
+
+Used by the batch campaign (on simulated truth) and meant for the run report (on recorded states) alike, so that a
+"violation" means the same thing everywhere:
+
+* a pair series holds the 3-D, horizontal and vertical distances of one pair (agent–agent or agent–aircraft) at
+  common sample times, restricted to the samples where both are in the airspace;
+* a violation of a cylindrical volume (horizontal < R AND vertical < H: well clear 610 m / 76 m, NMAC 152 m / 30 m,
+  ASTM F3442 / DESIGN.md) or of a sphere (3-D < d: agent separation, collision) is counted as *encounters*:
+  entries into the volume per pair (rising edges; a series that starts inside counts once), plus the time inside
+  (sample-and-hold);
+* the closest approach is the minimum 3-D distance over all pairs, with its horizontal / vertical parts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class PairSeries:
+    """Distances of one pair (a, b) at times t (n,) [s]: d3, dh (horizontal), dv (|vertical|) (n,) [m]."""
+
+    a: int
+    b: int
+    t: np.ndarray
+    d3: np.ndarray
+    dh: np.ndarray
+    dv: np.ndarray
+
+    @classmethod
+    def from_positions(cls, a: int, b: int, t: np.ndarray, pa: np.ndarray, pb: np.ndarray,
+                       valid: np.ndarray | None = None) -> PairSeries | None:
+        """From positions pa, pb (n, 3) [m ENU] at times t; only samples where `valid`; None if there is none."""
+        t, pa, pb = np.asarray(t, float), np.asarray(pa, float), np.asarray(pb, float)
+        ok = np.ones(t.size, bool) if valid is None else np.asarray(valid, bool)
+        if not ok.any():
+            return None
+        d = pa[ok] - pb[ok]
+        return cls(a, b, t[ok], np.linalg.norm(d, axis=1), np.hypot(d[:, 0], d[:, 1]), np.abs(d[:, 2]))
+
+
+def episodes(inside: np.ndarray, t: np.ndarray) -> tuple[int, float]:
+    """(entries into the volume, time inside [s]) of a boolean series at times t (sample-and-hold)."""
+    inside = np.asarray(inside, bool)
+    if inside.size == 0:
+        return 0, 0.0
+    entries = int(inside[0]) + int(np.count_nonzero(inside[1:] & ~inside[:-1]))
+    dt = np.diff(np.asarray(t, float), append=float(t[-1]))
+    return entries, float(dt[inside].sum())
+
+
+def in_cylinder(radius: float, half_height: float) -> Callable[[PairSeries], np.ndarray]:
+    """Inside test of a vertical cylinder: horizontal < radius AND vertical < half_height."""
+    return lambda s: (s.dh < radius) & (s.dv < half_height)
+
+
+def in_sphere(radius: float) -> Callable[[PairSeries], np.ndarray]:
+    """Inside test of a sphere: 3-D distance < radius."""
+    return lambda s: s.d3 < radius
+
+
+def violations(pairs: Sequence[PairSeries], inside_of: Callable[[PairSeries], np.ndarray],
+               b_name: str = "other") -> dict:
+    """Encounters with a volume: {"count": entries over all pairs, "time_s", "by_pair": [...]} (JSON-ready)."""
+    by_pair, count, time_in = [], 0, 0.0
+    for s in pairs:
+        n, dur = episodes(inside_of(s), s.t)
+        if n:
+            by_pair.append({"agent": s.a, b_name: s.b, "count": n, "time_s": dur})
+            count, time_in = count + n, time_in + dur
+    return {"count": count, "time_s": time_in, "by_pair": by_pair}
+
+
+def closest(pairs: Sequence[PairSeries], a_name: str = "agent", b_name: str = "other") -> dict | None:
+    """Closest approach over all pairs: {"distance", "horizontal", "vertical", "time", a_name, b_name}."""
+    best = None
+    for s in pairs:
+        k = int(np.argmin(s.d3))
+        if best is None or s.d3[k] < best["distance"]:
+            best = {"distance": float(s.d3[k]), "horizontal": float(s.dh[k]), "vertical": float(s.dv[k]),
+                    "time": float(s.t[k]), a_name: s.a, b_name: s.b}
+    return best
