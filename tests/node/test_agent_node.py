@@ -9,6 +9,7 @@ import itertools
 import numpy as np
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
 
@@ -159,6 +160,11 @@ def test_bad_inputs_are_rejected_counted_and_do_not_crash(ros, controller_yaml):
                              "mode command: unknown mode command": 1, "tracks: non-finite track position": 1,
                              "neighbour state: stale": 1, "neighbour state: agent id does not match topic": 1}
     assert world.mode(0) is Mode.IDLE and node.core.waypoints.shape == (0, 3)  # last good state kept
+    diags = []
+    world.probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, qos.newest())
+    world.run(1.1)
+    values = {kv.key: kv.value for kv in diags[-1].status[0].values}
+    assert values["rejected: assignment: non-finite waypoint"] == "1" and values["mode"] == "IDLE"
     world.assign(0, [(0.0, 0.0, ALT)])
     world.run_until(lambda: world.mode(0) is Mode.TAKEOFF, 2.0, "TAKEOFF on a good assignment")
 

@@ -15,9 +15,11 @@ from dataclasses import fields
 from functools import partial
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
 from uas_controller import conversions as cv
@@ -54,10 +56,12 @@ class AgentNode(Node):
         self._state_pub = self.create_publisher(AgentState, "state", qos.periodic())
         self._pose_pub = self.create_publisher(PoseStamped, "pose", qos.periodic())
         self._path_pub = self.create_publisher(Path, "path", qos.latched())
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos.newest())
         self.create_subscription(Assignment, "assignment", self._on_assignment, qos.latched())
         self.create_subscription(TubeAlert, "alert", self._on_alert, qos.events())
         self.create_subscription(ModeCommand, "mode_cmd", self._on_mode_cmd, qos.events())
-        self.create_subscription(TrafficTracks, "/traffic/tracks", self._on_tracks, qos.periodic())
+        self.create_subscription(TrafficTracks, "/traffic/tracks", self._on_tracks, qos.periodic(),
+                                 event_callbacks=self._watch("/traffic/tracks"))
         self.create_subscription(ReachTube, "/reach/tubes", self._on_tube, qos.newest())
         self.create_subscription(CorridorMap, "/planner/corridors", self._on_corridors, qos.latched())
         self.create_service(SetAgentMode, "set_mode", self._on_set_mode)
@@ -65,6 +69,7 @@ class AgentNode(Node):
         self.create_timer(1.0 / cfg.dynamics_rate, self._dynamics)
         self.create_timer(1.0 / cfg.state_rate, self._publish_state)
         self.create_timer(cfg.discovery_period, self._discover)
+        self.create_timer(1.0, self._publish_diagnostics)
 
     # ---- setup -------------------------------------------------------------------------------------------------
     def _declare_config(self) -> AgentNodeConfig:
@@ -88,10 +93,21 @@ class AgentNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _reject(self, cause: str) -> None:
-        """Count a rejected input; log each cause once."""
+        """Count a rejected input (or a stream event); log each cause once."""
         self.rejected[cause] += 1
         if self.rejected[cause] == 1:
-            self.get_logger().warning(f"rejecting input: {cause} (counted; logged once)")
+            self.get_logger().warning(f"input problem: {cause} (counted in /diagnostics; logged once)")
+
+    def _watch(self, topic: str) -> SubscriptionEventCallbacks:
+        """Deadline / liveliness events of a periodic stream: counted and logged once (the data itself is
+        dropped by age in the core, so a missed deadline needs no further action here)."""
+        def deadline(_status) -> None:
+            self._reject(f"deadline missed: {topic}")
+
+        def liveliness(status) -> None:
+            if status.not_alive_count_change > 0:
+                self._reject(f"publisher not alive: {topic}")
+        return SubscriptionEventCallbacks(deadline=deadline, liveliness=liveliness)
 
     # ---- inputs ------------------------------------------------------------------------------------------------
     def _discover(self) -> None:
@@ -103,7 +119,8 @@ class AgentNode(Node):
             nid = int(m.group(1))
             if nid not in self._neighbour_subs:
                 self._neighbour_subs[nid] = self.create_subscription(
-                    AgentState, name, partial(self._on_neighbour, nid), qos.periodic())
+                    AgentState, name, partial(self._on_neighbour, nid), qos.periodic(),
+                    event_callbacks=self._watch(name))
 
     def _on_neighbour(self, expected_id: int, msg: AgentState) -> None:
         now = self._now()
@@ -209,6 +226,19 @@ class AgentNode(Node):
                                              modes.since, self.core.carrot.position(), self._battery(), health,
                                              detail, self.core.revision))
         self._pose_pub.publish(cv.pose_msg(t, vs))
+
+    def _publish_diagnostics(self) -> None:
+        fault, degraded = self.vehicle.fault(), self.core.degraded(self._now())
+        level = DiagnosticStatus.ERROR if fault else DiagnosticStatus.WARN if degraded else DiagnosticStatus.OK
+        times = np.array(self.step_times) * 1e3 if self.step_times else np.zeros(1)
+        stats = self.core.stats
+        values = {"mode": self.core.modes.mode.name, "neighbours": len(self.core.neighbour_ids),
+                  "control_step_ms_median": f"{np.median(times):.3f}", "control_step_ms_max": f"{times.max():.3f}",
+                  "neighbours_dropped": stats.neighbours_dropped, "tracks_dropped": stats.tracks_dropped,
+                  "alerts_expired": stats.alerts_expired, "escapes": self.core.minima.escapes,
+                  **{f"rejected: {k}": v for k, v in sorted(self.rejected.items())}}
+        self._diag_pub.publish(cv.diagnostics_msg(self._now(), f"agent{self.cfg.agent_id}", level,
+                                                  fault or ", ".join(degraded) or "ok", values))
 
     def destroy_node(self) -> None:
         self.vehicle.shutdown()

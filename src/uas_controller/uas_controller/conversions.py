@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Point32, PoseStamped, Quaternion, Vector3
 from nav_msgs.msg import Path
 from std_msgs.msg import Header
@@ -170,3 +171,10 @@ def path_msg(t: float, points: Sequence[np.ndarray]) -> Path:
         ps.pose.orientation = Quaternion(w=1.0, x=0.0, y=0.0, z=0.0)
         msg.poses.append(ps)
     return msg
+
+
+def diagnostics_msg(t: float, name: str, level: bytes, message: str, values: dict[str, object]) -> DiagnosticArray:
+    """One DiagnosticStatus (level DiagnosticStatus.OK/WARN/ERROR) with key/value counters."""
+    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id=name)
+    status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+    return DiagnosticArray(header=Header(stamp=time_msg(t), frame_id=FRAME), status=[status])
