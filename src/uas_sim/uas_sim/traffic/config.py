@@ -60,6 +60,16 @@ def _yaml(text: str, name: str) -> Any:
         raise ValueError(f"{name}: invalid YAML: {str(exc).splitlines()[0]}") from None
 
 
+def _yaml_typed(text: str, name: str, kind: type) -> Any:
+    """The parsed YAML if it is a `kind` (dict or list); empty text -> an empty one."""
+    data = _yaml(text, name)
+    if data is None:
+        return kind()
+    if not isinstance(data, kind):
+        raise ValueError(f"{name}: must be a YAML {kind.__name__}, got {type(data).__name__}")
+    return data
+
+
 def _dataclass(cls, mapping: Any, name: str, **fixed):
     """cls(**mapping) with unknown keys and bad values reported as '<name>.<key>: ...'."""
     if mapping is None:
@@ -76,6 +86,14 @@ def _dataclass(cls, mapping: Any, name: str, **fixed):
         raise ValueError(f"{name}: {exc}") from None
 
 
+def _list(value: Any, name: str) -> list:
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise ValueError(f"{name}: must be a list, got {type(value).__name__}")
+    return value
+
+
 def _mavlink_in(url: str, name: str) -> MavlinkInConfig:
     """'udpin:HOST:PORT' (or pymavlink's alias 'udp:HOST:PORT') -> a listener bound to HOST:PORT."""
     scheme, _, rest = url.partition(":")
@@ -87,10 +105,10 @@ def _mavlink_in(url: str, name: str) -> MavlinkInConfig:
 
 def _mavlink_out(text: str, name: str) -> tuple[MavlinkOutConfig | None, tuple[int, ...]]:
     """YAML {url: 'udpout:HOST:PORT', agents: [ids], ...MavlinkOutConfig fields} or '' (off)."""
-    data = _yaml(text, name)
-    if data is None:
+    data = _yaml_typed(text, name, dict)
+    if not data:
         return None, ()
-    if not isinstance(data, dict) or "url" not in data:
+    if "url" not in data:
         raise ValueError(f"{name}: must be a mapping with 'url' (udpout:HOST:PORT) and 'agents'")
     data = dict(data)
     url, agents = str(data.pop("url")), data.pop("agents", [])
@@ -110,11 +128,9 @@ def config_from_parameters(p: dict[str, Any]) -> TrafficConfig:
         raise ValueError(f"origin: must be [lat_deg, lon_deg, alt_m], got {origin}")
     ltp = LocalTangentPlane(*map(float, origin))
     seed = int(p["seed"])
-    traffic = _yaml(p["flights_yaml"], "flights_yaml") or {}
-    if not isinstance(traffic, dict):
-        raise ValueError("flights_yaml: must be a mapping {runways: [...], flights: [...]}")
+    traffic = _yaml_typed(p["flights_yaml"], "flights_yaml", dict)
     runways = []
-    for i, r in enumerate(traffic.get("runways") or []):
+    for i, r in enumerate(_list(traffic.get("runways"), "flights_yaml.runways")):
         try:
             runways.append(
                 Runway(
@@ -124,23 +140,26 @@ def config_from_parameters(p: dict[str, Any]) -> TrafficConfig:
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"flights_yaml.runways[{i}]: {exc}") from None
     flights = []
-    for i, f in enumerate(traffic.get("flights") or []):
+    for i, f in enumerate(_list(traffic.get("flights"), "flights_yaml.flights")):
         try:
             flights.append(flight_spec_from_mapping(f))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"flights_yaml.flights[{i}]: {exc}") from None
     replay = []
-    for i, r in enumerate(_yaml(p["replay_yaml"], "replay_yaml") or []):
+    for i, r in enumerate(_yaml_typed(p["replay_yaml"], "replay_yaml", list)):
         if not isinstance(r, dict) or "file" not in r:
             raise ValueError(f"replay_yaml[{i}]: must be a mapping with 'file'")
         r = {("path" if k == "file" else k): v for k, v in r.items()}
         replay.append(_dataclass(ReplayConfig, r, f"replay_yaml[{i}]"))
     mavlink_in = tuple(_mavlink_in(u, f"mavlink_urls[{i}]") for i, u in enumerate(p["mavlink_urls"]) if u)
-    adsb_map = dict(_yaml(p["adsb_yaml"], "adsb_yaml") or {})
+    adsb_map = dict(_yaml_typed(p["adsb_yaml"], "adsb_yaml", dict))
     quality = _dataclass(AdsbQuality, adsb_map.pop("quality", None), "adsb_yaml.quality")
-    radar_map = dict(_yaml(p["radar_yaml"], "radar_yaml") or {})
+    radar_map = dict(_yaml_typed(p["radar_yaml"], "radar_yaml", dict))
     if "site" in radar_map:
-        radar_map["site"] = tuple(radar_map["site"])
+        try:
+            radar_map["site"] = tuple(float(v) for v in radar_map["site"])
+        except (TypeError, ValueError):
+            raise ValueError(f"radar_yaml.site: must be [e, n, u] in m, got {radar_map['site']!r}") from None
     mavlink_out, agents = _mavlink_out(p["mavlink_out_yaml"], "mavlink_out_yaml")
     return TrafficConfig(
         origin=ltp,
@@ -149,7 +168,7 @@ def config_from_parameters(p: dict[str, Any]) -> TrafficConfig:
         sensors=tuple(s for s in p["sensors"] if s),
         adsb=_dataclass(AdsbConfig, {"seed": 1000 * seed + 1, **adsb_map}, "adsb_yaml", quality=quality),
         radar=_dataclass(RadarConfig, {"seed": 1000 * seed + 2, **radar_map}, "radar_yaml"),
-        tracker=_dataclass(TrackerConfig, _yaml(p["tracker_yaml"], "tracker_yaml"), "tracker_yaml"),
+        tracker=_dataclass(TrackerConfig, _yaml_typed(p["tracker_yaml"], "tracker_yaml", dict), "tracker_yaml"),
         replay=tuple(replay),
         mavlink_in=mavlink_in,
         mavlink_out=mavlink_out,

@@ -2,6 +2,8 @@
 
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from uas_sim.traffic.config import DEFAULT_PARAMETERS, config_from_parameters
 from uas_sim.traffic.track import EmitterCategory
@@ -68,3 +70,51 @@ def test_errors_name_the_parameter(over, field):
     with pytest.raises(ValueError) as err:
         config_from_parameters(_params(**over))
     assert field in str(err.value)
+
+
+# ---- fuzzing: the YAML parameters either build a config or raise ValueError naming the parameter ----------------
+_YAML_PARAMS = ["flights_yaml", "replay_yaml", "adsb_yaml", "radar_yaml", "tracker_yaml", "mavlink_out_yaml"]
+_VALUES = st.recursive(
+    st.one_of(st.none(), st.booleans(), st.integers(-(10**6), 10**6), st.floats(allow_nan=True), st.text(max_size=8)),
+    lambda inner: st.one_of(st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=8), inner, max_size=4)),
+    max_leaves=12,
+)
+_KEYS = st.sampled_from(
+    [
+        "runways",
+        "flights",
+        "kind",
+        "file",
+        "url",
+        "agents",
+        "pd",
+        "site",
+        "quality",
+        "nacp",
+        "threshold",
+        "name",
+        "course_deg",
+        "length",
+        "category",
+        "waypoints",
+        "seed",
+        "loop",
+    ]
+)
+
+
+@pytest.mark.fuzz
+@settings(max_examples=200, deadline=None)
+@given(
+    st.sampled_from(_YAML_PARAMS),
+    st.one_of(
+        st.text(max_size=60),
+        _VALUES.map(yaml.safe_dump),
+        st.dictionaries(_KEYS, _VALUES, max_size=4).map(yaml.safe_dump),
+    ),
+)
+def test_fuzz_yaml_parameters(param, text):
+    try:
+        config_from_parameters(_params(**{param: text}))
+    except ValueError as exc:
+        assert str(exc)  # a message (naming the field) and nothing else escapes
