@@ -5,7 +5,8 @@ Why from the recording: the same figures for a run that just ended, for an old r
 Times are the messages' header stamps (the time the data refers to; a replay keeps them, so a replayed recording
 reproduces the report), or the log time for messages without a stamp.
 
-Metrics (issue #8 item 4; thresholds from the scenario's `safety` section, see `Thresholds`):
+Metrics (issue #8 item 4; thresholds from the scenario's `safety` section, see `Thresholds`); pair series,
+episodes and closest approach are uas_bringup.safety_metrics (shared with the batch campaign):
 - closest approach agent–agent and agent–aircraft: minimum 3-D distance with its horizontal / vertical parts;
   agents are compared at the first agent's state times, aircraft tracks (~1–2 Hz) are linearly interpolated onto
   the agent's state times (~10–20 Hz), never across a track gap longer than `max_track_gap`;
@@ -34,6 +35,7 @@ from typing import Any
 import numpy as np
 from shapely.geometry import Polygon
 
+from uas_bringup.safety_metrics import PairSeries, closest, in_cylinder, in_sphere, violations
 from uas_planner.coverage import CoverageGrid
 from uas_planner.metrics import coverage_fraction, idleness
 from uas_reach.zonotope import Zonotope
@@ -242,18 +244,6 @@ def mode_at(track: Track, t: np.ndarray) -> np.ndarray:
     return track.mode[i]
 
 
-@dataclass
-class PairSeries:
-    """Distances of one pair at common times t (m,): 3-D, horizontal, vertical [m]."""
-
-    a: int
-    b: int
-    t: np.ndarray
-    d3: np.ndarray
-    dh: np.ndarray
-    dv: np.ndarray
-
-
 def _airborne(data: RunData, track: Track, t: np.ndarray) -> np.ndarray:
     ground = [v for v in (data.mode_value(n) for n in GROUND_MODES) if v is not None]
     return ~np.isin(mode_at(track, t), ground)
@@ -263,11 +253,7 @@ def pair_series(data: RunData, options: ReportOptions) -> tuple[list[PairSeries]
     """(agent–agent pairs, agent–aircraft pairs) with airborne agents only, at the (first) agent's state times."""
     def series(a: int, b: int, ta: Track, other: Track, mask_other) -> PairSeries | None:
         pb, ok = interpolate(other, ta.t, options.max_track_gap)
-        ok &= _airborne(data, ta, ta.t) & mask_other(ta.t)
-        if not ok.any():
-            return None
-        d = ta.p[ok] - pb[ok]
-        return PairSeries(a, b, ta.t[ok], np.linalg.norm(d, axis=1), np.hypot(d[:, 0], d[:, 1]), np.abs(d[:, 2]))
+        return PairSeries.from_positions(a, b, ta.t, ta.p, pb, ok & _airborne(data, ta, ta.t) & mask_other(ta.t))
 
     ids = sorted(data.agents)
     aa = [s for i, a in enumerate(ids) for b in ids[i + 1:]
@@ -276,36 +262,6 @@ def pair_series(data: RunData, options: ReportOptions) -> tuple[list[PairSeries]
     ac = [s for a in ids for b in sorted(data.aircraft)
           if (s := series(a, b, data.agents[a], data.aircraft[b], lambda t: np.ones(t.size, bool))) is not None]
     return aa, ac
-
-
-def episodes(inside: np.ndarray, t: np.ndarray) -> tuple[int, float]:
-    """Number of entries into a volume (rising edges, counting a start inside) and the time spent inside [s]
-    (sample-and-hold: each inside sample counts until the next sample)."""
-    if inside.size == 0:
-        return 0, 0.0
-    entries = int(inside[0]) + int(np.count_nonzero(inside[1:] & ~inside[:-1]))
-    dt = np.diff(t, append=t[-1])
-    return entries, float(dt[inside].sum())
-
-
-def _closest(pairs: list[PairSeries], a_name: str, b_name: str) -> dict | None:
-    best = None
-    for s in pairs:
-        k = int(np.argmin(s.d3))
-        if best is None or s.d3[k] < best["distance"]:
-            best = {"distance": float(s.d3[k]), "horizontal": float(s.dh[k]), "vertical": float(s.dv[k]),
-                    "time": float(s.t[k]), a_name: s.a, b_name: s.b}
-    return best
-
-
-def _violations(pairs: list[PairSeries], inside_of, b_name: str) -> dict:
-    by_pair, count, time_in = [], 0, 0.0
-    for s in pairs:
-        n, dur = episodes(inside_of(s), s.t)
-        if n:
-            by_pair.append({"agent": s.a, b_name: s.b, "count": n, "time_s": dur})
-            count, time_in = count + n, time_in + dur
-    return {"count": count, "time_s": time_in, "by_pair": by_pair}
 
 
 # ---------------------------------------------------------------------------------------------------- coverage
@@ -400,13 +356,12 @@ def compute_report(data: RunData, thresholds: Thresholds = Thresholds(),
         "time": {"start": data.t_start, "end": data.t_end, "duration": data.t_end - data.t_start},
         "counts": {"agents": len(data.agents), "aircraft": len(data.aircraft), "alerts": len(data.alerts)},
         "thresholds": asdict(th),
-        "closest_approach": {"agent_agent": _closest(aa, "agent_a", "agent_b"),
-                             "agent_aircraft": _closest(ac, "agent", "track")},
+        "closest_approach": {"agent_agent": closest(aa, "agent_a", "agent_b"),
+                             "agent_aircraft": closest(ac, "agent", "track")},
         "violations": {
-            "well_clear": _violations(ac, lambda s: (s.dh < th.well_clear_horizontal)
-                                      & (s.dv < th.well_clear_vertical), "track"),
-            "nmac": _violations(ac, lambda s: (s.dh < th.nmac_horizontal) & (s.dv < th.nmac_vertical), "track"),
-            "agent_separation": _violations(aa, lambda s: s.d3 < th.agent_separation, "other_agent"),
+            "well_clear": violations(ac, in_cylinder(th.well_clear_horizontal, th.well_clear_vertical), "track"),
+            "nmac": violations(ac, in_cylinder(th.nmac_horizontal, th.nmac_vertical), "track"),
+            "agent_separation": violations(aa, in_sphere(th.agent_separation), "other_agent"),
         },
         "alerts": {"total": len(data.alerts), "by_severity": severities},
         "alert_to_emergency_latency_s": alert_latency(data),

@@ -28,13 +28,13 @@ import numpy as np
 
 from uas_bringup.report import (
     CoverageResult,
-    PairSeries,
     ReportOptions,
     RunData,
     Thresholds,
     compute_report,
     extract,
 )
+from uas_bringup.safety_metrics import PairSeries
 
 DPI = 110
 

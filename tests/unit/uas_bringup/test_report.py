@@ -23,7 +23,7 @@ from shapely.geometry import LineString
 from shapely.geometry import Point as SPoint
 from shapely.geometry import Polygon as SPolygon
 
-from uas_bringup.report import ReportOptions, Thresholds, Track, compute_report, episodes, extract, interpolate
+from uas_bringup.report import ReportOptions, Thresholds, Track, compute_report, extract, interpolate
 from uas_bringup.report_figures import main as report_main
 from uas_bringup.report_figures import write_report
 from uas_msgs.msg import AgentState, CorridorMap, Obstacle, ReachTube, TrafficTrack, TrafficTracks, TubeAlert, Zonotope
@@ -203,12 +203,6 @@ def test_interpolation_respects_gaps_and_span():
     p, ok = interpolate(tr, np.array([-0.5, 0.5, 5.0, 10.5, 11.0, 12.0]), max_gap=5.0)
     assert ok.tolist() == [False, True, False, True, True, False]
     assert p[ok, 0] == pytest.approx([0.5, 10.5, 11.0])
-
-
-def test_episodes_count_entries():
-    t = np.arange(6.0)
-    assert episodes(np.array([True, False, True, True, False, True]), t) == (3, 3.0)
-    assert episodes(np.array([], dtype=bool), t[:0]) == (0, 0.0)
 
 
 def test_cli_writes_report_next_to_recording(recording, capsys):
