@@ -2,6 +2,7 @@
 
 import time
 
+import numpy as np
 import yaml
 from pymavlink import mavutil
 
@@ -67,3 +68,56 @@ def test_clock_going_backwards_is_counted_and_keeps_the_picture():
     before = service.tick(15.0)
     after = service.tick(10.0)
     assert service.counters["clock_backwards"] == 1 and [t.track_id for t in after] == [t.track_id for t in before]
+
+
+def test_declared_bounds_contain_the_truth_for_manoeuvring_airport_traffic():
+    """Oracle: the scripted truth. Departures, approaches (flare, roll), a circuit and a helicopter, seen by ADS-B
+    and radar: every published track's error stays inside its position / velocity bounds."""
+    flights = {
+        "runways": [{"name": "28", "threshold": [1500, 0, 0], "course_deg": 280.0, "length": 2500.0}],
+        "flights": [
+            {"kind": "departure", "runway": "28", "category": "large", "icao": 0xA1, "callsign": "D1"},
+            {"kind": "approach", "runway": "28", "category": "small", "icao": 0xA2, "final_distance": 6000.0},
+            {
+                "kind": "pattern",
+                "runway": "28",
+                "category": "light",
+                "icao": 0xA3,
+                "final_distance": 1500.0,
+                "aim_distance": 150.0,
+                "start_time": 10.0,
+            },
+            {
+                "kind": "helicopter",
+                "category": "rotorcraft",
+                "cooperative": False,
+                "start": [-2000, -2000, 0],
+                "waypoints": [[2000, -1000], [3000, 2000]],
+                "height": 100.0,
+            },
+        ],
+    }
+    service = TrafficService(
+        config_from_parameters(
+            {
+                **DEFAULT_PARAMETERS,
+                "origin": ORIGIN,
+                "seed": 4,
+                "flights_yaml": yaml.safe_dump(flights),
+                "radar_yaml": "{site: [0, 0, 15]}",
+            }
+        )
+    )
+    by_icao = {a.icao: a for a in service.aircraft if a.cooperative}
+    heli = next(a for a in service.aircraft if not a.cooperative)
+    checked = 0
+    for k in range(1, 2 * 400):
+        now = 0.5 * k
+        for tr in service.tick(now):
+            truth = (by_icao[tr.icao] if tr.icao is not None else heli).state(now)
+            if truth is None:  # the aircraft left the scenario; its track is coasting out
+                continue
+            assert np.all(np.abs(tr.pos - truth.pos) <= tr.pos_bound), (tr, truth)
+            assert np.all(np.abs(tr.vel - truth.vel) <= tr.vel_bound), (tr, truth)
+            checked += 1
+    assert checked > 1500
