@@ -42,9 +42,17 @@ def build_sources(cfg: TrafficConfig, aircraft: list[Aircraft]) -> dict[str, Rep
     if aircraft:
         sources.update({f"scripted_{kind}": SENSORS[kind](aircraft, cfg) for kind in cfg.sensors})
     for i, rc in enumerate(cfg.replay):
-        sources[f"replay_{i}"] = ReplaySource.from_file(cfg.origin, rc)
-    for mc in cfg.mavlink_in:
-        sources[f"mavlink_{mc.host}:{mc.port}"] = MavlinkAdsbListener(cfg.origin, mc)
+        try:
+            sources[f"replay_{i}"] = ReplaySource.from_file(cfg.origin, rc)
+        except OSError as exc:  # a configuration error: fail at start naming the parameter
+            raise ValueError(f"replay_yaml[{i}].file: cannot read {rc.path!r}: {exc.strerror}") from None
+    for i, mc in enumerate(cfg.mavlink_in):
+        try:
+            sources[f"mavlink_{mc.host}:{mc.port}"] = MavlinkAdsbListener(cfg.origin, mc)
+        except OSError as exc:
+            for src in sources.values():
+                src.close()
+            raise ValueError(f"mavlink_urls[{i}]: cannot bind {mc.host}:{mc.port}: {exc.strerror}") from None
     return sources
 
 

@@ -1,8 +1,10 @@
 """Traffic service: scripted, replay and MAVLink sources combined into one track picture."""
 
+import socket
 import time
 
 import numpy as np
+import pytest
 import yaml
 from pymavlink import mavutil
 
@@ -121,3 +123,13 @@ def test_declared_bounds_contain_the_truth_for_manoeuvring_airport_traffic():
             assert np.all(np.abs(tr.vel - truth.vel) <= tr.vel_bound), (tr, truth)
             checked += 1
     assert checked > 1500
+
+
+def test_unreadable_replay_file_and_busy_port_are_configuration_errors(tmp_path):
+    with pytest.raises(ValueError, match=r"replay_yaml\[0\]\.file"):
+        TrafficService(config_from_parameters({**DEFAULT_PARAMETERS, "replay_yaml": f"[{{file: {tmp_path}/none}}]"}))
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        url = f"udpin:127.0.0.1:{busy.getsockname()[1]}"
+        with pytest.raises(ValueError, match=r"mavlink_urls\[0\]"):
+            TrafficService(config_from_parameters({**DEFAULT_PARAMETERS, "mavlink_urls": [url]}))
