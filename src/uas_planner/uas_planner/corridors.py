@@ -100,16 +100,37 @@ def _segments(piece: Polygon, v: float, umin: float, umax: float) -> list[tuple[
     return merged
 
 
+def _split(piece: Polygon, v: float, segs: list[tuple[float, float]], umin: float, umax: float, lo: float,
+           hi: float) -> list[tuple[float, float, float, Polygon | MultiPolygon]]:
+    """Split `piece` between its centre-line segments at the middle of each gap: (u0, u1, v, part) per segment."""
+    cuts = [umin - 1.0] + [0.5 * (segs[i][1] + segs[i + 1][0]) for i in range(len(segs) - 1)] + [umax + 1.0]
+    return [(a, b, v, piece if len(segs) == 1 else piece.intersection(box(cuts[i], lo - 1.0, cuts[i + 1], hi + 1.0)))
+            for i, (a, b) in enumerate(segs)]
+
+
+def _line_through(piece: Polygon, v: float, umin: float, umax: float) -> tuple[float, list[tuple[float, float]]]:
+    """Centre-line segments of `piece` at v, or (when v misses it) at a line through the piece itself."""
+    segs = _segments(piece, v, umin, umax)
+    if not segs:
+        v = piece.representative_point().y
+        segs = _segments(piece, v, umin, umax)
+    return v, segs
+
+
 def decompose(free: Polygon | MultiPolygon, width: float, orientation_deg: float,
-              anchor: float | None = None, min_area: float = 1e-6) -> list[Corridor]:
+              anchor: float | None = None, min_area: float = 1e-6, min_orphan: float | None = None) -> list[Corridor]:
     """Decompose `free` into corridors of `width` along `orientation_deg` (see module docstring).
 
-    Returns corridors ordered by (strip, u) with ids 0..n-1.  Pieces whose area is below `min_area` [m^2] are dropped.
+    Parts of a strip piece that no centre-line segment sees (farther than width/2, e.g. beside an obstacle that
+    covers only part of the strip) become corridors of their own, on a line through them, when their area is at
+    least `min_orphan` [m^2] (default width^2 / 4; smaller corner slivers are left).  Returns corridors ordered by
+    (strip, u) with ids 0..n-1.  Pieces whose area is below `min_area` [m^2] are dropped.
     """
     if width <= 0.0 or not math.isfinite(width):
         raise ValueError(f"width: must be > 0, got {width}")
     if free.is_empty:
         return []
+    min_orphan = 0.25 * width * width if min_orphan is None else min_orphan
     rot = affinity.rotate(free, -orientation_deg, origin=(0.0, 0.0))
     umin, vmin, umax, vmax = rot.bounds
     v0 = vmin if anchor is None else anchor
@@ -122,17 +143,19 @@ def decompose(free: Polygon | MultiPolygon, width: float, orientation_deg: float
         for piece in _polygons(strip):
             if piece.area < min_area:
                 continue
-            vc = 0.5 * (lo + hi)
-            segs = _segments(piece, vc, umin, umax)
-            if not segs:  # obstacle covers the strip centre here: use a line through the piece itself
-                vc = piece.representative_point().y
-                segs = _segments(piece, vc, umin, umax)
+            vc, segs = _line_through(piece, 0.5 * (lo + hi), umin, umax)
             if not segs:
                 continue
-            cuts = [umin - 1.0] + [0.5 * (segs[i][1] + segs[i + 1][0]) for i in range(len(segs) - 1)] + [umax + 1.0]
-            for i, (a, b) in enumerate(segs):
-                part = piece if len(segs) == 1 else piece.intersection(box(cuts[i], lo - 1.0, cuts[i + 1], hi + 1.0))
-                raw.append((k, a, b, vc, part))
+            parts = _split(piece, vc, segs, umin, umax, lo, hi)
+            seen = shapely.union_all([LineString([(a, vc), (b, vc)]).buffer(0.5 * width) for a, b in segs])
+            orphans = [o for o in _polygons(piece.difference(seen)) if o.area >= min_orphan]
+            if orphans:
+                rest = shapely.union_all(orphans)
+                parts = [(a, b, v, p.difference(rest)) for a, b, v, p in parts]
+                for o in orphans:
+                    vo, so = _line_through(o, o.representative_point().y, umin, umax)
+                    parts += _split(o, vo, so, umin, umax, lo, hi) if so else []
+            raw += [(k, *p) for p in parts]
     raw.sort(key=lambda r: (r[0], r[1]))
     out = []
     for i, (k, a, b, vc, part) in enumerate(raw):

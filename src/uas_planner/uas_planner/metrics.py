@@ -16,9 +16,11 @@ import numpy as np
 from .coverage import CoverageGrid
 
 
-def coverage_fraction(grid: CoverageGrid, now: float | None = None, window: float | None = None) -> float:
-    """Fraction of free cells covered at least once, or (with now and window) within [now - window, now]."""
-    last = grid.last[grid.free]
+def coverage_fraction(grid: CoverageGrid, now: float | None = None, window: float | None = None,
+                      within: np.ndarray | None = None) -> float:
+    """Fraction of free cells (and of `within`, a (ny, nx) mask, e.g. Planner.visible()) covered at least once,
+    or (with now and window) within [now - window, now]."""
+    last = grid.last[grid.free if within is None else grid.free & within]
     if last.size == 0:
         return 0.0
     if window is None:

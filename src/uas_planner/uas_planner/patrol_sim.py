@@ -51,10 +51,12 @@ class SimResult:
 
 def simulate(planner: Planner, agents: list[SimAgent], t_end: float, dt: float = 0.5,
              stop_at: float | None = None, t0: float = 0.0, events=None) -> SimResult:
-    """Run until t_end [s] (or until coverage fraction >= stop_at).  `events(t, planner, agents)` is called
-    before each planning step (to kill agents, change tracks...).  Returns the coverage-fraction series."""
+    """Run until t_end [s] (or until the coverage fraction of the visible cells >= stop_at).
+    `events(t, planner, agents)` is called before each planning step (to kill agents, change tracks...).
+    Returns the coverage-fraction series (over Planner.visible() cells)."""
     t, next_plan = t0, t0
     times, fractions = [], []
+    layout, visible = planner.layout, planner.visible()
     for a in agents:
         planner.observe(AgentObservation(a.agent_id, (a.x, a.y, planner.mission.altitude), t))
     while t <= t_end + 1e-9:
@@ -66,8 +68,10 @@ def simulate(planner: Planner, agents: list[SimAgent], t_end: float, dt: float =
                 if a.agent_id in out.assignments:
                     a.path = list(out.assignments[a.agent_id].waypoints)
             next_plan += planner.config.period
+            if planner.layout is not layout:            # re-decomposed: other cells are visible
+                layout, visible = planner.layout, planner.visible()
         times.append(t)
-        fractions.append(coverage_fraction(planner.grid))
+        fractions.append(coverage_fraction(planner.grid, within=visible))
         if stop_at is not None and fractions[-1] >= stop_at:
             break
         t += dt

@@ -152,6 +152,14 @@ class Planner:
     def corridors(self) -> dict[int, Corridor]:
         return self.layout.corridors
 
+    def visible(self) -> np.ndarray:
+        """(ny, nx) mask of the grid cells some corridor's centre line sees (within sensor_range / 2): the cells a
+        patrol can cover.  The rest of the free area (corner slivers at slanted walls) is reported, not chased."""
+        m = np.zeros(self.grid.last.shape, dtype=bool)
+        for idx in self.layout.cells.values():
+            m.flat[idx] = True
+        return m
+
     # ---- inputs --------------------------------------------------------------------------------------------
     def observe(self, obs: AgentObservation) -> str | None:
         """Take an agent observation; returns None or the reason it was rejected (state unchanged then)."""

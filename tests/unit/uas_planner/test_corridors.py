@@ -41,6 +41,10 @@ def test_corridors_tile_free_area_and_avoid_obstacles(name, angle):
         assert vmax - vmin <= W + 1e-6                                  # a corridor is one strip wide
         assert c.u0 <= c.u1
     assert [c.id for c in cs] == list(range(len(cs)))
+    seen = shapely.union_all([c.centerline().buffer(0.5 * W) for c in cs], grid_size=1e-6)
+    unseen = free.difference(seen)                                   # a patrol sees all but corner slivers:
+    assert unseen.area <= 0.01 * free.area
+    assert all(g.area < 0.5 * W * W for g in getattr(unseen, "geoms", [unseen]))    # thin slivers only
 
 
 def test_rectangle_strip_count_and_lengths():
@@ -75,11 +79,16 @@ def test_obstacle_splits_strips_it_cuts():
     by_strip = {}
     for c in cs:
         by_strip.setdefault(c.strip, []).append(c)
-    cut = [k for k, v in by_strip.items() if len(v) == 2]
-    assert sorted(cut) == [1, 2, 3]        # strips 20-40, 40-60, 60-80 have their centre line cut
-    for k in cut:
-        left, right = sorted(by_strip[k], key=lambda c: c.u0)
+    main = {k: [c for c in v if abs(c.v - (20 * k + 10)) < 1e-9] for k, v in by_strip.items()}
+    assert sorted(k for k, v in main.items() if len(v) == 2) == [1, 2, 3]   # centre lines 30, 50, 70 are cut
+    for k in (1, 2, 3):
+        left, right = sorted(main[k], key=lambda c: c.u0)
         assert left.u1 == pytest.approx(100.0) and right.u0 == pytest.approx(200.0)
+    # the 5 m slivers beside the obstacle in strips 1 and 3 are out of sight of those centre lines: own corridors
+    for k, (vlo, vhi) in ((1, (20, 25)), (3, (75, 80))):
+        (sliver,) = [c for c in by_strip[k] if c not in main[k]]
+        assert vlo < sliver.v < vhi and 100.0 <= sliver.u0 < sliver.u1 <= 200.0 and sliver.length > 80.0
+    assert len(by_strip[2]) == 2
 
 
 def test_anchor_keeps_strip_lattice_when_area_shrinks():
