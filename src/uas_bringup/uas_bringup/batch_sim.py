@@ -384,3 +384,21 @@ _SEVERITIES = {0: "clear", 1: "separation", 2: "well_clear", 3: "nmac"}
 def _severity_name(severity: int) -> str:
     return _SEVERITIES.get(int(severity), str(severity))
 
+
+
+REACH_CORE = "uas_reach.reach_node"  # where the reach node's core is expected (docs/campaign.md, "Reach layer")
+
+
+def reach_unavailable() -> str | None:
+    """None when the reach layer for mode ``full`` can be built here, else why not."""
+    import importlib.util
+
+    if importlib.util.find_spec(REACH_CORE) is None:
+        return f"the reach node's core ({REACH_CORE}) is not in this tree yet"
+    return "the reach node exposes no single core entry point the batch loop can call (docs/campaign.md)"
+
+
+def reach_layer(scenario: Scenario) -> ReachLayer:
+    """The reach node's core for `scenario` (mode ``full``); ValueError says why it cannot be built."""
+    why = reach_unavailable()
+    raise ValueError(f"batch.reach: {why}")

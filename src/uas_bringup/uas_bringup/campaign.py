@@ -1,0 +1,201 @@
+"""`uas-campaign`: the randomized safety campaign — N random scenarios, each run in several modes (docs/campaign.md).
+
+    uas-campaign --runs 200 --seed 1 --modes full,no_reach,orca --jobs 2 --out runs/campaign-200
+
+Every run is reproducible from (seed, run index, mode): the scenario is `randomize.random_scenario(seed, index)`,
+the batch simulation (`batch_sim.BatchRun`) is deterministic given the scenario. Runs are spread over at most two
+worker processes (the machine has two cores). Output in --out:
+  runs.jsonl   one JSON object per (index, mode) as it finishes (metrics of `RunResult.metrics` + seed, index);
+               with --resume, the (index, mode) pairs already there are not run again;
+  summary.md   the per-mode table (what the README quotes), also printed;  summary.json  the same numbers.
+Exit code: 0; 1 when the full mode had an NMAC or an agent collision (the campaign's target); 2 for bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import sys
+import time
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uas_bringup.batch_sim import MODES, BatchRun
+from uas_bringup.randomize import RandomizeConfig, random_scenario
+
+MAX_JOBS = 2
+
+
+def mode_available(mode: str) -> str | None:
+    """None when `mode` can run here, else why not."""
+    if mode == "orca":
+        try:
+            from uas_controller.orca_baseline import load_rvo23d
+
+            load_rvo23d()
+        except ImportError as exc:
+            return str(exc)
+    if mode == "full":
+        from uas_bringup import batch_sim
+
+        return batch_sim.reach_unavailable()
+    return None
+
+
+def run_one(job: tuple[int, int, str, float]) -> dict[str, Any]:
+    """One (seed, index, mode, duration) -> its JSON row. Top-level so that worker processes can import it."""
+    seed, index, mode, duration = job
+    scenario = random_scenario(seed, index, RandomizeConfig(duration=duration) if duration else None)
+    from uas_bringup import batch_sim
+
+    reach = batch_sim.reach_layer(scenario) if mode == "full" else None
+    result = BatchRun(scenario, mode, reach=reach).run()
+    return {"seed": seed, "index": index, **result.metrics()}
+
+
+def _fmt(v: float | None, digits: int = 1) -> str:
+    return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}f}"
+
+
+def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Totals per mode (only rows of runs that exist in every listed mode are compared: same seeds)."""
+    rows = list(rows)
+    by_mode: dict[str, list[dict]] = {}
+    for r in rows:
+        by_mode.setdefault(r["mode"], []).append(r)
+    out = {}
+    for mode, rs in by_mode.items():
+        def col(key: str, rs=rs) -> np.ndarray:
+            return np.array([float(r[key]) for r in rs])
+
+        ca = [r["closest_agent_aircraft"]["distance"] for r in rs if r["closest_agent_aircraft"]]
+        cg = [r["closest_agent_agent"]["distance"] for r in rs if r["closest_agent_agent"]]
+        out[mode] = {
+            "runs": len(rs), "agents": int(col("agents").sum()), "aircraft": int(col("aircraft").sum()),
+            "nmac": int(col("nmac").sum()), "runs_with_nmac": int((col("nmac") > 0).sum()),
+            "well_clear": int(col("well_clear").sum()), "separation": int(col("separation").sum()),
+            "collisions": int(col("collisions").sum()), "runs_with_collision": int((col("collisions") > 0).sum()),
+            "closest_agent_aircraft_min": min(ca) if ca else None,
+            "closest_agent_aircraft_median": float(np.median(ca)) if ca else None,
+            "closest_agent_agent_min": min(cg) if cg else None,
+            "alerts": int(col("alerts_total").sum()),
+            "emergency_time_s_per_run": float(col("emergency_time_s").mean()),
+            "coverage_fraction_mean": float(col("coverage_fraction").mean()),
+            "idleness_average_s_mean": float(col("idleness_average_s").mean()),
+            "idleness_worst_s_mean": float(col("idleness_worst_s").mean()),
+            "planner_errors": int(sum(sum(r.get("errors", {}).values()) for r in rs)),
+            "wall_time_s_per_run": float(col("wall_time_s").mean()),
+            "sim_time_s_per_run": float(col("duration").mean()),
+        }
+    return out
+
+
+def summary_markdown(summary: dict[str, dict[str, Any]], header: str = "") -> str:
+    modes = [m for m in MODES if m in summary]
+    rows = [
+        ("runs", lambda s: str(s["runs"])),
+        ("NMAC encounters (152 m / 30 m)", lambda s: f"{s['nmac']} in {s['runs_with_nmac']} runs"),
+        ("well-clear encounters (610 m / 76 m)", lambda s: str(s["well_clear"])),
+        ("agent–agent separation violations", lambda s: str(s["separation"])),
+        ("agent collisions (< 0.5 m)", lambda s: f"{s['collisions']} in {s['runs_with_collision']} runs"),
+        ("closest agent–aircraft, min / median [m]",
+         lambda s: f"{_fmt(s['closest_agent_aircraft_min'])} / {_fmt(s['closest_agent_aircraft_median'])}"),
+        ("closest agent–agent, min [m]", lambda s: _fmt(s["closest_agent_agent_min"], 2)),
+        ("tube alerts", lambda s: str(s["alerts"])),
+        ("time in EMERGENCY_AVOID per run [agent·s]", lambda s: _fmt(s["emergency_time_s_per_run"])),
+        ("coverage fraction (mean)", lambda s: _fmt(s["coverage_fraction_mean"], 3)),
+        ("idleness average / worst (mean) [s]",
+         lambda s: f"{_fmt(s['idleness_average_s_mean'])} / {_fmt(s['idleness_worst_s_mean'])}"),
+        ("planner exceptions (counted, run continued)", lambda s: str(s["planner_errors"])),
+        ("wall time per run [s] (sim time per run)",
+         lambda s: f"{_fmt(s['wall_time_s_per_run'], 2)} ({_fmt(s['sim_time_s_per_run'], 0)})"),
+    ]
+    lines = [header] if header else []
+    lines += ["| metric | " + " | ".join(modes) + " |", "|---|" + "---|" * len(modes)]
+    lines += [f"| {name} | " + " | ".join(f(summary[m]) for m in modes) + " |" for name, f in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _read_rows(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue  # a line cut by an interrupted run
+    return rows
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="uas-campaign", description=__doc__.split("\n\n")[0])
+    p.add_argument("--runs", type=int, default=10, help="number of random scenarios (default 10)")
+    p.add_argument("--seed", type=int, default=1, help="campaign seed (default 1)")
+    p.add_argument("--start", type=int, default=0, help="first run index (default 0)")
+    p.add_argument("--modes", default=",".join(MODES), help=f"comma-separated subset of {','.join(MODES)}")
+    p.add_argument("--jobs", type=int, default=MAX_JOBS, help=f"worker processes, at most {MAX_JOBS}")
+    p.add_argument("--duration", type=float, default=0.0, help="sim time per run [s] (default: RandomizeConfig)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--resume", action="store_true", help="skip the (index, mode) pairs already in runs.jsonl")
+    args = p.parse_args(argv)
+    modes = [m for m in args.modes.split(",") if m]
+    if not modes or any(m not in MODES for m in modes):
+        p.error(f"--modes: must be a comma-separated subset of {','.join(MODES)}, got {args.modes!r}")
+    if args.runs < 1 or args.start < 0 or not 1 <= args.jobs <= MAX_JOBS or args.duration < 0:
+        p.error(f"--runs >= 1, --start >= 0, 1 <= --jobs <= {MAX_JOBS}, --duration >= 0")
+    args.modes = modes
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    modes = []
+    for m in args.modes:
+        why = mode_available(m)
+        if why is None:
+            modes.append(m)
+        else:
+            print(f"uas-campaign: mode {m!r} skipped: {why}", file=sys.stderr)
+    if not modes:
+        print("uas-campaign: no mode can run", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    runs_file = args.out / "runs.jsonl"
+    rows = [r for r in _read_rows(runs_file) if r.get("seed") == args.seed] if args.resume else []
+    done = {(r["index"], r["mode"]) for r in rows}
+    jobs = [(args.seed, i, m, args.duration) for i in range(args.start, args.start + args.runs) for m in modes
+            if (i, m) not in done]
+    print(f"uas-campaign: seed {args.seed}, runs {args.start}..{args.start + args.runs - 1}, modes {modes}, "
+          f"{len(jobs)} jobs on {args.jobs} worker(s) -> {args.out}", flush=True)
+    started = time.perf_counter()
+    with runs_file.open("a" if args.resume else "w") as out:
+        ctx = multiprocessing.get_context("fork")
+        with ctx.Pool(processes=min(args.jobs, len(jobs)) or 1, maxtasksperchild=20) as pool:
+            for n, row in enumerate(pool.imap_unordered(run_one, jobs), 1):
+                out.write(json.dumps(row) + "\n")
+                out.flush()
+                rows.append(row)
+                print(f"[{n}/{len(jobs)}] run {row['index']:4d} {row['mode']:8s} {row['agents']:2d} agents "
+                      f"{row['aircraft']} aircraft  NMAC {row['nmac']}  collisions {row['collisions']}  "
+                      f"wall {row['wall_time_s']:.1f} s", flush=True)
+    elapsed = time.perf_counter() - started
+    summary = summarize(r for r in rows if r["mode"] in modes)
+    header = (f"Safety campaign, seed {args.seed}, runs {args.start}..{args.start + args.runs - 1} "
+              f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {elapsed:.0f} s wall on {args.jobs} "
+              f"worker(s), {len(jobs)} runs this invocation)\n")
+    text = summary_markdown(summary, header)
+    (args.out / "summary.md").write_text(text)
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(text)
+    full = summary.get("full")
+    return 1 if full is not None and (full["nmac"] or full["collisions"]) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,90 @@
+"""Batch simulation: the node cores composed in one loop — agents take off and patrol, runs are deterministic,
+the metrics are computed on the truth (known geometry -> known counts), modes are validated."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from uas_bringup.batch_sim import BatchConfig, BatchRun, RunResult
+from uas_bringup.scenario import parse_scenario
+from uas_controller.modes import Mode
+
+
+def small_scenario(**safety) -> dict:
+    return {
+        "schema_version": 1, "name": "batch-test", "origin": {"lat": 52.46, "lon": 5.52, "alt": 0.0},
+        "duration": 40.0, "seed": 3,
+        "area": {"polygon": [[900, -100], [1100, -100], [1100, 60], [900, 60]], "sensor_range": 40.0,
+                 "orientation_deg": 0.0, "decay_time": 200.0, "patrol_altitude": 20.0,
+                 "obstacles": [{"name": "mast", "kind": "tower", "footprint": [[1040, 0], [1050, 0], [1050, 10],
+                                                                                [1040, 10]], "height": 40.0}]},
+        "agents": {"list": [{"id": 0, "start": [920.0, -90.0, 0.0]}, {"id": 1, "start": [960.0, -90.0, 0.0]}]},
+        "traffic": {"flights": [{"kind": "crossing", "category": "light", "icao": 0x123456, "callsign": "T1",
+                                 "start": [-2000.0, 3000.0, 200.0], "course_deg": 90.0, "duration": 60.0}]},
+        "safety": safety,
+        "nodes": {"agent": {"wind_yaml": "wind: {steady: [0.2, 0.0, 0.0], gust_sigma: 0.1, gust_bound: 0.2}"}},
+    }
+
+
+@pytest.fixture(scope="module")
+def result() -> RunResult:
+    return BatchRun(parse_scenario(small_scenario()), "no_reach").run(duration=30.0)
+
+
+def test_agents_take_off_and_patrol(result):
+    for a, p in result.agent_pos.items():
+        assert p[-1, 2] > 10.0, f"agent {a} did not climb"
+        assert Mode.PATROL in result.agent_mode[a]
+    m = result.metrics()
+    assert m["collisions"] == 0 and m["nmac"] == 0 and m["coverage_fraction"] > 0.0
+    assert m["closest_agent_agent"]["distance"] > 5.0
+    assert not m["errors"] and not m["faults"]
+
+
+def test_runs_are_deterministic(result):
+    again = BatchRun(parse_scenario(small_scenario()), "no_reach").run(duration=30.0)
+    for a in result.agent_pos:
+        np.testing.assert_array_equal(result.agent_pos[a], again.agent_pos[a])
+
+
+def synthetic(agent_pos: dict, aircraft_pos: dict, t: np.ndarray, **safety) -> RunResult:
+    return RunResult(parse_scenario(small_scenario(**safety)), "no_reach", t, agent_pos,
+                     {a: [Mode.PATROL] * t.size for a in agent_pos}, aircraft_pos, {}, {}, {}, 0.0, {}, {}, {})
+
+
+def test_metrics_on_known_geometry():
+    """Agent 0 hovers at 20 m; an aircraft flies over it at 40 m (20 m above: NMAC) then leaves; agent 1 sits on
+    the ground under the path (not in the airspace: nothing counts); agent 2 passes 0.3 m from agent 0 once."""
+    t = np.arange(0.0, 40.0, 0.1)
+    hover = np.tile([0.0, 0.0, 20.0], (t.size, 1))
+    ground = np.tile([0.0, 50.0, 0.0], (t.size, 1))
+    passer = np.c_[t - 20.0, np.full(t.size, 0.3), np.full(t.size, 20.0)]
+    plane = np.c_[50.0 * (t - 20.0), np.zeros(t.size), np.full(t.size, 40.0)]
+    plane[t > 30.0] = np.nan  # out of the scenario (as an aircraft that has landed)
+    m = synthetic({0: hover, 1: ground, 2: passer}, {0: plane}, t).metrics(BatchConfig())
+    # agents 0 and 2 both see the aircraft pass once (2 moves slowly along its path); agent 1 is on the ground
+    assert m["nmac"] == 2 and {p["agent"] for p in m["nmac_pairs"]} == {0, 2}
+    assert m["collisions"] == 1 and m["collision_pairs"][0]["agent"] == 0
+    assert m["closest_agent_aircraft"]["vertical"] == pytest.approx(20.0)
+    assert m["closest_agent_agent"]["distance"] == pytest.approx(0.3, abs=1e-6)
+    # separation of 5 m: agent 2 is within 5 m of agent 0 for 2 x sqrt(25 - 0.09) m at 1 m/s
+    assert m["separation"] == 1
+
+
+def test_modes_are_validated():
+    s = parse_scenario(small_scenario())
+    with pytest.raises(ValueError, match=r"batch\.mode"):
+        BatchRun(s, "bogus")
+    with pytest.raises(ValueError, match="reach layer"):
+        BatchRun(s, "full")
+    with pytest.raises(ValueError, match=r"batch\.physics_rate"):
+        BatchConfig(physics_rate=5.0)
+
+
+def test_orca_mode_flies_the_same_vehicles():
+    pytest.importorskip("rvo23d")
+    r = BatchRun(parse_scenario(small_scenario()), "orca").run(duration=25.0)
+    for p in r.agent_pos.values():
+        assert p[-1, 2] > 10.0
+    assert r.metrics()["collisions"] == 0
