@@ -3,8 +3,8 @@
 The only module that imports matplotlib (Agg backend: no display needed). `write_report` is the whole pipeline:
 read the recording (uas_sim.recording), decode into the generated message classes (uas_sim.recorder_node.decoded),
 extract and compute (report.py), write `metrics.json` and four figures:
-- map.png: area, obstacles, corridors of the last CorridorMap, agent trajectories, aircraft tracks, the xy
-  projections of the last few reach tubes;
+- map.png: area, obstacles, corridors of the last CorridorMap, agent trajectories, aircraft tracks (in view: those
+  within the well-clear distance of the area), the xy projections of the last few reach tubes;
 - coverage_age.png: time since each cell was last covered at the end of the run (grey: never);
 - separation.png: closest agent–aircraft horizontal / vertical distance and closest agent–agent 3-D distance
   over time, with the well-clear, NMAC and separation thresholds drawn;
@@ -46,21 +46,26 @@ def _finish(fig, path: Path) -> Path:
     return path
 
 
-def _frame_area(ax, data: RunData) -> None:
-    """View: the area and the agents' trajectories with a margin (aircraft tracks run for km; they are clipped)."""
+def _frame_area(ax, data: RunData, reach: float) -> None:
+    """View: the area, the agents' trajectories and the aircraft positions within `reach` [m] of them, with a
+    margin (aircraft tracks run for km; farther parts are clipped)."""
     pts = [np.array(data.map.area)] if data.map is not None and data.map.area else []
     pts += [tr.p[:, :2] for tr in data.agents.values() if tr.p.size]
     if not pts:
         return
     allp = np.vstack(pts)
     lo, hi = allp.min(axis=0), allp.max(axis=0)
+    for tr in data.aircraft.values():
+        near = tr.p[np.all((tr.p[:, :2] >= lo - reach) & (tr.p[:, :2] <= hi + reach), axis=1), :2]
+        if near.size:
+            lo, hi = np.minimum(lo, near.min(axis=0)), np.maximum(hi, near.max(axis=0))
     pad = 0.15 * float(max(hi - lo)) + 20.0
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
     ax.set_aspect("equal", adjustable="box")
 
 
-def map_figure(data: RunData, path: Path) -> Path:
+def map_figure(data: RunData, th: Thresholds, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(8, 7))
     if data.map is not None:
         area = np.array(data.map.area + data.map.area[:1])
@@ -82,7 +87,7 @@ def map_figure(data: RunData, path: Path) -> Path:
     for k, tr in sorted(data.aircraft.items()):
         ax.plot(tr.p[:, 0], tr.p[:, 1], "--", color="tab:red", lw=1.0, alpha=0.8)
         ax.annotate(f"ac {k}", tr.p[-1, :2], fontsize=7, color="tab:red")
-    _frame_area(ax, data)
+    _frame_area(ax, data, th.well_clear_horizontal)
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
     ax.set_title("map: area, obstacles, corridors, trajectories, aircraft (dashed), tubes")
@@ -191,7 +196,7 @@ def write_report(recording: str | Path, out_dir: str | Path, scenario: Any = Non
     metrics["recording"] = str(recording)
     json_path = out / "metrics.json"
     json_path.write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
-    return [json_path, map_figure(data, out / "map.png"), coverage_age_figure(data, cov, out / "coverage_age.png"),
+    return [json_path, map_figure(data, th, out / "map.png"), coverage_age_figure(data, cov, out / "coverage_age.png"),
             separation_figure(aa, ac, th, data.t_start, out / "separation.png"), mode_figure(data, out / "modes.png")]
 
 

@@ -152,9 +152,11 @@ class RecorderNode(Node):
     def destroy_node(self) -> None:
         self.recorder.close()
         missing = sorted(self.recorder.missing_definitions)
+        # after SIGINT the context is already shut down: /rosout is gone, so say it on stderr
+        say = self.get_logger().info if self.context.ok() else (lambda text: print(text, file=sys.stderr))
         if missing:
-            self.get_logger().warning(f"no .msg definition found for {missing}: Foxglove cannot decode those")
-        self.get_logger().info(f"closed {self.config.output}: {self.recorder.message_count} messages")
+            say(f"no .msg definition found for {missing}: Foxglove cannot decode those")
+        say(f"closed {self.config.output}: {self.recorder.message_count} messages")
         super().destroy_node()
 
 
