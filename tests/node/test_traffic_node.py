@@ -105,7 +105,7 @@ def test_scripted_tracks_at_fixed_rate_with_markers_and_diagnostics(ros):
     assert markers[0].action == Marker.DELETEALL and len(markers) == 2 + 2 * len(last.tracks)
     assert markers[1].type == Marker.LINE_LIST and len(markers[1].points) == 2 * len(last.tracks)
     names = {s.name for d in probe.diag for s in d.status}
-    assert "traffic: tracker_rejected" in names and "traffic: scripted_radar" in names
+    assert {"traffic: tracker_rejected", "traffic: scripted_radar", "traffic: node"} <= names
 
 
 def test_replay_and_mavlink_sources_combine(ros, tmp_path):

@@ -127,7 +127,3 @@ def agent_state_to_broadcast(msg: AgentState) -> AgentBroadcast | None:
     if not all(math.isfinite(v) for v in (*pos, *vel)):
         return None
     return AgentBroadcast(int(msg.agent_id), pos, vel)
-
-
-def stamp_seconds(stamp: TimeMsg) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9

@@ -75,7 +75,12 @@ class TrafficNode(Node):
             self._mavlink_out.send(fresh, now)
         if now - self._last_diag >= DIAGNOSTICS_PERIOD_S:
             self._last_diag = now
-            self._diag_pub.publish(conversions.diagnostics_msg(self.get_name(), self.service.diagnostics(), stamp))
+            counters = self.service.diagnostics()
+            counters["node"] = {
+                "deadline_missed": self.deadline_missed,
+                "tick_ms_max": round(1e3 * self.tick_seconds_max),
+            }
+            self._diag_pub.publish(conversions.diagnostics_msg(self.get_name(), counters, stamp))
         self.tick_seconds_max = max(self.tick_seconds_max, time.perf_counter() - started)
 
     def _on_agent_state(self, msg: AgentState) -> None:
