@@ -6,12 +6,13 @@ from __future__ import annotations
 import math
 
 import pytest
+import shapely
 import yaml
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point32, Polygon
 from visualization_msgs.msg import MarkerArray
 
-from uas_msgs.msg import AgentState, Assignment, Corridor, CorridorMap, Obstacle
+from uas_msgs.msg import AgentState, Assignment, Corridor, CorridorMap, Obstacle, TrafficTrack, TrafficTracks
 from uas_msgs.srv import SetCoverageArea
 from uas_planner.assignment import Waypoint
 from uas_planner.patrol_sim import SimAgent
@@ -28,7 +29,7 @@ DT = 0.25
 class World:
     """A planner node plus a probe playing N agents (states out, assignments in) and a corridor-map listener."""
 
-    def __init__(self, ros, n, state_file="", starts=None):
+    def __init__(self, ros, n, state_file="", starts=None, **params):
         self.ros = ros
         self.state_file = state_file
         self.probe = ros.helper_node("probe")
@@ -45,12 +46,13 @@ class World:
         self.client = self.probe.create_client(SetCoverageArea, "/planner/set_coverage_area")
         self.silent: set[int] = set()
         self.node = None
+        self.params = params
         self.start_planner()
 
     def start_planner(self):
         self.node = self.ros.add(PlannerNode(**self.ros.node_kwargs(
             namespace="planner", area_yaml=yaml.safe_dump(AREA), state_file=self.state_file, period=1.0,
-            agent_timeout=2.0, speed=10.0, state_save_period=1.0)))
+            agent_timeout=2.0, speed=10.0, state_save_period=1.0, **self.params)))
         self.publish_states()
         self.ros.spin_until(lambda: (self.node._discover(), len(self.node.agents) == len(self.sims))[1],
                             what="planner discovering the agents")
@@ -209,3 +211,22 @@ def test_restart_recovers_from_state_file_or_agents(ros, tmp_path):
     w.start_planner()
     w.run(1.0)
     assert w.node.planner.recovered_from == "agents" and w.node.planner.adopted >= 1
+
+
+def test_traffic_track_carves_a_keep_out(ros):
+    w = World(ros, 1, keepout_radius=25.0)
+    w.run(1.0)
+    pub = w.probe.create_publisher(TrafficTracks, "/traffic/tracks", qos.periodic())
+    ros.spin_until(lambda: pub.get_subscription_count() == 1, what="tracks matching")
+    trk = TrafficTrack(track_id=7, cooperative=False)
+    trk.position.x, trk.position.y, trk.position.z = 60.0, -800.0, 40.0     # low, northbound over the area
+    trk.velocity.y = 30.0
+    msg = TrafficTracks(tracks=[trk])
+    msg.header.stamp = Time(sec=int(ros.now))
+    pub.publish(msg)
+    w.run(1.5)
+    cmap = w.maps[-1]
+    assert cmap.keep_out and cmap.keep_out[0].kind == Obstacle.KIND_KEEP_OUT and cmap.corridors
+    ko = shapely.Polygon([(p.x, p.y) for p in cmap.keep_out[0].footprint.points]).buffer(-1e-3)
+    assert all(ko.intersection(shapely.LineString([(c.start.x, c.start.y), (c.end.x, c.end.y)])).length == 0
+               for c in cmap.corridors)

@@ -187,7 +187,7 @@ class PlannerConfig:
     switch_separation: float = 10.0     # gap between the two mid-corridor switch waypoints [m]
     grid_resolution: float = 0.0        # coverage-grid cell [m]; 0 = sensor_range / 4
     covered_fraction: float = 0.95      # a corridor counts as covered when this fraction of its cells is
-    keepout_horizon: float = 60.0       # predicted-path horizon of piloted aircraft [s]
+    keepout_horizon: float = 30.0       # predicted-path horizon of piloted aircraft [s]
     keepout_radius: float = 610.0       # horizontal keep-out radius around the predicted path [m] (well clear)
     keepout_vertical: float = 76.0      # vertical keep-out half-height [m] (well clear)
     keepout_dt: float = 5.0             # sampling step of the predicted path [s]

@@ -111,6 +111,7 @@ class Planner:
         self.agents: dict[int, _Agent] = {}
         self.plans: dict[int, AgentPlan] = {}
         self.tracks: list[Track] = []
+        self.tracks_stamp = -math.inf
         self.map_revision = 0
         self.recovered_from = "none"      # "file" | "agents" | "none" (fresh start)
         self.adopted = 0                  # agents whose current corridor was taken over from their motion
@@ -188,8 +189,10 @@ class Planner:
         if agent_id in self.agents:
             self.agents[agent_id].alive = alive
 
-    def set_tracks(self, tracks: list[Track]) -> None:
+    def set_tracks(self, tracks: list[Track], stamp: float) -> None:
+        """Replace the traffic picture; `stamp` [s] is the time the tracks refer to."""
         self.tracks = [t for t in tracks if t.is_finite()]
+        self.tracks_stamp = stamp
 
     # ---- the cycle -----------------------------------------------------------------------------------------
     def _active(self, now: float) -> dict[int, _Agent]:
@@ -199,10 +202,14 @@ class Planner:
     def _positions(self) -> dict[int, tuple[float, float]]:
         return {a: ag.obs.position[:2] for a, ag in self.agents.items()}
 
-    def _update_keepout(self) -> bool:
+    def _update_keepout(self, now: float) -> bool:
+        """Keep-out of the current tracks, predicted from their stamp to now + horizon; a picture older than the
+        horizon is dropped (the traffic feed is gone; the reach layer still guards the agents)."""
         c, m = self.config, self.mission
-        ko = keepout_region(self.tracks, c.keepout_horizon, c.keepout_dt, c.keepout_radius, c.keepout_vertical,
-                            (m.altitude, m.altitude), c.keepout_sigma_scale)
+        age = now - self.tracks_stamp
+        tracks = [] if age > c.keepout_horizon else self.tracks
+        ko = keepout_region(tracks, c.keepout_horizon + max(0.0, age), c.keepout_dt, c.keepout_radius,
+                            c.keepout_vertical, (m.altitude, m.altitude), c.keepout_sigma_scale)
         ko = ko.intersection(self.static_free) if not ko.is_empty else ko
         if ko.is_empty and self.keepout.is_empty:
             return False
@@ -248,7 +255,7 @@ class Planner:
         for a in lost:
             del self.plans[a]
             self._published.pop(a, None)
-        rebuilt = self._update_keepout()
+        rebuilt = self._update_keepout(now)
         times = self.corridor_times()
         needs = {cid for cid, t in times.items() if t + self.mission.refresh_time <= now}
         self._adopt(active, needs)

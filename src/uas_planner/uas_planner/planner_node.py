@@ -109,7 +109,10 @@ class PlannerNode(Node):
             self._reject(f"agent state: {reason}")
 
     def _on_tracks(self, msg: TrafficTracks) -> None:
-        self.planner.set_tracks(conv.tracks(msg))
+        stamp = conv.to_sec(msg.header.stamp)
+        if stamp > self._now() + FUTURE_TOLERANCE_S:
+            return self._reject("traffic tracks stamped in the future")
+        self.planner.set_tracks(conv.tracks(msg), stamp)
 
     # ---- service -----------------------------------------------------------------------------------------------
     def _on_set_area(self, req, resp):

@@ -127,7 +127,7 @@ def test_keepout_from_traffic_removes_area_and_reroutes():
     p.observe(_obs(0, 0.0, 50.0, 0.0))
     p.step(0.0)
     rev = p.map_revision
-    p.set_tracks([Track("ac1", (100.0, -50.0, 30.0), (0.0, 10.0, 0.0))])    # crossing the area northbound
+    p.set_tracks([Track("ac1", (100.0, -50.0, 30.0), (0.0, 10.0, 0.0))], 1.0)    # crossing the area northbound
     out = p.step(1.0)
     assert out.rebuilt and out.map.revision > rev and out.map.keepout
     ko = shapely.Polygon(out.map.keepout[0])
@@ -135,8 +135,11 @@ def test_keepout_from_traffic_removes_area_and_reroutes():
         assert ko.buffer(-1e-3).intersection(c.centerline()).length == 0.0
     for t in p.plans[0].tasks:
         assert not ko.buffer(-1e-3).contains(shapely.Point(t.exit))
-    p.set_tracks([Track("ac1", (100.0, 5000.0, 30.0), (0.0, 10.0, 0.0))])    # gone
+    p.set_tracks([Track("ac1", (100.0, 5000.0, 30.0), (0.0, 10.0, 0.0))], 2.0)    # gone
     assert p.step(2.0).rebuilt and not p.keepout.area
+    p.set_tracks([Track("ac1", (100.0, -50.0, 30.0), (0.0, 10.0, 0.0))], 3.0)
+    assert p.step(3.0).rebuilt
+    assert p.step(3.0 + CFG.keepout_horizon + 1.0).rebuilt and not p.keepout.area    # stale picture dropped
 
 
 def test_state_file_roundtrip(tmp_path):
