@@ -57,12 +57,13 @@ def hosts():
     finally:
         net.destroy()
         assert run_namespaces(net.run_id) == [], list_namespaces()
-        assert _root_links() == root_links
+        new = set(_root_links()) - set(root_links)  # others' interfaces may come and go; ours must never appear
+        assert not [n for n in new if re.fullmatch(r"p\d+|br0|eth0", n)], new
 
 
 def _root_links() -> list[str]:
     out = subprocess.run(["ip", "-o", "link", "show"], capture_output=True, text=True, check=True).stdout
-    return sorted(re.sub(r"^\d+: ", "", line).split(":")[0] for line in out.splitlines())
+    return sorted(re.sub(r"^\d+: ", "", line).split(":")[0].split("@")[0] for line in out.splitlines())
 
 
 def _events(log: Path, kind: str) -> list[tuple[float, float]]:
