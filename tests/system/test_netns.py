@@ -127,3 +127,20 @@ def test_link_cut_stops_delivery_and_restore_resumes_it(hosts, processes):
     finally:
         processes.close()  # before the namespaces go (the fixture deletes them)
 
+
+
+def test_host_environment_uses_subnet_discovery_static_peers_and_no_shared_memory():
+    """No namespaces needed: what a process on host 1 of 3 gets."""
+    net = HostNetwork(3, run_id="envcheck", subnet=5)
+    env = net.environment(1, domain_id=17, base={})
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET" and env["ROS_DOMAIN_ID"] == "17"
+    assert env["ROS_STATIC_PEERS"].split(";") == ["10.77.5.1", "10.77.5.3"]
+    assert env["FASTDDS_BUILTIN_TRANSPORTS"] == "UDPv4"
+    assert net.exec_argv(2, ["true"])[-4:] == ["netns", "exec", "uas2-envcheck", "true"]
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [({"n_hosts": 0}, "n_hosts"), ({"n_hosts": 2, "subnet": 300}, "subnet"),
+                                               ({"n_hosts": 2, "run_id": "a-b"}, "run_id")])
+def test_bad_arguments_name_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=rf"netns\.{field}"):
+        HostNetwork(**kwargs)
