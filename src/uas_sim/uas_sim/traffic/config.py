@@ -1,7 +1,7 @@
 """Traffic node configuration: one frozen dataclass built from the node's parameters, validated at start.
 
 Parameters (docs/development.md, "Parameters the launcher sets", plus this node's own, docs/traffic.md):
-origin [lat, lon, alt], flights_yaml, replay_yaml, mavlink_urls, publish_rate, seed, sensors, adsb_yaml,
+origin [lat, lon, alt], flights_yaml, replay_yaml, mavlink_urls, sbs_urls, publish_rate, seed, sensors, adsb_yaml,
 radar_yaml, tracker_yaml, mavlink_out_yaml. YAML strings are parsed here; every error names the parameter and key.
 """
 
@@ -19,6 +19,7 @@ from uas_sim.traffic.flights import FlightSpec, Runway, flight_spec_from_mapping
 from uas_sim.traffic.mavlink_adsb import MavlinkInConfig, MavlinkOutConfig
 from uas_sim.traffic.radar_model import RadarConfig
 from uas_sim.traffic.replay import ReplayConfig
+from uas_sim.traffic.sbs_feed import SbsFeedConfig
 from uas_sim.traffic.tracker import TrackerConfig
 
 SENSOR_KINDS = ("adsb", "radar")  # what looks at the scripted flights
@@ -35,6 +36,7 @@ class TrafficConfig:
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     replay: tuple[ReplayConfig, ...] = ()
     mavlink_in: tuple[MavlinkInConfig, ...] = ()
+    sbs_feeds: tuple[SbsFeedConfig, ...] = ()
     mavlink_out: MavlinkOutConfig | None = None
     broadcast_agents: tuple[int, ...] = ()  # agent ids whose /uavN/state is announced as ADSB_VEHICLE
     publish_rate: float = 2.0  # [Hz]
@@ -103,6 +105,15 @@ def _mavlink_in(url: str, name: str) -> MavlinkInConfig:
     return MavlinkInConfig(host=host, port=int(port))
 
 
+def _sbs_feed(url: str, name: str) -> SbsFeedConfig:
+    """'tcp:HOST:PORT' -> a BaseStation (port 30003) client."""
+    scheme, _, rest = url.partition(":")
+    host, _, port = rest.rpartition(":")
+    if scheme != "tcp" or not host or not port.isdigit():
+        raise ValueError(f"{name}: must be 'tcp:HOST:PORT' (a BaseStation / dump1090 port 30003 feed), got {url!r}")
+    return SbsFeedConfig(host=host, port=int(port))
+
+
 def _mavlink_out(text: str, name: str) -> tuple[MavlinkOutConfig | None, tuple[int, ...]]:
     """YAML {url: 'udpout:HOST:PORT', agents: [ids], ...MavlinkOutConfig fields} or '' (off)."""
     data = _yaml_typed(text, name, dict)
@@ -152,6 +163,7 @@ def config_from_parameters(p: dict[str, Any]) -> TrafficConfig:
         r = {("path" if k == "file" else k): v for k, v in r.items()}
         replay.append(_dataclass(ReplayConfig, r, f"replay_yaml[{i}]"))
     mavlink_in = tuple(_mavlink_in(u, f"mavlink_urls[{i}]") for i, u in enumerate(p["mavlink_urls"]) if u)
+    sbs_feeds = tuple(_sbs_feed(u, f"sbs_urls[{i}]") for i, u in enumerate(p["sbs_urls"]) if u)
     adsb_map = dict(_yaml_typed(p["adsb_yaml"], "adsb_yaml", dict))
     quality = _dataclass(AdsbQuality, adsb_map.pop("quality", None), "adsb_yaml.quality")
     radar_map = dict(_yaml_typed(p["radar_yaml"], "radar_yaml", dict))
@@ -171,6 +183,7 @@ def config_from_parameters(p: dict[str, Any]) -> TrafficConfig:
         tracker=_dataclass(TrackerConfig, _yaml_typed(p["tracker_yaml"], "tracker_yaml", dict), "tracker_yaml"),
         replay=tuple(replay),
         mavlink_in=mavlink_in,
+        sbs_feeds=sbs_feeds,
         mavlink_out=mavlink_out,
         broadcast_agents=agents,
         publish_rate=float(p["publish_rate"]),
@@ -182,6 +195,7 @@ DEFAULT_PARAMETERS: dict[str, Any] = {
     "flights_yaml": "",
     "replay_yaml": "",
     "mavlink_urls": [""],
+    "sbs_urls": [""],
     "publish_rate": 2.0,
     "seed": 0,
     "sensors": list(SENSOR_KINDS),

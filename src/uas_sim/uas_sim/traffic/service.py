@@ -1,7 +1,8 @@
 """The traffic picture: report sources + the track manager, stepped at the node's rate (no ROS here).
 
 A source is anything with the ReportSource interface below; the registry builds them from a TrafficConfig:
-scripted flights seen through the ADS-B and/or radar models, each replay file, each MAVLink port. The node calls
+scripted flights seen through the ADS-B and/or radar models, each replay file, each MAVLink port, each live
+SBS-1 feed. The node calls
 `tick(now)` at its publish rate and publishes what it returns.
 """
 
@@ -16,6 +17,7 @@ from uas_sim.traffic.config import TrafficConfig
 from uas_sim.traffic.mavlink_adsb import MavlinkAdsbListener
 from uas_sim.traffic.radar_model import RadarSensor
 from uas_sim.traffic.replay import ReplaySource
+from uas_sim.traffic.sbs_feed import SbsFeedSource
 from uas_sim.traffic.scenario import Aircraft, build_aircraft
 from uas_sim.traffic.track import Report, Track
 from uas_sim.traffic.tracker import TrackManager
@@ -53,6 +55,8 @@ def build_sources(cfg: TrafficConfig, aircraft: list[Aircraft]) -> dict[str, Rep
             for src in sources.values():
                 src.close()
             raise ValueError(f"mavlink_urls[{i}]: cannot bind {mc.host}:{mc.port}: {exc.strerror}") from None
+    for sc in cfg.sbs_feeds:
+        sources[f"sbs_{sc.host}:{sc.port}"] = SbsFeedSource(cfg.origin, sc)
     return sources
 
 

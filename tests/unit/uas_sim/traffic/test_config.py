@@ -30,6 +30,7 @@ def test_full_configuration():
             flights_yaml=yaml.safe_dump(AIRPORT),
             replay_yaml="[{file: /tmp/x.csv, format: opensky, time_offset: 5.0, loop: true}]",
             mavlink_urls=["udpin:127.0.0.1:14560", "udp:127.0.0.1:14561"],
+            sbs_urls=["tcp:127.0.0.1:30003"],
             adsb_yaml="{drop_probability: 0.1, quality: {nacp: 10}}",
             radar_yaml="{site: [100, 200, 15], scan_period: 4.8, seed: 7}",
             tracker_yaml="{coop_timeout: 20.0}",
@@ -40,6 +41,7 @@ def test_full_configuration():
     assert cfg.flights[0].category is EmitterCategory.LARGE and cfg.runway_map["27"].length == 2500.0
     assert cfg.replay[0].path == "/tmp/x.csv" and cfg.replay[0].loop and cfg.replay[0].time_offset == 5.0
     assert [(m.host, m.port) for m in cfg.mavlink_in] == [("127.0.0.1", 14560), ("127.0.0.1", 14561)]
+    assert [(f.host, f.port) for f in cfg.sbs_feeds] == [("127.0.0.1", 30003)]
     assert cfg.adsb.drop_probability == 0.1 and cfg.adsb.quality.nacp == 10
     assert cfg.radar.site == (100, 200, 15) and cfg.radar.seed == 7 and cfg.tracker.coop_timeout == 20.0
     assert cfg.mavlink_out.port == 14550 and cfg.mavlink_out.callsign_prefix == "DRN"
@@ -58,6 +60,7 @@ def test_full_configuration():
         ({"adsb_yaml": "{quality: {nacp: 99}}"}, "adsb.nacp"),
         ({"tracker_yaml": "[1, 2"}, "tracker_yaml"),
         ({"mavlink_urls": ["tcp:1.2.3.4:5"]}, "mavlink_urls[0]"),
+        ({"sbs_urls": ["", "udp:1.2.3.4:5"]}, "sbs_urls[1]"),
         ({"replay_yaml": "[{format: sbs}]"}, "replay_yaml[0]"),
         ({"replay_yaml": "[{file: a, format: xml}]"}, "replay.format"),
         ({"flights_yaml": "{flights: [{kind: teleport}]}"}, "flights_yaml.flights[0]"),
