@@ -5,6 +5,8 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from uas_sim.geodesy import LocalTangentPlane
 from uas_sim.traffic.sbs_feed import SbsFeedConfig, SbsFeedSource
@@ -89,3 +91,21 @@ def test_refused_connection_is_retried_and_a_dropped_feed_reconnects(server):
 def test_invalid_config_names_field():
     with pytest.raises(ValueError, match=r"sbs_feed\.port"):
         SbsFeedConfig(port=0)
+
+
+@pytest.mark.fuzz
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.one_of(st.binary(max_size=300), st.sampled_from(LINES), st.just(b"\n")), max_size=8))
+def test_fuzz_stream_bytes_never_raise(chunks):
+    feed = SbsFeedSource(LTP, SbsFeedConfig())
+    a, b = socket.socketpair()
+    a.setblocking(False)
+    feed._sock, feed._connected = a, True  # a connected stream without a server
+    try:
+        for chunk in chunks:
+            b.sendall(chunk)
+            for rep in feed.step(0.0, 1.0):
+                assert np.all(np.isfinite(rep.pos))
+    finally:
+        b.close()
+        feed.close()
