@@ -10,16 +10,27 @@ import numpy as np
 import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import Point, Point32, PoseStamped
 from nav_msgs.msg import Path
 
+from uas_controller import conversions as cv
 from uas_controller.agent_node import AgentNode
 from uas_controller.config import ControllerConfig, to_dict
-from uas_controller.conversions import time_msg
 from uas_controller.modes import Mode
-from uas_msgs.msg import AgentState, Assignment, ModeCommand, ReachTube, TrafficTrack, TrafficTracks, Waypoint
+from uas_msgs.msg import (
+    AgentState,
+    Assignment,
+    CorridorMap,
+    ModeCommand,
+    Obstacle,
+    ReachTube,
+    TrafficTrack,
+    TrafficTracks,
+    Waypoint,
+)
 from uas_msgs.srv import SetAgentMode
 from uas_sim import qos
+from uas_sim.vehicle import VehicleState
 
 ALT = 10.0
 
@@ -41,7 +52,7 @@ class World:
     def __init__(self, ros, controller_yaml, starts, tube_checks=True):
         self.ros = ros
         self.agents = [ros.add(AgentNode(**ros.node_kwargs(
-            namespace=f"uav{i}", agent_id=i, start_pose=[float(x), float(y), 0.0, 0.0],
+            namespace=f"uav{i}", agent_id=i, start=[float(x), float(y), 0.0],
             controller_config=controller_yaml, physics_rate=100.0))) for i, (x, y) in enumerate(starts)]
         self.probe = ros.helper_node("probe")
         self.states: dict[int, list[AgentState]] = {i: [] for i in range(len(starts))}
@@ -72,13 +83,13 @@ class World:
             self.tube_pub.publish(ReachTube(owner_id=owner, owner_kind=ReachTube.OWNER_AGENT))
         if tick % 10 == 4:
             msg = TrafficTracks()
-            msg.header.stamp = time_msg(t)
+            msg.header.stamp = cv.time_msg(t)
             if self.aircraft is not None:
                 pos, vel = self.aircraft(t)
                 tr = TrafficTrack(track_id=7, cooperative=True)
                 tr.position = Point(x=pos[0], y=pos[1], z=pos[2])
                 tr.velocity.x, tr.velocity.y, tr.velocity.z = vel
-                tr.last_update = time_msg(t)
+                tr.last_update = cv.time_msg(t)
                 msg.tracks = [tr]
             self.track_pub.publish(msg)
 
@@ -227,7 +238,6 @@ def test_conversions_edge_cases():
 
     from uas_controller import conversions as cv
     from uas_msgs.msg import CorridorMap, Obstacle
-    from uas_sim.vehicle import VehicleState
 
     for t in (0.0, 1000.25, 1234.999999999):
         assert cv.seconds(cv.time_msg(t)) == pytest.approx(t, abs=1e-9)
@@ -245,3 +255,33 @@ def test_conversions_edge_cases():
         cv.obstacles_from_msg(CorridorMap(obstacles=[good, flat]))
     assert {cv.command_from_code(c) for c in range(1, 7)} == set(cv.Command) - {cv.Command.NONE}
     assert set(cv.MODE_CODES) == set(Mode)
+
+
+def test_launcher_contract_parameters(ros):
+    """The parameters `uas-launch` sets (docs/development.md) reach the core; the corridor map adds obstacles."""
+    tower = "[{name: tower, kind: 1, footprint: [[30, 30], [40, 30], [40, 40], [30, 40]], height: 50}]"
+    node = ros.add(AgentNode(**ros.node_kwargs(namespace="uav3", agent_id=3, start=[1.0, 2.0, 0.0],
+                                               patrol_altitude=8.0, agent_separation=7.0, obstacles_yaml=tower,
+                                               wind_yaml="")))
+    core = node.core
+    assert core.config.separation == 7.0 and core.config.modes.takeoff_altitude == 8.0
+    np.testing.assert_allclose(core.home, [1.0, 2.0, 0.0])
+    assert [p.name for p in core.potential.obstacles] == ["tower"]
+    probe = ros.helper_node("map_probe")
+    pub = probe.create_publisher(CorridorMap, "/planner/corridors", qos.latched())
+    ros.spin_until(lambda: pub.get_subscription_count() == 1, what="matching")
+    hangar = Obstacle(name="hangar", height=10.0)
+    hangar.footprint.points = [Point32(x=-20.0, y=0.0), Point32(x=-10.0, y=0.0), Point32(x=-10.0, y=8.0)]
+    same = Obstacle(name="tower", height=50.0)
+    same.footprint.points = [Point32(x=30.0, y=30.0), Point32(x=40.0, y=30.0), Point32(x=40.0, y=40.0)]
+    pub.publish(CorridorMap(obstacles=[hangar, same]))
+    ros.run_until(lambda: len(node.core.potential.obstacles) == 2, 2.0, what="corridor-map obstacles")
+    assert sorted(p.name for p in node.core.potential.obstacles) == ["hangar", "tower"]
+
+
+def test_invalid_parameters_fail_at_start_naming_the_field(ros):
+    with pytest.raises(ValueError, match=r"obstacle\.bad\.footprint"):
+        AgentNode(**ros.node_kwargs(namespace="uav4", agent_id=4,
+                                    obstacles_yaml="[{name: bad, footprint: [[0, 0], [1, 0]], height: 5}]"))
+    with pytest.raises(ValueError, match=r"agent\.backend"):
+        AgentNode(**ros.node_kwargs(namespace="uav4", agent_id=4, backend="warp"))

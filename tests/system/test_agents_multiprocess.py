@@ -24,7 +24,7 @@ ALT = 5.0
 
 def agent_argv(i: int, x: float, controller: str) -> list[str]:
     return [str(BIN / "uas-agent"), "--ros-args", "-r", f"__ns:=/uav{i}", "-p", f"agent_id:={i}",
-            "-p", f"start_pose:=[{x}, 0.0, 0.0, 0.0]", "-p", f"controller_config:={controller}"]
+            "-p", f"start:=[{x}, 0.0, 0.0]", "-p", f"controller_config:={controller}"]
 
 
 def test_agents_exchange_states_across_processes(ros, processes, tmp_path):

@@ -94,7 +94,7 @@ class Agent:
         self.config = config
         self.envelope = envelope
         self.home = np.asarray(home, dtype=float).copy()
-        self.potential = Potential(config.potential, obstacles)
+        self.potential = Potential(config.potential, config.separation, obstacles)
         self.carrot = Carrot(config.carrot)
         self.minima = MinimaEscape(config.minima)
         self.modes = ModeMachine(config.modes)
@@ -154,7 +154,7 @@ class Agent:
 
     def set_obstacles(self, obstacles: Sequence[Prism]) -> None:
         """Replace the static obstacle set O (e.g. from the planner's corridor map)."""
-        self.potential = Potential(self.config.potential, obstacles)
+        self.potential = Potential(self.config.potential, self.config.separation, obstacles)
 
     def command(self, cmd: Command, now: float) -> None:
         """An operator command; consumed by the next step."""

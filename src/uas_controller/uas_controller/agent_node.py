@@ -43,8 +43,9 @@ class AgentNode(Node):
         self.cfg = self._declare_config()
         cfg = self.cfg
         params = load_vehicle(cfg.vehicle)
-        self.core = Agent(cfg.agent_id, load_controller_config(cfg.controller_config or None), params,
-                          np.array(cfg.start_pose[:3]))
+        self._static_obstacles = cfg.obstacles
+        self.core = Agent(cfg.agent_id, cfg.controller(load_controller_config(cfg.controller_config or None)),
+                          params, np.array(cfg.start), self._static_obstacles)
         self.vehicle = self._make_vehicle(params)
         self.rejected: Counter[str] = Counter()
         self.step_times: list[float] = []  # [s] wall time of recent control steps (diagnostics, benchmarks)
@@ -78,15 +79,16 @@ class AgentNode(Node):
         for f in fields(AgentNodeConfig):
             default = list(f.default) if isinstance(f.default, tuple) else f.default
             values[f.name] = self.declare_parameter(f.name, default, dynamic).value
-        values["start_pose"] = tuple(values["start_pose"])
+        values["start"] = tuple(values["start"])
         return AgentNodeConfig(**values)
 
     def _make_vehicle(self, params):
         cfg = self.cfg
         if cfg.backend == "sim":
-            x, y, z, yaw = cfg.start_pose
-            return make_vehicle("sim", vehicle=params, gains=cfg.gains or None, seed=cfg.seed,
-                                x0=[x, y, z, 0, 0, 0, 0, 0, yaw, 0, 0, 0], physics_rate=cfg.physics_rate)
+            x, y, z = cfg.start
+            return make_vehicle("sim", vehicle=params, gains=cfg.gains or None, disturbances=cfg.disturbances,
+                                seed=cfg.seed, x0=[x, y, z, 0, 0, 0, 0, 0, cfg.start_yaw, 0, 0, 0],
+                                physics_rate=cfg.physics_rate, ground=z)
         return make_vehicle(cfg.backend, **cfg.backend_kwargs)
 
     def _now(self) -> float:
@@ -157,9 +159,11 @@ class AgentNode(Node):
 
     def _on_corridors(self, msg: CorridorMap) -> None:
         try:
-            self.core.set_obstacles(cv.obstacles_from_msg(msg))
+            mapped = cv.obstacles_from_msg(msg)
         except cv.BadMessageError as exc:
-            self._reject(f"corridor map: {exc}")
+            return self._reject(f"corridor map: {exc}")
+        known = {p.name for p in self._static_obstacles}
+        self.core.set_obstacles(self._static_obstacles + tuple(p for p in mapped if p.name not in known))
 
     def _on_mode_cmd(self, msg: ModeCommand) -> None:
         try:

@@ -17,6 +17,8 @@ from typing import Any
 
 import yaml
 
+from uas_controller.obstacles import Prism, load_obstacles
+
 SCHEMA_VERSION = 1
 
 
@@ -45,12 +47,14 @@ def _non_negative(section: str, obj: object, *names: str) -> None:
 class PotentialConfig:
     """Weights and scales of J_a (seed paper, "Potential Function").
 
-    J_a = Σ_i b_i k_a / f_i + Σ_m k_m / g_m + k_γ ‖x_a − x_γa‖² + Σ_o U_o.
+    J_a = Σ_i b_i k_a / f_i + Σ_m k_m / g_m + k_γ ‖x_a − x_γa‖² + Σ_o U_o,   k_a = agent_push · separation³.
     With k_a = k_m = k_γ = 1, no obstacles and speed units of 1 m/s this is the paper's J_a literally.
+    k_a scales with the cube of the agent-agent separation so that the repulsive gradient of an isotropic agent
+    well at the separation distance is 2·agent_push whatever the separation (2 k_a / s³).
     ``*_speed_unit`` makes D = diag(‖v_r‖ / unit, 1, 1) dimensionless (see docs/controller.md, "Shape of f").
     """
 
-    agent_weight: float = 2.0e4           # k_a [m^2]: numerator of each neighbour term b_i k_a / f_i
+    agent_push: float = 160.0             # [1/m] k_a = agent_push · separation³ [m^2], numerator of b_i k_a / f_i
     aircraft_weight: float = 3.0e9        # k_m [m^2]: numerator of each piloted-aircraft term k_m / g_m
     attract_weight: float = 1.0           # k_γ [1]: weight of the carrot term ‖x_a − x_γa‖²
     agent_speed_unit: float = 20.0        # [m/s] relative speed at which D_11 = 1 for agent terms
@@ -66,7 +70,7 @@ class PotentialConfig:
 
     def __post_init__(self) -> None:
         s = "potential"
-        _positive(s, self, "agent_weight", "aircraft_weight", "attract_weight", "agent_speed_unit",
+        _positive(s, self, "agent_push", "aircraft_weight", "attract_weight", "agent_speed_unit",
                   "aircraft_speed_unit", "blend_speed", "comm_radius", "obstacle_weight", "obstacle_influence",
                   "dominance_radius")
         _non_negative(s, self, "obstacle_margin")
@@ -174,7 +178,7 @@ class ControllerConfig:
     descent: DescentConfig = field(default_factory=DescentConfig)
     minima: MinimaConfig = field(default_factory=MinimaConfig)
     modes: ModesConfig = field(default_factory=ModesConfig)
-    separation: float = 5.0            # [m] agent-agent separation the controller is tuned to keep
+    separation: float = 5.0            # [m] agent-agent separation the controller keeps (sets k_a)
     neighbour_timeout: float = 1.0     # [s] neighbour states older than this are dropped
     track_timeout: float = 3.0         # [s] traffic tracks older than this are dropped
 
@@ -187,7 +191,8 @@ class ControllerConfig:
         speeds up to each term's speed unit (so D_11 ∈ [min_axis, 1]):
         (a) within ``dominance_radius`` of an aircraft, its weakest gradient beats the carrot term's strongest
             (carrot at most 2·carrot.range away: the carrot waits beyond ``range``) by ``dominance_margin``;
-        (b) at any equal distance the weakest aircraft gradient beats the strongest agent gradient."""
+        (b) at any equal distance the weakest aircraft gradient beats the strongest agent gradient;
+        (c) at the separation distance the weakest agent gradient beats the strongest carrot gradient."""
         from uas_controller.potential import gradient_bound_ratio  # local: potential imports this module
 
         p = self.potential
@@ -199,10 +204,19 @@ class ControllerConfig:
             need = p.dominance_margin * attract_max * radius**3 / (2.0 * lo)
             raise ValueError(f"potential.aircraft_weight: must be >= {need:.3g} for the aircraft term to dominate "
                              f"the carrot term within potential.dominance_radius, got {p.aircraft_weight}")
-        if p.aircraft_weight * lo < p.dominance_margin * p.agent_weight * hi:
-            need = p.dominance_margin * p.agent_weight * hi / lo
+        if p.aircraft_weight * lo < p.dominance_margin * self.agent_weight * hi:
+            need = p.dominance_margin * self.agent_weight * hi / lo
             raise ValueError(f"potential.aircraft_weight: must be >= {need:.3g} for the aircraft term to dominate "
                              f"the agent terms, got {p.aircraft_weight}")
+        if p.agent_push * lo < p.dominance_margin * attract_max / 2.0:
+            need = p.dominance_margin * attract_max / (2.0 * lo)
+            raise ValueError(f"potential.agent_push: must be >= {need:.3g} for a neighbour at the separation distance "
+                             f"to outweigh the carrot term, got {p.agent_push}")
+
+    @property
+    def agent_weight(self) -> float:
+        """k_a [m^2] = potential.agent_push · separation³."""
+        return self.potential.agent_push * self.separation**3
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ControllerConfig:
@@ -262,7 +276,12 @@ class AgentNodeConfig:
     """ROS parameters of the agent node (one per vehicle); each field is declared as a parameter of that name."""
 
     agent_id: int = 0
-    start_pose: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)  # x, y, z [m] ENU, yaw [rad]; also the home position
+    start: tuple[float, ...] = (0.0, 0.0, 0.0)  # x, y, z [m] ENU on the ground; also home and the sim's ground
+    start_yaw: float = 0.0            # [rad]
+    patrol_altitude: float = 0.0      # [m] above ground for take-off (0 = the controller YAML's takeoff_altitude)
+    agent_separation: float = 0.0     # [m] agent-agent separation (0 = the controller YAML's separation)
+    obstacles_yaml: str = "[]"        # YAML list [{name, kind, footprint: [[x, y], ...], height}] (prisms)
+    wind_yaml: str = ""               # YAML mapping of the sim's wind/noise disturbances ("" = none)
     vehicle: str = "hummingbird"      # packaged vehicle name or vehicle YAML path (uas_sim.vehicle_params)
     gains: str = ""                   # tracking-gains YAML path ("" = packaged default)
     controller_config: str = ""       # controller YAML path ("" = packaged config/controller.yaml)
@@ -280,10 +299,15 @@ class AgentNodeConfig:
         s = "agent"
         if isinstance(self.agent_id, bool) or not isinstance(self.agent_id, int) or self.agent_id < 0:
             raise ValueError(f"{s}.agent_id: must be an integer >= 0, got {self.agent_id!r}")
-        pose = tuple(self.start_pose)
-        if len(pose) != 4 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in pose):
-            raise ValueError(f"{s}.start_pose: must be 4 finite numbers (x, y, z, yaw), got {self.start_pose!r}")
-        object.__setattr__(self, "start_pose", tuple(float(v) for v in pose))
+        start = tuple(self.start)
+        if len(start) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in start):
+            raise ValueError(f"{s}.start: must be 3 finite numbers (x, y, z), got {self.start!r}")
+        object.__setattr__(self, "start", tuple(float(v) for v in start))
+        _check(s, "start_yaw", self.start_yaw)
+        _non_negative(s, self, "patrol_altitude", "agent_separation")
+        self.obstacles  # noqa: B018 — parse now so a bad list fails at start, naming the obstacle
+        if not isinstance(self.disturbances, (dict, type(None))):
+            raise ValueError(f"{s}.wind_yaml: must be a YAML mapping or empty, got {self.wind_yaml!r}")
         if self.backend not in BACKEND_KINDS:
             raise ValueError(f"{s}.backend: must be one of {BACKEND_KINDS}, got {self.backend!r}")
         _positive(s, self, "control_rate", "dynamics_rate", "state_rate", "physics_rate", "discovery_period")
@@ -298,3 +322,29 @@ class AgentNodeConfig:
     @property
     def backend_kwargs(self) -> dict[str, Any]:
         return dict(yaml.safe_load(self.backend_config) or {})
+
+    @property
+    def obstacles(self) -> tuple[Prism, ...]:
+        try:
+            items = yaml.safe_load(self.obstacles_yaml) or []
+        except yaml.YAMLError:
+            items = None
+        if not isinstance(items, list):
+            raise ValueError(f"agent.obstacles_yaml: must be a YAML list, got {self.obstacles_yaml!r}")
+        return load_obstacles(items)
+
+    @property
+    def disturbances(self) -> dict[str, Any] | None:
+        try:
+            return yaml.safe_load(self.wind_yaml) or None
+        except yaml.YAMLError:
+            raise ValueError(f"agent.wind_yaml: not valid YAML: {self.wind_yaml!r}") from None
+
+    def controller(self, base: ControllerConfig) -> ControllerConfig:
+        """The controller configuration with this node's overrides (separation, take-off altitude) applied."""
+        cfg = base
+        if self.agent_separation > 0.0:
+            cfg = dataclasses.replace(cfg, separation=self.agent_separation)
+        if self.patrol_altitude > 0.0:
+            cfg = dataclasses.replace(cfg, modes=dataclasses.replace(cfg.modes, takeoff_altitude=self.patrol_altitude))
+        return cfg

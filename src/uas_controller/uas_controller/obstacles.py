@@ -43,9 +43,18 @@ class Prism:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], name: str = "") -> Prism:
-        """From ``{footprint: [[x, y], ...], z_min: .., z_max: ..}`` (the planner/scenario YAML shape)."""
-        return cls(np.asarray(data["footprint"], dtype=float), float(data.get("z_min", 0.0)),
-                   float(data["z_max"]), name=str(data.get("name", name)))
+        """From ``{name, footprint: [[x, y], ...], height}`` (the launcher's ``obstacles_yaml``: a prism from the
+        ground) or ``{footprint, z_min, z_max}``; other keys (e.g. ``kind``) are ignored."""
+        label = f"obstacle.{data.get('name', name) if isinstance(data, Mapping) else name}"
+        if not isinstance(data, Mapping) or "footprint" not in data or not ({"height", "z_max"} & set(data)):
+            raise ValueError(f"{label}: must be a mapping with footprint and height (or z_max)")
+        try:
+            footprint = np.asarray(data["footprint"], dtype=float)
+            top = float(data["z_max"] if "z_max" in data else data["height"])
+            bottom = float(data.get("z_min", 0.0))
+        except (TypeError, ValueError):
+            raise ValueError(f"{label}: footprint, height, z_min and z_max must be numbers") from None
+        return cls(footprint, bottom, top, name=str(data.get("name", name)))
 
     def contains(self, x: np.ndarray) -> bool:
         """True if x (3,) is inside or on the prism."""

@@ -12,7 +12,8 @@ over neighbours. Decisions (docs/controller.md):
 * D_11 = max(‖v_r‖ / speed_unit, min_axis): dimensionless, floored so P D Pᵀ stays positive definite.
 * below ``blend_speed`` the well blends to isotropic, M = I + w (D_11 − 1) u uᵀ with w = smoothstep(‖v_r‖/blend),
   so M is continuous at v_r = 0 where u is undefined. Eigenvalues stay in [min(D_11, 1), max(D_11, 1)].
-* weights k_a, k_m, k_γ (all 1 in the paper) and one term g per piloted aircraft (the paper writes one).
+* weights k_a, k_m, k_γ (all 1 in the paper; k_a = agent_push · separation³) and one term g per piloted aircraft
+  (the paper writes one).
 * static obstacles: U_o = k_o (1/δ − 1/δ0)² for δ < δ0, δ = distance to the prism minus a margin; J = ∞ in O.
 """
 
@@ -98,10 +99,15 @@ def well_terms(x: np.ndarray, centres: np.ndarray, u: np.ndarray, c: np.ndarray)
 
 
 class Potential:
-    """J_a for one agent; ``evaluate`` returns the value and the analytic gradient together."""
+    """J_a for one agent; ``evaluate`` returns the value and the analytic gradient together.
 
-    def __init__(self, config: PotentialConfig, obstacles: Sequence[Prism] = ()) -> None:
+    ``separation`` [m] sets k_a = agent_push · separation³ (``ControllerConfig.agent_weight``)."""
+
+    def __init__(self, config: PotentialConfig, separation: float, obstacles: Sequence[Prism] = ()) -> None:
+        if not (np.isfinite(separation) and separation > 0.0):
+            raise ValueError(f"controller.separation: must be > 0, got {separation}")
         self.config = config
+        self.agent_weight = config.agent_push * separation**3
         self.obstacles = tuple(obstacles)
 
     def evaluate(self, x: np.ndarray, v_a: np.ndarray, carrot: np.ndarray | None, agents: Movers,
@@ -116,7 +122,7 @@ class Potential:
             e = x - np.asarray(carrot, dtype=float)
             value += cfg.attract_weight * float(e @ e)
             grad_attract = 2.0 * cfg.attract_weight * e
-        j_agents, grad_agents = self._wells(x, v_a, agents, cfg.agent_weight, cfg.agent_speed_unit,
+        j_agents, grad_agents = self._wells(x, v_a, agents, self.agent_weight, cfg.agent_speed_unit,
                                             cfg.comm_radius)
         j_aircraft, grad_aircraft = self._wells(x, v_a, aircraft, cfg.aircraft_weight, cfg.aircraft_speed_unit,
                                                 None)

@@ -25,7 +25,7 @@ def test_roundtrip_through_yaml(tmp_path):
 
 
 @pytest.mark.parametrize(("build", "field"), [
-    (lambda: PotentialConfig(agent_weight=-1.0), "potential.agent_weight"),
+    (lambda: PotentialConfig(agent_push=-1.0), "potential.agent_push"),
     (lambda: PotentialConfig(min_axis=0.0), "potential.min_axis"),
     (lambda: PotentialConfig(min_axis=float("nan")), "potential.min_axis"),
     (lambda: CarrotConfig(resume_range=20.0), "carrot.resume_range"),

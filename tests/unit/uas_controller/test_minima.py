@@ -15,7 +15,7 @@ GOAL = np.array([45.0, 0.0, 30.0])
 
 def descend(escape: MinimaEscape | None, t_end: float = 80.0, dt: float = 0.05) -> np.ndarray:
     """Kinematic gradient descent v = clip(−η∇J, 5 m/s) (+ escape) with a fixed carrot beyond the wall."""
-    pot = Potential(PotentialConfig(), [WALL])
+    pot = Potential(PotentialConfig(), 5.0, [WALL])
     x = START.copy()
     for k in range(int(t_end / dt)):
         ev = pot.evaluate(x, np.zeros(3), GOAL, Movers.empty(), Movers.empty())

@@ -22,8 +22,9 @@ def paper_pdp(v_r: np.ndarray) -> np.ndarray:
 
 
 def literal_config(**kw) -> PotentialConfig:
-    """Unit weights and 1 m/s speed units: J_a exactly as printed in the paper (for ‖v_r‖ >= blend_speed)."""
-    base = dict(agent_weight=1.0, aircraft_weight=1.0, attract_weight=1.0, agent_speed_unit=1.0,
+    """Unit weights and 1 m/s speed units: J_a exactly as printed in the paper (for ‖v_r‖ >= blend_speed);
+    with separation 1 m, k_a = agent_push = 1."""
+    base = dict(agent_push=1.0, aircraft_weight=1.0, attract_weight=1.0, agent_speed_unit=1.0,
                 aircraft_speed_unit=1.0, min_axis=1e-3, blend_speed=1e-3, comm_radius=1e6)
     base.update(kw)
     return PotentialConfig(**base)
@@ -37,7 +38,7 @@ def test_well_matrix_is_the_papers_p_d_pt(trial):
 
 
 def test_literal_j_a_matches_the_paper_formula():
-    pot = Potential(literal_config())
+    pot = Potential(literal_config(), separation=1.0)
     x, va = RNG.normal(size=3) * 10, RNG.normal(size=3) * 3
     agents = Movers.of(RNG.normal(size=(4, 3)) * 10, RNG.normal(size=(4, 3)) * 3)
     aircraft = Movers.of(RNG.normal(size=(1, 3)) * 50, [[40.0, 5.0, 0.0]])
@@ -84,7 +85,7 @@ TOWER = Prism(np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 6.0], [3.0, 9.0], [0.0, 
 @pytest.mark.parametrize("trial", range(40))
 def test_gradient_matches_finite_differences(trial):
     cfg = PotentialConfig()
-    pot = Potential(cfg, [TOWER])
+    pot = Potential(cfg, 5.0, [TOWER])
     agents = Movers.of(RNG.uniform(-30, 30, size=(5, 3)), RNG.normal(size=(5, 3)) * 4)
     aircraft = Movers.of(RNG.uniform(-300, 300, size=(2, 3)), RNG.normal(size=(2, 3)) * 40)
     va = RNG.normal(size=3) * 4
@@ -102,16 +103,16 @@ def test_gradient_matches_finite_differences(trial):
 
 def test_b_i_switches_neighbours_off_beyond_the_communication_radius():
     cfg = PotentialConfig(comm_radius=50.0)
-    pot = Potential(cfg)
+    pot = Potential(cfg, 5.0)
     near = Movers.of([[40.0, 0.0, 0.0]], [[0.0, 0.0, 0.0]])
     far = Movers.of([[60.0, 0.0, 0.0]], [[0.0, 0.0, 0.0]])
     x = np.zeros(3)
-    assert pot.evaluate(x, np.zeros(3), None, near, Movers.empty()).value == pytest.approx(cfg.agent_weight / 1600)
+    assert pot.evaluate(x, np.zeros(3), None, near, Movers.empty()).value == pytest.approx(cfg.agent_push * 125.0 / 1600)
     assert pot.evaluate(x, np.zeros(3), None, far, Movers.empty()).value == 0.0
 
 
 def test_repulsion_points_away_from_neighbour_and_aircraft():
-    pot = Potential(PotentialConfig())
+    pot = Potential(PotentialConfig(), 5.0)
     x = np.array([1.0, 2.0, 30.0])
     for other in ([10.0, 2.0, 30.0], [-5.0, -3.0, 28.0]):
         movers = Movers.of([other], [[3.0, -1.0, 0.0]])
@@ -125,7 +126,7 @@ def test_repulsion_points_away_from_neighbour_and_aircraft():
 
 def test_obstacle_potential_is_infinite_inside_and_zero_beyond_influence():
     cfg = PotentialConfig()
-    pot = Potential(cfg, [TOWER])
+    pot = Potential(cfg, 5.0, [TOWER])
     assert np.isinf(pot.evaluate(np.array([5.0, 3.0, 10.0]), np.zeros(3), None, Movers.empty(),
                                  Movers.empty()).value)
     ev = pot.evaluate(np.array([5.0, -0.5, 10.0]), np.zeros(3), None, Movers.empty(), Movers.empty())
@@ -138,7 +139,7 @@ def test_obstacle_potential_is_infinite_inside_and_zero_beyond_influence():
 
 
 def test_obstacle_repulsion_grows_monotonically_towards_the_surface():
-    pot = Potential(PotentialConfig(), [TOWER])
+    pot = Potential(PotentialConfig(), 5.0, [TOWER])
     values = [pot.evaluate(np.array([5.0, -y, 10.0]), np.zeros(3), None, Movers.empty(), Movers.empty()).value
               for y in np.linspace(15.9, 1.05, 50)]
     assert np.all(np.diff(values) > 0)
@@ -146,7 +147,7 @@ def test_obstacle_repulsion_grows_monotonically_towards_the_surface():
 
 def test_gradient_bound_ratio_bounds_sampled_wells():
     lo, hi = gradient_bound_ratio(0.1, 1.0)
-    pot = Potential(PotentialConfig(aircraft_weight=1.0, aircraft_speed_unit=150.0, min_axis=0.1))
+    pot = Potential(PotentialConfig(aircraft_weight=1.0, aircraft_speed_unit=150.0, min_axis=0.1), 5.0)
     r = 300.0
     for _ in range(200):
         d = RNG.normal(size=3)
@@ -163,7 +164,7 @@ def test_aircraft_term_is_steepest_within_dominance_radius():
     neighbours at the same distance as the aircraft: the aircraft gradient is always the largest."""
     cfg = ControllerConfig()
     p = cfg.potential
-    pot = Potential(p)
+    pot = Potential(p, cfg.separation)
     for _ in range(300):
         r = RNG.uniform(10.0, p.dominance_radius)
         d = RNG.normal(size=3)
@@ -184,3 +185,17 @@ def test_aircraft_term_is_steepest_within_dominance_radius():
 def test_validation_rejects_a_weak_aircraft_term_naming_the_field():
     with pytest.raises(ValueError, match=r"potential\.aircraft_weight"):
         ControllerConfig(potential=PotentialConfig(aircraft_weight=1e6))
+    with pytest.raises(ValueError, match=r"potential\.aircraft_weight.*agent terms"):
+        ControllerConfig(separation=150.0)  # k_a grows with separation³ beyond what k_m dominates
+    with pytest.raises(ValueError, match=r"potential\.agent_push"):
+        ControllerConfig(potential=PotentialConfig(agent_push=10.0))
+
+
+@pytest.mark.parametrize("separation", [3.0, 5.0, 12.0])
+def test_agent_gradient_at_the_separation_distance_does_not_depend_on_the_separation(separation):
+    cfg = ControllerConfig(separation=separation)
+    pot = Potential(cfg.potential, cfg.separation)
+    movers = Movers.of([[separation, 0.0, 0.0]], [[0.0, 0.0, 0.0]])
+    g = pot.evaluate(np.zeros(3), np.zeros(3), None, movers, Movers.empty()).grad_agents
+    assert np.linalg.norm(g) == pytest.approx(2.0 * cfg.potential.agent_push)
+    assert cfg.agent_weight == pytest.approx(cfg.potential.agent_push * separation**3)

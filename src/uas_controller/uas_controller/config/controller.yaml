@@ -1,10 +1,10 @@
 # uas_controller defaults (docs/controller.md explains every choice). Units SI. Same values as config.py.
 schema_version: 1
-separation: 5.0            # m, agent-agent separation the controller keeps
+separation: 5.0            # m, agent-agent separation the controller keeps (sets k_a)
 neighbour_timeout: 1.0     # s, neighbour states older than this are dropped
 track_timeout: 3.0         # s, traffic tracks older than this are dropped
 potential:
-  agent_weight: 2.0e+4     # k_a, m^2
+  agent_push: 160.0        # 1/m, k_a = agent_push * separation^3
   aircraft_weight: 3.0e+9  # k_m, m^2 (validated: must dominate the carrot and agent terms)
   attract_weight: 1.0      # k_gamma
   agent_speed_unit: 20.0   # m/s, D_11 = |v_r| / unit
