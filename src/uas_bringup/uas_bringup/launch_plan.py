@@ -81,12 +81,20 @@ def node_parameters(scenario: Scenario, spec: ProcessSpec, recording: str = "") 
     return {}
 
 
-def plan_processes(scenario: Scenario, record: bool = True) -> list[ProcessSpec]:
+OPTIONAL_KINDS = ("recorder", "traffic", "planner", "reach")
+
+
+def plan_processes(scenario: Scenario, record: bool = True, without: frozenset[str] = frozenset()
+                   ) -> list[ProcessSpec]:
     """Processes in start order: recorder first (so it sees everything), the clock last (time starts when all
-    nodes are up)."""
+    nodes are up). `without` leaves out optional node kinds (e.g. {"reach"}: the potential field alone)."""
+    unknown = set(without) - set(OPTIONAL_KINDS)
+    if unknown:
+        raise ValueError(f"without: only {list(OPTIONAL_KINDS)} can be left out, got {sorted(unknown)}")
     specs = [ProcessSpec("recorder", "/", "recorder")] if record else []
     specs += [ProcessSpec("traffic", "/traffic", "traffic"), ProcessSpec("planner", "/planner", "planner"),
               ProcessSpec("reach", "/reach", "reach")]
+    specs = [s for s in specs if s.kind not in without]
     specs += [ProcessSpec("agent", f"/uav{a.agent_id}", "agent", a.agent_id) for a in scenario.agents]
     specs.append(ProcessSpec("clock", "/", "clock"))
     return specs

@@ -120,23 +120,23 @@ def prepare_run_dir(scenario: Scenario, out: Path | None, specs: list[ProcessSpe
     return run_dir, params_file
 
 
-def _progress_line(mon, scenario: Scenario) -> str:
+def _progress_line(mon, duration: float) -> str:
     s = mon.summary()
     sep = f"{s['min_agent_agent']:.1f} m" if math.isfinite(s["min_agent_agent"]) else "-"
     ac = f"{s['min_agent_aircraft']:.0f} m" if math.isfinite(s["min_agent_aircraft"]) else "-"
     modes = " ".join(f"{k}:{v}" for k, v in sorted(s["modes"].items()))
-    return (f"t={s['sim_time']:6.1f}/{scenario.duration:.0f} s  coverage {100 * s['coverage']:5.1f} %  "
+    return (f"t={s['sim_time']:6.1f}/{duration:.0f} s  coverage {100 * s['coverage']:5.1f} %  "
             f"closest agent-agent {sep}  agent-aircraft {ac}  alerts {s['alerts']}  tracks {s['tracks']}  "
             f"[{modes}]")
 
 
 def run(scenario: Scenario, out: Path | None = None, domain_id: int | None = None,
         discovery: str = "LOCALHOST", record: bool = True, report: bool = True,
-        duration: float | None = None, quiet: bool = False) -> RunResult:
+        duration: float | None = None, quiet: bool = False, without: frozenset[str] = frozenset()) -> RunResult:
     """Execute a scenario; returns the run folder and the exit code (see module docstring)."""
     from uas_bringup.monitor import RunMonitor  # rclpy only here, so `--help` and validation stay light
 
-    specs = plan_processes(scenario, record=record)
+    specs = plan_processes(scenario, record=record, without=without)
     run_dir, params_file = prepare_run_dir(scenario, out, specs)
     domain = domain_id if domain_id is not None else 30 + os.getpid() % 170
     env = ros_environment(domain, discovery)
@@ -182,7 +182,7 @@ def run(scenario: Scenario, out: Path | None = None, domain_id: int | None = Non
                 break
             if time.monotonic() >= next_print:
                 next_print += 1.0
-                say("[launch] " + _progress_line(monitor, scenario), flush=True)
+                say("[launch] " + _progress_line(monitor, duration), flush=True)
     except KeyboardInterrupt:
         interrupted = True
         say("\n[launch] interrupted; stopping")
@@ -207,11 +207,8 @@ def _write_report(run_dir: Path, scenario: Scenario, say) -> int:
     if not recording.exists():
         say(f"[launch] no recording at {recording}: no report")
         return 1
-    try:
-        from uas_sim.report import write_report
-    except ImportError:
-        say("[launch] report module not available: no report")
-        return 0
+    from uas_bringup.report_figures import write_report  # matplotlib: only when a report is written
+
     paths = write_report(recording, run_dir / "report", scenario=scenario)
     say(f"[launch] report: {', '.join(str(p) for p in paths)}")
     return 0
@@ -227,6 +224,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: derived from the pid)")
     parser.add_argument("--discovery", default="LOCALHOST", help="ROS_AUTOMATIC_DISCOVERY_RANGE (default LOCALHOST)")
     parser.add_argument("--no-record", action="store_true", help="no recording (and no report)")
+    parser.add_argument("--without", action="append", default=[], choices=["traffic", "planner", "reach"],
+                        help="leave a node out, e.g. --without reach (potential field only); repeatable")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     try:
@@ -239,7 +238,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"uas-launch: {exc}", file=sys.stderr)
         return 2
     result = run(scenario, out=args.out, domain_id=args.domain_id, discovery=args.discovery,
-                 record=not args.no_record, duration=args.duration, quiet=args.quiet)
+                 record=not args.no_record, duration=args.duration, quiet=args.quiet,
+                 without=frozenset(args.without))
     return result.exit_code
 
 

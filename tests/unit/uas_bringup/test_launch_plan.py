@@ -48,3 +48,13 @@ def test_ros_args_set_namespace_name_and_params_file():
     spec = plan_processes(load_scenario("airport"))[4]
     assert spec.ros_args("/p.yaml") == ["--ros-args", "-r", "__ns:=/uav0", "-r", "__node:=agent",
                                          "--params-file", "/p.yaml"]
+
+
+def test_optional_nodes_can_be_left_out_but_not_agents_or_the_clock():
+    import pytest
+
+    scenario = load_scenario("airport")
+    kinds = [s.kind for s in plan_processes(scenario, without=frozenset({"reach"}))]
+    assert "reach" not in kinds and "agent" in kinds and kinds[-1] == "clock"
+    with pytest.raises(ValueError, match="only"):
+        plan_processes(scenario, without=frozenset({"clock"}))
