@@ -112,6 +112,7 @@ class RunResult:
     alerts: Counter                        # severity name -> alerts delivered to agents
     emergency_causes: Counter              # cause name -> EMERGENCY_AVOID entries
     wall_time: float                       # [s]
+    cpu_time: float                        # [s] process CPU time (the wall time depends on the machine's load)
     timings: dict[str, float]              # [s] per component
     faults: dict[int, str]
     errors: dict[str, int]                 # exceptions raised by a component's core, by cause (counted, run goes on)
@@ -148,7 +149,7 @@ class RunResult:
             "emergency_time_s": float(sum(emergency.values())),
             **self.coverage,
             "faults": {str(k): v for k, v in self.faults.items()}, "errors": self.errors,
-            "wall_time_s": self.wall_time, "timings_s": self.timings,
+            "wall_time_s": self.wall_time, "cpu_time_s": self.cpu_time, "timings_s": self.timings,
         }
 
 
@@ -259,7 +260,7 @@ class BatchRun:
         next_traffic, next_planner = traffic_period, planner_period
         next_reach = reach_period
         timings: Counter = Counter()
-        started = time.perf_counter()
+        started, cpu_started = time.perf_counter(), time.process_time()
         ids = sorted(self.agents)
         records = {a: AgentRecord() for a in ids}
         aircraft = self.traffic.aircraft
@@ -290,7 +291,7 @@ class BatchRun:
                 tracks = self.traffic.tick(t)
                 for agent in self.agents.values():
                     agent.update_tracks(_track_tuples(tracks), t)
-                self.planner.set_tracks(_planner_tracks(tracks))
+                self.planner.set_tracks(_planner_tracks(tracks), t)
             timings["traffic"] += time.perf_counter() - tick
             tick = time.perf_counter()
             for a in ids:
@@ -362,7 +363,7 @@ class BatchRun:
                 cov_t.append(t)
                 cov_avg.append(idl.average)
                 cov_worst.append(idl.worst)
-        wall = time.perf_counter() - started
+        wall, cpu = time.perf_counter() - started, time.process_time() - cpu_started
         end = float(times[-1]) if steps else 0.0
         decay = self.planner.mission.refresh_time
         coverage = {"coverage_fraction": coverage_fraction(truth_grid),
@@ -374,7 +375,7 @@ class BatchRun:
             scenario=sc, mode=self.mode, t=times,
             agent_pos={a: np.array(r.pos).reshape(-1, 3) for a, r in records.items()},
             agent_mode={a: r.mode for a, r in records.items()}, aircraft_pos=aircraft_pos, coverage=coverage,
-            alerts=alerts, emergency_causes=causes, wall_time=wall, timings=dict(timings),
+            alerts=alerts, emergency_causes=causes, wall_time=wall, cpu_time=cpu, timings=dict(timings),
             faults={a: f for a, v in self.vehicles.items() if (f := v.fault()) is not None}, errors=dict(errors))
 
 

@@ -90,6 +90,7 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "idleness_worst_s_mean": float(col("idleness_worst_s").mean()),
             "planner_errors": int(sum(sum(r.get("errors", {}).values()) for r in rs)),
             "wall_time_s_per_run": float(col("wall_time_s").mean()),
+            "cpu_time_s_per_run": float(col("cpu_time_s").mean()),
             "sim_time_s_per_run": float(col("duration").mean()),
         }
     return out
@@ -112,8 +113,9 @@ def summary_markdown(summary: dict[str, dict[str, Any]], header: str = "") -> st
         ("idleness average / worst (mean) [s]",
          lambda s: f"{_fmt(s['idleness_average_s_mean'])} / {_fmt(s['idleness_worst_s_mean'])}"),
         ("planner exceptions (counted, run continued)", lambda s: str(s["planner_errors"])),
-        ("wall time per run [s] (sim time per run)",
-         lambda s: f"{_fmt(s['wall_time_s_per_run'], 2)} ({_fmt(s['sim_time_s_per_run'], 0)})"),
+        ("CPU / wall time per run [s] (sim time per run)",
+         lambda s: f"{_fmt(s['cpu_time_s_per_run'], 1)} / {_fmt(s['wall_time_s_per_run'], 1)} "
+                   f"({_fmt(s['sim_time_s_per_run'], 0)})"),
     ]
     lines = [header] if header else []
     lines += ["| metric | " + " | ".join(modes) + " |", "|---|" + "---|" * len(modes)]
@@ -183,7 +185,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 rows.append(row)
                 print(f"[{n}/{len(jobs)}] run {row['index']:4d} {row['mode']:8s} {row['agents']:2d} agents "
                       f"{row['aircraft']} aircraft  NMAC {row['nmac']}  collisions {row['collisions']}  "
-                      f"wall {row['wall_time_s']:.1f} s", flush=True)
+                      f"cpu {row['cpu_time_s']:.1f} s wall {row['wall_time_s']:.1f} s", flush=True)
     elapsed = time.perf_counter() - started
     summary = summarize(r for r in rows if r["mode"] in modes)
     header = (f"Safety campaign, seed {args.seed}, runs {args.start}..{args.start + args.runs - 1} "

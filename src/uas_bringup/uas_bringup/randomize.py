@@ -55,8 +55,8 @@ class RandomizeConfig:
     sensor_range: tuple[float, float] = (25.0, 50.0)     # [m] corridor width
     patrol_altitude: tuple[float, float] = (20.0, 40.0)  # [m]
     decay_time: tuple[float, float] = (120.0, 300.0)     # [s]
-    encounter_window: tuple[float, float] = (40.0, 85.0)  # [s] when aircraft pass their encounter point
-    appear_lead: tuple[float, float] = (20.0, 60.0)      # [s] approaches / crossers appear this long before it
+    encounter_window: tuple[float, float] = (45.0, 85.0)  # [s] when aircraft pass their encounter point
+    appear_lead: tuple[float, float] = (30.0, 60.0)      # [s] approaches / crossers appear this long before it
     encounter_height: tuple[float, float] = (-25.0, 45.0)  # [m] encounter height relative to the patrol altitude
     min_encounter_height: float = 12.0                   # [m] above ground
     kind_weights: tuple[float, float, float, float] = (0.25, 0.25, 0.25, 0.25)  # AIRCRAFT_KINDS order

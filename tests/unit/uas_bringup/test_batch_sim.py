@@ -50,7 +50,7 @@ def test_runs_are_deterministic(result):
 
 def synthetic(agent_pos: dict, aircraft_pos: dict, t: np.ndarray, **safety) -> RunResult:
     return RunResult(parse_scenario(small_scenario(**safety)), "no_reach", t, agent_pos,
-                     {a: [Mode.PATROL] * t.size for a in agent_pos}, aircraft_pos, {}, {}, {}, 0.0, {}, {}, {})
+                     {a: [Mode.PATROL] * t.size for a in agent_pos}, aircraft_pos, {}, {}, {}, 0.0, 0.0, {}, {}, {})
 
 
 def test_metrics_on_known_geometry():

@@ -12,7 +12,8 @@ from uas_bringup.campaign import _read_rows, parse_args, summarize, summary_mark
 def row(mode: str, index: int, nmac: int = 0, collisions: int = 0, closest: float | None = 300.0) -> dict:
     return {"seed": 1, "index": index, "mode": mode, "agents": 4, "aircraft": 2, "nmac": nmac, "well_clear": 2 * nmac,
             "separation": collisions, "collisions": collisions, "alerts_total": 3, "emergency_time_s": 10.0,
-            "coverage_fraction": 0.5, "idleness_average_s": 30.0, "idleness_worst_s": 90.0, "wall_time_s": 4.0,
+            "coverage_fraction": 0.5, "idleness_average_s": 30.0, "idleness_worst_s": 90.0,
+            "wall_time_s": 4.0, "cpu_time_s": 3.0,
             "duration": 90.0, "errors": {"planner: X": 1} if index == 0 else {},
             "closest_agent_aircraft": None if closest is None else {"distance": closest},
             "closest_agent_agent": {"distance": 12.0 + index}}
