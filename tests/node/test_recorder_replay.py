@@ -119,3 +119,68 @@ def test_record_and_replay_as_processes(processes, ros, tmp_path):
     while replay.popen.poll() is None and time.monotonic() < deadline:
         ros.executor.spin_once(timeout_sec=0.05)
     assert replay.popen.poll() == 0, "uas-replay exits 0 after the last message"
+
+
+def _scene(path: Path) -> None:
+    """Two agents crossing, one aircraft overhead, a map and an alert: enough for every report section."""
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import Point, Point32, Polygon
+
+    from uas_msgs.msg import TrafficTrack, TrafficTracks
+
+    def stamp(msg, ns):
+        msg.header.stamp = Time(sec=ns // 10**9, nanosec=ns % 10**9)
+        return msg
+
+    with McapRecorder(path) as rec:
+        rec.add_channel("/planner/corridors", "uas_msgs/msg/CorridorMap", [OfferedQos(durability="transient_local")])
+        for a in (0, 1):
+            rec.add_channel(f"/uav{a}/state", "uas_msgs/msg/AgentState", [PERIODIC_OFFER])
+        rec.add_channel("/traffic/tracks", "uas_msgs/msg/TrafficTracks", [PERIODIC_OFFER])
+        rec.add_channel("/reach/alerts", "uas_msgs/msg/TubeAlert", [OfferedQos(depth=50)])
+        cmap = CorridorMap(sensor_range=20.0, decay_time=60.0)
+        cmap.area = Polygon(points=[Point32(x=x, y=y) for x, y in ((0., 0.), (100., 0.), (100., 100.), (0., 100.))])
+        rec.write("/planner/corridors", serialize_message(stamp(cmap, 10**9)), 10**9)
+        for k in range(50):
+            ns = 10**9 + k * 10**8
+            for a in (0, 1):
+                s = AgentState(agent_id=a, mode=AgentState.MODE_PATROL)
+                s.position = Point(x=2.0 * k if a == 0 else 50.0, y=50.0 if a == 0 else 2.0 * k, z=10.0)
+                rec.write(f"/uav{a}/state", serialize_message(stamp(s, ns)), ns)
+            if k % 10 == 5:
+                tracks = TrafficTracks(tracks=[TrafficTrack(track_id=3, position=Point(x=5.0 * k, y=40.0, z=50.0))])
+                rec.write("/traffic/tracks", serialize_message(stamp(tracks, ns)), ns)
+            if k == 20:
+                alert = TubeAlert(agent_id=0, other_id=1, severity=TubeAlert.SEVERITY_SEPARATION)
+                rec.write("/reach/alerts", serialize_message(stamp(alert, ns)), ns)
+
+
+@pytest.mark.system
+def test_replaying_a_recording_reproduces_its_report(processes, ros, tmp_path):
+    """uas-replay -> uas-record (two processes): the re-recorded file gives the same metrics (stamps are kept)."""
+    import json
+
+    from uas_bringup.report_figures import write_report
+
+    original, again = tmp_path / "original.mcap", tmp_path / "again.mcap"
+    _scene(original)
+    recorder = processes.start("recorder", [str(BIN / "uas-record"), "-o", str(again), "--ros-args",
+                                            "-p", "poll_period:=0.2"])
+    replay = processes.start("replay", [str(BIN / "uas-replay"), str(original), "--rate", "4", "--delay", "3"])
+    deadline = time.monotonic() + 30.0
+    while replay.popen.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert replay.popen.poll() == 0
+    topics = sorted(channels(original))
+    expected = sum(1 for _ in read_messages(original))
+    ros.spin_until(lambda: sum(1 for _ in read_messages(again, topics)) == expected,
+                   timeout=10.0, what="every replayed message in the new recording")
+    assert processes.stop(recorder) == 0
+    reports = []
+    for path in (original, again):
+        write_report(path, tmp_path / path.stem)
+        doc = json.loads((tmp_path / path.stem / "metrics.json").read_text())
+        doc.pop("recording")
+        reports.append(doc)
+    assert reports[0] == reports[1]
+    assert reports[0]["alerts"]["total"] == 1 and reports[0]["closest_approach"]["agent_agent"]["agent_b"] == 1

@@ -174,7 +174,8 @@ def extract(messages: Iterable[tuple[str, float, Any]], options: ReportOptions =
     for topic, log_time, msg in messages:
         kind = type(msg).__name__
         t = _stamp(msg, log_time)
-        t_lo, t_hi = min(t_lo, log_time), max(t_hi, log_time)
+        if kind in ("AgentState", "TrafficTracks", "TubeAlert"):   # the run's span, in stamps (replay-proof)
+            t_lo, t_hi = min(t_lo, t), max(t_hi, t)
         if kind == "AgentState":
             if not data.mode_names:
                 data.mode_names = _constants(type(msg), "MODE_")

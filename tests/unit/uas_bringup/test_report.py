@@ -156,6 +156,10 @@ def test_alerts_and_latency(metrics):
     assert lat["per_agent"]["1"] is None and lat["agents_without_emergency"] == ["1"]
 
 
+def test_run_span_is_taken_from_stamps(metrics):
+    assert (metrics["time"]["start"], metrics["time"]["end"]) == (pytest.approx(1000.0), pytest.approx(1010.0))
+
+
 def test_time_in_modes(metrics):
     tm = metrics["time_in_mode_s"]
     assert tm["0"]["patrol"] == pytest.approx(4.3 + 4.0) and tm["0"]["emergency_avoid"] == pytest.approx(1.7)
