@@ -2,8 +2,10 @@
 
 Formats (documented in docs/traffic.md, "Replay formats"):
 - OpenSky CSV with a header; columns found by name, any order. Historical-database names (time, icao24, lat,
-  lon, velocity, heading, vertrate, callsign, onground, baroaltitude, geoaltitude) and REST names (time_position,
-  latitude, longitude, true_track, vertical_rate, on_ground, baro_altitude, geo_altitude) both work. SI units.
+  lon, velocity, heading, vertrate, callsign, onground, baroaltitude, geoaltitude, lastposupdate) and REST names
+  (time_position, latitude, longitude, true_track, vertical_rate, on_ground, baro_altitude, geo_altitude) both
+  work. SI units. The observation time is the position's time (lastposupdate / time_position, else time); a row
+  that repeats an aircraft's previous position time is skipped ("repeated_position").
 - SBS-1: "MSG,<type>,<session>,<aircraft>,<hex>,<flight>,<date gen>,<time gen>,<date log>,<time log>,<callsign>,
   <alt ft>,<gs kt>,<track deg>,<lat>,<lon>,<vrate ft/min>,<squawk>,<alert>,<emergency>,<spi>,<on ground>".
   A position (types 2, 3) becomes an observation with the aircraft's last velocity (type 4, if at most
@@ -36,7 +38,9 @@ KT = 1852.0 / 3600.0
 FPM = FT / 60.0
 
 _OPENSKY_COLUMNS = {
-    "time": ("time", "time_position", "timestamp", "lastposupdate"),
+    # the time of the POSITION first: historical rows repeat the last position every second (lastposupdate),
+    # REST rows carry time_position; 'time' (the row's snapshot time) is the fallback
+    "time": ("lastposupdate", "time_position", "time", "timestamp"),
     "icao24": ("icao24",),
     "lat": ("lat", "latitude"),
     "lon": ("lon", "longitude"),
@@ -279,11 +283,18 @@ def load_recording(lines: Iterable[str], fmt: str = "auto", altitude: str = "bar
         except ParseError:
             skipped["header"] += 1
             return Recording([], skipped + Counter({"row": sum(1 for _ in it)}), fmt)
+        last_time: dict[int, float] = {}
         for line in it:
             try:
-                out.append(parser.parse(line))
+                obs = parser.parse(line)
             except ParseError as exc:
                 skipped[str(exc).split(":")[0]] += 1
+                continue
+            if last_time.get(obs.icao) == obs.time:  # the same position again (no new position message)
+                skipped["repeated_position"] += 1
+                continue
+            last_time[obs.icao] = obs.time
+            out.append(obs)
     out.sort(key=lambda o: o.time)
     return Recording(out, skipped, fmt)
 

@@ -67,6 +67,16 @@ def test_opensky_csv_to_local_enu(tmp_path):
     assert reports[2].vel is None  # no velocity columns -> position-only report
 
 
+def test_opensky_position_time_and_repeated_positions():
+    """Historical rows repeat the last position every second; lastposupdate is the position's own time."""
+    lines = ["time,icao24,lat,lon,baroaltitude,lastposupdate"] + [
+        f"{1000 + k},abc123,{ORIGIN[0] + 0.001 * (k // 3)},{ORIGIN[1]},500,{999.5 + 3 * (k // 3)}" for k in range(9)
+    ]
+    rec = load_recording(lines)
+    assert [o.time for o in rec.observations] == [999.5, 1002.5, 1005.5]
+    assert rec.skipped == {"repeated_position": 6}
+
+
 def test_opensky_rest_names_any_order_and_geo_altitude(tmp_path):
     lat, lon = _point(300.0, 3000.0)
     lines = [
