@@ -7,10 +7,10 @@ launcher gives the nodes (`launch_plan.node_parameters`), and replaces only the 
 * traffic: `TrafficService` built by the traffic node's `config_from_parameters` (scripted truth seen through the
   ADS-B / radar models and the track manager), ticked at its `publish_rate`;
 * planner: `Planner` (uas_planner.planner) fed every agent state (`observe`) and the tracks (`set_tracks`), stepped
-  every `PlannerConfig.period`; its assignments go to the agents (`Agent.set_assignment`), its map's obstacles to
-  their potential (`Agent.set_obstacles`), as the planner and agent nodes do over topics;
-* agents: `Agent` (uas_controller.agent) + `SimVehicle.from_config(..., ground=0.0)` with the scenario's seeded
-  wind (`nodes.agent.wind_yaml`), control at 10 Hz, physics at 200 Hz, the neighbours' states every control step;
+  every `PlannerConfig.period`; its assignments go to the agents (`Agent.set_assignment`) as over the topics;
+* agents: `Agent` (uas_controller.agent) + `SimVehicle.from_config(..., ground=start z)`, both built from the
+  agent node's `AgentNodeConfig` (separation, take-off altitude, obstacles, the seeded wind of
+  `nodes.agent.wind_yaml`), control at 10 Hz, physics at 200 Hz, the neighbours' states every control step;
 * reach (mode ``full``): a `ReachLayer` — the reach node's core — gives tube checks and alerts to the agents.
   Mode ``no_reach``: every agent is told its tube check is fine (`note_tube_check`) and never alerted. Mode
   ``orca``: as ``no_reach``, and the agents' avoidance velocity comes from the ORCA-3D baseline
@@ -34,13 +34,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from uas_bringup.launch_plan import ProcessSpec, node_parameters
-from uas_bringup.randomize import wind_config
 from uas_bringup.safety_metrics import PairSeries, closest, in_cylinder, in_sphere, violations
 from uas_bringup.scenario import Scenario
 from uas_controller.agent import Agent, Alert, OwnState
-from uas_controller.config import load_controller_config
+from uas_controller.config import AgentNodeConfig, load_controller_config
 from uas_controller.modes import Mode
-from uas_controller.obstacles import Prism
 from uas_controller.potential import Evaluation, Movers
 from uas_planner.config import PlannerConfig, load_mission
 from uas_planner.coverage import CoverageGrid
@@ -195,11 +193,14 @@ def planner_for(scenario: Scenario) -> Planner:
     return Planner(cfg, load_mission(area_yaml, cfg), 0.0)
 
 
-def map_obstacles(planner: Planner) -> tuple[Prism, ...]:
-    """The corridor map's static obstacles as the agents take them: prisms from the ground to their height."""
-    area = planner.mission.area
-    return tuple(Prism(np.asarray(ring, float), 0.0, lab.height, name=lab.name)
-                 for ring, lab in zip(area.obstacles, area.labels, strict=True) if lab.height > 0.0)
+def agent_node_config(scenario: Scenario, agent_id: int) -> AgentNodeConfig:
+    """The agent node's configuration, from the parameters the launcher would give it (plus `nodes.agent`)."""
+    known = {f.name for f in fields(AgentNodeConfig)}
+    params = {"seed": scenario.seed,
+              **node_parameters(scenario, ProcessSpec("agent", f"/uav{agent_id}", "agent", agent_id)),
+              **scenario.nodes.get("agent", {})}
+    params["start"] = tuple(params["start"])
+    return AgentNodeConfig(**{k: v for k, v in params.items() if k in known})
 
 
 def _track_tuples(tracks: Sequence[Track]) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
@@ -226,29 +227,28 @@ class BatchRun:
         self.reach = reach if mode == "full" else None
         self.traffic = traffic_service(scenario)
         self.planner = planner_for(scenario)
-        controller = load_controller_config(None)
-        wind = wind_config(scenario)
+        base = load_controller_config(None)
         self.agents: dict[int, Agent] = {}
         self.vehicles: dict[int, SimVehicle] = {}
         for spec in scenario.agents:
-            params = load_vehicle(spec.vehicle)
-            start = np.asarray(spec.start, float)
+            node = agent_node_config(scenario, spec.agent_id)
+            params = load_vehicle(node.vehicle)
+            controller, start = node.controller(base), np.asarray(node.start, float)
             if mode == "orca":
                 if orca_factory is None:
                     from uas_controller.orca_baseline import OrcaAvoidance, OrcaConfig
 
-                    def orca_factory(envelope, sep=scenario.safety.agent_separation):
+                    def orca_factory(envelope, sep=controller.separation):
                         return OrcaAvoidance(OrcaConfig(separation=sep), envelope)
-                agent: Agent = OrcaAgent(spec.agent_id, controller, params, start, avoidance=orca_factory(params))
+                agent: Agent = OrcaAgent(node.agent_id, controller, params, start, node.obstacles,
+                                         avoidance=orca_factory(params))
             else:
-                agent = Agent(spec.agent_id, controller, params, start)
+                agent = Agent(node.agent_id, controller, params, start, node.obstacles)
             self.agents[spec.agent_id] = agent
             self.vehicles[spec.agent_id] = SimVehicle.from_config(
-                params, disturbances=wind, seed=_derived_seed(scenario.seed, spec.agent_id),
-                x0=[*start, 0, 0, 0, 0, 0, 0, 0, 0, 0], physics_rate=self.config.physics_rate, ground=0.0)
-        obstacles = map_obstacles(self.planner)
-        for agent in self.agents.values():
-            agent.set_obstacles(obstacles)
+                params, gains=node.gains or None, disturbances=node.disturbances, seed=node.seed,
+                x0=[*start, 0, 0, 0, 0, 0, node.start_yaw, 0, 0, 0], physics_rate=self.config.physics_rate,
+                ground=float(start[2]))
 
     def run(self, duration: float | None = None) -> RunResult:
         cfg, sc = self.config, self.scenario

@@ -317,8 +317,3 @@ def random_scenario(seed: int, index: int, config: RandomizeConfig | None = None
     """Scenario `index` of campaign `seed`, validated by `parse_scenario` like a user's file."""
     return parse_scenario(random_scenario_data(seed, index, config), source=f"random:{seed}:{index}")
 
-
-def wind_config(scenario: Scenario) -> dict | None:
-    """The disturbance mapping of the scenario's agents (`nodes.agent.wind_yaml`), None when there is none."""
-    text = scenario.nodes.get("agent", {}).get("wind_yaml", "")
-    return yaml.safe_load(text) if text else None

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import yaml
 from shapely.geometry import Point, Polygon
 
-from uas_bringup.randomize import AIRCRAFT_KINDS, RandomizeConfig, random_scenario, random_scenario_data, wind_config
+from uas_bringup.randomize import AIRCRAFT_KINDS, RandomizeConfig, random_scenario, random_scenario_data
 from uas_bringup.scenario import flight_spec, parse_scenario
 from uas_sim.traffic.flights import Runway
 from uas_sim.traffic.scenario import build_aircraft
@@ -41,7 +42,7 @@ def test_counts_and_geometry_within_the_declared_ranges(scenarios):
         d = np.linalg.norm(starts[:, None, :] - starts[None, :, :], axis=2) + np.eye(len(starts)) * 1e9
         assert d.min() >= CFG.agent_spacing
         assert area.centroid.distance(Point(0, 0)) > 250.0   # the radar's minimum range stays off the area
-        wind = wind_config(s)["wind"]
+        wind = yaml.safe_load(s.nodes["agent"]["wind_yaml"])["wind"]
         assert np.hypot(*wind["steady"][:2]) <= CFG.wind_steady_max + 1e-3
         assert wind["gust_bound"] <= CFG.wind_gust_bound_max
 
