@@ -88,10 +88,11 @@ def _efficiency(mission, cfg, n, starts, threshold=1.0):
     p = Planner(cfg, mission, 0.0)
     agents = [SimAgent(i, x, y) for i, (x, y) in enumerate(starts)]
     lb = coverage_lower_bound(p.grid.free_area, n, cfg.sensor_range, cfg.speed)
-    r = simulate(p, agents, 6 * lb + 600, dt=0.5, stop_at=threshold)
+    r = simulate(p, agents, 6 * lb + 600, dt=1.0, stop_at=threshold)
     t99 = first_full_coverage(r.times, r.fractions, 0.99)
     t_full = first_full_coverage(r.times, r.fractions, threshold)
-    return lb, t99, t_full, redundant_fraction(p.grid)
+    vis = p.visible()
+    return lb, t99, t_full, redundant_fraction(p.grid), float(vis[p.grid.free].mean())
 
 
 def _starts(kind: str, n: int, bounds, rng: random.Random):
@@ -104,20 +105,25 @@ def _starts(kind: str, n: int, bounds, rng: random.Random):
 def bench_efficiency(quick: bool) -> None:
     seeds = range(2 if quick else 5)
     print("\n## 3. coverage efficiency T_full / T_lb  (T_lb = A_free / (N w v), w = 20 m, v = 10 m/s)")
-    print("   T_full: every free grid cell (5 m) seen once; T_99: 99 % of cells.  mean [min, max] over seeds")
+    print("   T_full: every visible grid cell (5 m; 'visible' = within w/2 of a corridor centre line, share of free")
+    print("   cells in column 'vis') seen once; T_99: 99 % of them.  mean [min, max] over seeds (random starts);")
+    print("   'line' = agents start evenly on the west edge.  redund. = area covered twice within 10 s / free area")
     rect = CoverageArea(((0, 0), (1000, 0), (1000, 500), (0, 500)))
     cfg0 = PlannerConfig(sensor_range=W, speed=V, orientation_deg=0.0, refresh_time=1e6)
     airport = load_mission(None, cfg0)
     cfg90 = PlannerConfig(sensor_range=W, speed=V, orientation_deg=airport.orientation_deg, refresh_time=1e6)
+    cfg_r90 = PlannerConfig(sensor_range=W, speed=V, orientation_deg=90.0, refresh_time=1e6)
     cases = [("rectangle 1000x500, 0 deg", cfg0.mission(rect), cfg0, (0, 0, 1000, 500)),
+             ("rectangle 1000x500, 90 deg", cfg_r90.mission(rect), cfg_r90, (0, 0, 1000, 500)),
              ("airport 1200x800, 4 obstacles, 90 deg", cfg90.mission(airport.area), cfg90, (0, 0, 1200, 800))]
-    print(f"{'area':<40} {'starts':<8} {'N':>3} {'T_lb s':>8} {'T_99/T_lb':>18} {'T_full/T_lb':>18} {'redund.':>8}")
+    print(f"{'area':<40} {'starts':<8} {'N':>3} {'T_lb s':>8} {'T_99/T_lb':>18} {'T_full/T_lb':>18} {'redund.':>8} "
+          f"{'vis':>6}")
     for name, mission, cfg, bounds in cases:
         for kind in ("random", "line"):
             for n in (1, 2, 4, 8) if not quick else (1, 4, 8):
-                r99, rfull, red, lb = [], [], [], 0.0
+                r99, rfull, red, lb, vis = [], [], [], 0.0, 0.0
                 for s in seeds if kind == "random" else [0]:
-                    lb, t99, tf, rd = _efficiency(mission, cfg, n, _starts(kind, n, bounds, random.Random(s)))
+                    lb, t99, tf, rd, vis = _efficiency(mission, cfg, n, _starts(kind, n, bounds, random.Random(s)))
                     r99.append(t99 / lb if t99 else math.inf)
                     rfull.append(tf / lb if tf else math.inf)
                     red.append(rd)
@@ -125,7 +131,7 @@ def bench_efficiency(quick: bool) -> None:
                 def fmt(v):
                     return f"{statistics.mean(v):.3f} [{min(v):.2f},{max(v):.2f}]"
                 print(f"{name:<40} {kind:<8} {n:>3} {lb:>8.0f} {fmt(r99):>18} {fmt(rfull):>18} "
-                      f"{statistics.mean(red):>8.4f}")
+                      f"{statistics.mean(red):>8.4f} {vis:>6.4f}")
 
 
 def bench_patrol(quick: bool) -> None:

@@ -23,9 +23,11 @@ class SimAgent:
     vx: float = 0.0
     vy: float = 0.0
 
-    def fly(self, dt: float) -> None:
-        """Advance dt [s] along the path, through as many waypoints as the step reaches."""
+    def fly(self, dt: float) -> list[tuple[float, float, float]]:
+        """Advance dt [s] along the path, through as many waypoints as the step reaches; returns the waypoints
+        passed as (time into the step [s], x, y) so that the state stream can include the turns."""
         left, self.vx, self.vy = dt, 0.0, 0.0
+        corners = []
         while self.path and left > 0.0:
             w = self.path[0]
             d = math.hypot(w.x - self.x, w.y - self.y)
@@ -36,10 +38,12 @@ class SimAgent:
                 self.x, self.y = w.x, w.y
                 left -= d / w.speed
                 self.path.pop(0)
+                corners.append((dt - left, self.x, self.y))
             else:
                 self.x += (w.x - self.x) * step / d
                 self.y += (w.y - self.y) * step / d
                 left = 0.0
+        return corners
 
 
 @dataclass
@@ -74,8 +78,11 @@ def simulate(planner: Planner, agents: list[SimAgent], t_end: float, dt: float =
         fractions.append(coverage_fraction(planner.grid, within=visible))
         if stop_at is not None and fractions[-1] >= stop_at:
             break
-        t += dt
         for a in agents:
-            a.fly(dt)
-            planner.observe(AgentObservation(a.agent_id, (a.x, a.y, planner.mission.altitude), t, (a.vx, a.vy, 0.0)))
+            z = planner.mission.altitude
+            for tc, x, y in a.fly(dt):       # states at the turns: as if published at a high rate
+                if tc < dt:
+                    planner.observe(AgentObservation(a.agent_id, (x, y, z), t + tc, (a.vx, a.vy, 0.0)))
+            planner.observe(AgentObservation(a.agent_id, (a.x, a.y, z), t + dt, (a.vx, a.vy, 0.0)))
+        t += dt
     return SimResult(times, fractions, planner)
