@@ -22,7 +22,7 @@ from uas_sim.traffic.replay import ReplayConfig
 from uas_sim.traffic.sbs_feed import SbsFeedConfig
 from uas_sim.traffic.tracker import TrackerConfig
 
-SENSOR_KINDS = ("adsb", "radar")  # what looks at the scripted flights
+SENSOR_KINDS = ("adsb", "radar", "truth")  # what looks at the scripted flights (truth: exact, Source.SIM, tests)
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,7 @@ class TrafficConfig:
     origin: LocalTangentPlane = field(default_factory=lambda: LocalTangentPlane(0.0, 0.0, 0.0))
     runways: tuple[Runway, ...] = ()
     flights: tuple[FlightSpec, ...] = ()
-    sensors: tuple[str, ...] = SENSOR_KINDS
+    sensors: tuple[str, ...] = ("adsb", "radar")
     adsb: AdsbConfig = field(default_factory=AdsbConfig)
     radar: RadarConfig = field(default_factory=RadarConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
@@ -198,7 +198,7 @@ DEFAULT_PARAMETERS: dict[str, Any] = {
     "sbs_urls": [""],
     "publish_rate": 2.0,
     "seed": 0,
-    "sensors": list(SENSOR_KINDS),
+    "sensors": ["adsb", "radar"],
     "adsb_yaml": "",
     "radar_yaml": "",
     "tracker_yaml": "",

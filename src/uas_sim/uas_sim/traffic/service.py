@@ -19,7 +19,7 @@ from uas_sim.traffic.radar_model import RadarSensor
 from uas_sim.traffic.replay import ReplaySource
 from uas_sim.traffic.sbs_feed import SbsFeedSource
 from uas_sim.traffic.scenario import Aircraft, build_aircraft
-from uas_sim.traffic.track import Report, Track
+from uas_sim.traffic.track import Report, Source, Track
 from uas_sim.traffic.tracker import TrackManager
 
 
@@ -39,10 +39,40 @@ SENSORS = {
 }
 
 
+TRUTH_ID_BASE = 900_000  # truth tracks (sensors: [truth]) have id TRUTH_ID_BASE + index of the flight
+
+
+def truth_tracks(aircraft: list[Aircraft], now: float) -> list[Track]:
+    """The scripted aircraft exactly (Source.SIM, zero sigma and bound), for tests of the consumers."""
+    out = []
+    for i, a in enumerate(aircraft):
+        if (st := a.state(now)) is not None:
+            zero = [0.0, 0.0, 0.0]
+            out.append(
+                Track(
+                    TRUTH_ID_BASE + i,
+                    a.icao if a.cooperative else None,
+                    a.callsign,
+                    Source.SIM,
+                    a.cooperative,
+                    a.category,
+                    st.pos,
+                    st.vel,
+                    zero,
+                    zero,
+                    zero,
+                    zero,
+                    now,
+                    st.on_ground,
+                )
+            )
+    return out
+
+
 def build_sources(cfg: TrafficConfig, aircraft: list[Aircraft]) -> dict[str, ReportSource]:
     sources: dict[str, ReportSource] = {}
     if aircraft:
-        sources.update({f"scripted_{kind}": SENSORS[kind](aircraft, cfg) for kind in cfg.sensors})
+        sources.update({f"scripted_{kind}": SENSORS[kind](aircraft, cfg) for kind in cfg.sensors if kind in SENSORS})
     for i, rc in enumerate(cfg.replay):
         try:
             sources[f"replay_{i}"] = ReplaySource.from_file(cfg.origin, rc)
@@ -80,7 +110,10 @@ class TrafficService:
         self._last = now
         self.tracker.update(reports, now)
         self.counters["reports"] += len(reports)
-        return self.tracker.tracks(now)
+        tracks = self.tracker.tracks(now)
+        if "truth" in self.config.sensors:
+            tracks += truth_tracks(self.aircraft, now)
+        return tracks
 
     def diagnostics(self) -> dict[str, dict[str, int]]:
         """Counters per component: the service, the tracker's rejections, every source."""

@@ -9,7 +9,7 @@ import yaml
 from pymavlink import mavutil
 
 from uas_sim.traffic.config import DEFAULT_PARAMETERS, config_from_parameters
-from uas_sim.traffic.service import TrafficService
+from uas_sim.traffic.service import TRUTH_ID_BASE, TrafficService
 from uas_sim.traffic.track import Source
 
 ORIGIN = [47.4647, 8.5492, 432.0]
@@ -133,3 +133,14 @@ def test_unreadable_replay_file_and_busy_port_are_configuration_errors(tmp_path)
         url = f"udpin:127.0.0.1:{busy.getsockname()[1]}"
         with pytest.raises(ValueError, match=r"mavlink_urls\[0\]"):
             TrafficService(config_from_parameters({**DEFAULT_PARAMETERS, "mavlink_urls": [url]}))
+
+
+def test_truth_sensor_publishes_the_scripted_aircraft_exactly():
+    params = {**DEFAULT_PARAMETERS, "origin": ORIGIN, "flights_yaml": yaml.safe_dump(FLIGHTS), "sensors": ["truth"]}
+    service = TrafficService(config_from_parameters(params))
+    tracks = service.tick(30.0)
+    assert service.sources == {} and [t.track_id for t in tracks] == [TRUTH_ID_BASE, TRUTH_ID_BASE + 1]
+    for tr, ac in zip(tracks, service.aircraft, strict=True):
+        np.testing.assert_array_equal(tr.pos, ac.state(30.0).pos)
+        assert tr.source is Source.SIM and tr.cooperative == ac.cooperative and not tr.pos_bound.any()
+    assert tracks[0].icao == 0x4B1801 and tracks[1].icao is None
