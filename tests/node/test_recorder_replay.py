@@ -84,7 +84,7 @@ def test_replay_republishes_with_types_order_and_relative_timing(ros, tmp_path):
     got: list[tuple[float, int]] = []
     probe.create_subscription(AgentState, "/uav0/state", lambda m: got.append((time.monotonic(), m.plan_revision)),
                               qos.periodic())   # the run's profile: the replay must offer a compatible deadline
-    replay = ros.add(ReplayNode(**ros.node_kwargs(input=str(path), rate=2.0, exit_when_done=False, delay=0.5)))
+    replay = ros.add(ReplayNode(**ros.node_kwargs(input=str(path), rate=2.0, exit_when_done=False, delay=1.0)))
     ros.spin_until(lambda: replay.playback.finished and len(got) == 30, timeout=15.0, what="replayed states")
     assert [r for _, r in got] == list(range(30))
     span = got[-1][0] - got[0][0]
@@ -112,7 +112,7 @@ def test_record_and_replay_as_processes(processes, ros, tmp_path):
 
     got: list[int] = []
     probe.create_subscription(AgentState, "/uav0/state", lambda m: got.append(m.plan_revision), qos.periodic())
-    replay = processes.start("replay", [exe_replay, str(out), "--rate", "4"])
+    replay = processes.start("replay", [exe_replay, str(out), "--rate", "4", "--delay", "3"])  # time to match
     ros.spin_until(lambda: len(got) == 10, timeout=15.0, what="states from the replay process")
     assert got == list(range(10))
     deadline = time.monotonic() + 10.0
