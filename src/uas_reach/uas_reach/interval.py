@@ -183,12 +183,10 @@ class Interval:
         return as_interval(other) * self.reciprocal()
 
     def __pow__(self, n) -> Interval:
-        if isinstance(n, Interval) or not float(n).is_integer():
-            if float(n) == 0.5:
-                return sqrt(self)
-            if float(n) == -0.5:
-                return sqrt(self).reciprocal()
-            raise TypeError("interval: only integer (and +-1/2) powers are supported")
+        if isinstance(n, Interval):
+            raise TypeError("interval: interval exponents are not supported")
+        if not float(n).is_integer():
+            return _real_power(self, float(n))
         n = int(n)
         if n == 0:
             return Interval(np.ones(self.shape))
@@ -208,6 +206,16 @@ class Interval:
 
     def __rmatmul__(self, other) -> Interval:
         return matmul(other, self)
+
+
+def _real_power(x: Interval, p: float) -> Interval:
+    """``x**p`` for non-integer p (monotone on x >= 0; sympy writes 1/sqrt(y) as y**(-1/2), y**(3/2), ...)."""
+    if (x.lo < 0).any() or (p < 0 and (x.lo <= 0).any()):
+        raise ValueError(f"interval: x**{p} needs x > 0 (x >= 0 for p > 0)")
+    a, b = np.power(x.lo, p), np.power(x.hi, p)
+    lo, hi = (a, b) if p > 0 else (b, a)
+    lo, hi = _widen(lo, hi, _ULPS_TRANSCENDENTAL)
+    return Interval._raw(np.maximum(lo, 0.0), hi)
 
 
 def as_interval(x) -> Interval:

@@ -53,6 +53,9 @@ class ReachOptions:
         return math.ceil(self.horizon / self.time_step - 1e-9)
 
 
+_MAX_TAYLOR_TERMS = 120
+
+
 class LinearStep:
     """Interval enclosures for one time step ``r`` of ``x' = A x + u`` (reused every step of an LTI tube)."""
 
@@ -60,30 +63,40 @@ class LinearStep:
         a = np.asarray(a, dtype=float)
         n = a.shape[0]
         norm = float(np.abs(a).sum(axis=1).max()) * r
-        while norm / (eta + 2) >= 0.5:  # keep ε small enough that the remainder bound is meaningful
-            eta += 2
-        eps = norm / (eta + 2)
-        phi = norm ** (eta + 1) / math.factorial(eta + 1) / (1.0 - eps)
+
+        def remainder(k: int) -> float:
+            eps = norm / (k + 2)
+            return (
+                math.inf
+                if eps >= 1
+                else math.exp((k + 1) * math.log(max(norm, 1e-300)) - math.lgamma(k + 2)) / (1.0 - eps)
+            )
+
+        # enough terms that the remainder is negligible (stiff closed loops have |A| r of order 10)
+        while remainder(eta) > 1e-13 * max(1.0, norm) and eta < _MAX_TAYLOR_TERMS:
+            eta += 1
+        phi = remainder(eta)
+        if not math.isfinite(phi) or phi > 1e-3:
+            raise ValueError(f"reach.time_step: |A| r = {norm:.3g} too large for the Taylor enclosure")
         self.eta = eta
         self.r = r
         self.E = Interval.from_mid_rad(np.zeros((n, n)), np.full((n, n), phi * 1.0000001))
-        ai = as_interval(a)
-        powers = [as_interval(np.eye(n))]  # A^i as interval matrices (rounding enclosed)
-        for _ in range(eta + 1):
-            powers.append(powers[-1] @ ai)
-        self.powers = powers
-        phi_m = sum((powers[i] * (r**i / math.factorial(i)) for i in range(eta + 1)), self.E)
-        self.Phi = phi_m
-        self.input_terms = [powers[i] * (r ** (i + 1) / math.factorial(i + 1)) for i in range(eta + 1)]
+        step_m = as_interval(a) * r
+        scaled = [as_interval(np.eye(n))]  # (rA)^i / i! as interval matrices (rounding enclosed), no overflow
+        for i in range(1, eta + 2):
+            scaled.append((scaled[-1] @ step_m) * (1.0 / i))
+        self.Phi = sum(scaled[1 : eta + 1], scaled[0]) + self.E
+        # A^i r^{i+1} / (i+1)! = (rA)^i / i! * r / (i+1)
+        self.input_terms = [scaled[i] * (r / (i + 1)) for i in range(eta + 1)]
         self.Gamma = sum(self.input_terms[1:], self.input_terms[0]) + self.E * r
         f = self.E
         ft = self.E * r
         for i in range(2, eta + 2):
-            lo = (i ** (-i / (i - 1)) - i ** (-1 / (i - 1))) * r**i / math.factorial(i)
-            coef = Interval(lo * (1 + 1e-12), 0.0)
+            c = i ** (-i / (i - 1)) - i ** (-1 / (i - 1))
+            coef = Interval(c * (1 + 1e-12), 0.0)
             if i <= eta:
-                f = f + coef * powers[i]
-            ft = ft + coef * powers[i - 1]
+                f = f + coef * scaled[i]  # [c r^i, 0] A^i / i!
+            ft = ft + (coef * (r / i)) * scaled[i - 1]  # [c r^i, 0] A^{i-1} / i!
         self.F = f
         self.Ftilde = ft
 

@@ -22,12 +22,14 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from types import ModuleType
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 import sympy as sp
 
+from uas_reach import affine
 from uas_reach import interval as iv
+from uas_reach.affine import Affine
 from uas_reach.interval import Interval, as_interval
 from uas_reach.reach_linear import LinearStep, ReachOptions
 from uas_reach.tube import ReachTube
@@ -76,23 +78,30 @@ class SymbolicODE:
         z = self.x_syms + self.w_syms
         self.nz = len(z)
         jac = sp.Matrix(self.f_exprs).jacobian(z)
+        self._z = z
+        self._jac = jac
         self._jac_idx = [(i, j) for i in range(self.n) for j in range(self.nz) if jac[i, j] != 0]
-        self._hess_idx: list[tuple[int, int, int]] = []
-        hess_exprs = []
-        for i in range(self.n):
-            for j in range(self.nz):
-                if jac[i, j] == 0:
-                    continue
-                for k in range(j, self.nz):
-                    e = sp.diff(jac[i, j], z[k])
-                    if e != 0:
-                        self._hess_idx.append((i, j, k))
-                        hess_exprs.append(e)
         args = (z,)
         self._f_num = sp.lambdify(args, self.f_exprs, modules="numpy", cse=True)
         self._f_iv = _lambdify_entries(args, self.f_exprs, _INTERVAL_MODULES)
         self._jac_iv = _lambdify_entries(args, [jac[i, j] for i, j in self._jac_idx], _INTERVAL_MODULES)
-        self._hess_iv = _lambdify_entries(args, hess_exprs, _INTERVAL_MODULES) if hess_exprs else None
+        self._f_aff = _lambdify_entries(args, self.f_exprs, [affine.SYMPY_MODULE])
+        self._hess_built = False  # Hessians are generated on first use (costly for the quadrotor's closed loop)
+
+    def _build_hessians(self) -> None:
+        self._hess_idx: list[tuple[int, int, int]] = []
+        hess_exprs = []
+        for i in range(self.n):
+            for j in range(self.nz):
+                if self._jac[i, j] == 0:
+                    continue
+                for k in range(j, self.nz):
+                    e = sp.diff(self._jac[i, j], self._z[k])
+                    if e != 0:
+                        self._hess_idx.append((i, j, k))
+                        hess_exprs.append(e)
+        self._hess_iv = _lambdify_entries((self._z,), hess_exprs, _INTERVAL_MODULES) if hess_exprs else None
+        self._hess_built = True
 
     @classmethod
     def from_function(cls, fn: Callable[[Sequence, Sequence, ModuleType], Sequence], n: int, m: int) -> SymbolicODE:
@@ -126,7 +135,13 @@ class SymbolicODE:
             lo[i, j], hi[i, j] = v.lo, v.hi
         return Interval(lo, hi)
 
+    def f_affine(self, z: list[Affine]) -> list[Affine | float]:
+        """f evaluated in affine arithmetic on z = (x, w) (see :mod:`uas_reach.affine`)."""
+        return list(self._f_aff(z))
+
     def hessian_interval(self, x: Interval, w: Interval) -> Interval:
+        if not self._hess_built:
+            self._build_hessians()
         lo = np.zeros((self.n, self.nz, self.nz))
         hi = np.zeros((self.n, self.nz, self.nz))
         if self._hess_iv is not None:
@@ -146,12 +161,15 @@ class NonlinearOptions:
     enlarge: float = 1.2
     max_pieces: int = 16
     max_remainder: float = math.inf  # split a piece whose remainder bound exceeds this (tightness control)
+    remainder: Literal["hessian", "affine"] = "hessian"
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1:
             raise ValueError(f"nonlinear.max_iterations: must be >= 1, got {self.max_iterations}")
         if not self.enlarge > 1.0:
             raise ValueError(f"nonlinear.enlarge: must be > 1, got {self.enlarge}")
+        if self.remainder not in ("hessian", "affine"):
+            raise ValueError(f"nonlinear.remainder: must be 'hessian' or 'affine', got {self.remainder!r}")
         if not self.max_remainder > 0:
             raise ValueError(f"nonlinear.max_remainder: must be > 0, got {self.max_remainder}")
         if self.max_pieces < 1:
@@ -172,6 +190,33 @@ def lagrange_remainder(ode: ODE, box_x: Interval, box_w: Interval, z_star: np.nd
     outer.lo[idx, idx], outer.hi[idx, idx] = sq.lo, sq.hi
     prod = hess * outer[None, :, :]
     return prod.reshape(n, nz * nz).sum(axis=1) * 0.5
+
+
+def affine_remainder(
+    ode: SymbolicODE, box_x: Interval, box_w: Interval, z_star: np.ndarray, a_full: np.ndarray
+) -> np.ndarray:
+    """Half-widths bounding ``f(z) - f(z*) - [A B](z - z*)`` over the box, by affine evaluation of f.
+
+    With ``z = m + r∘ε`` the affine form ``f(z) = x0 + Σ c_j ε_j ± err`` gives the remainder
+    ``(x0 - f(z*) - [A B](m - z*)) + Σ (c_j - [A B]_j r_j) ε_j ± err`` — valid for any matrix ``[A B]``, so no
+    separate Jacobian-error term is needed.
+    """
+    box_z = Interval(np.concatenate([box_x.lo, box_w.lo]), np.concatenate([box_x.hi, box_w.hi]))
+    box_z = box_z.hull(as_interval(z_star))
+    mid, rad = box_z.mid, box_z.rad
+    n = box_x.shape[0]
+    f_aff = ode.f_affine(Affine.variables(mid, rad))
+    f_star = ode.f_interval(as_interval(z_star[:n]), as_interval(z_star[n:]))
+    out = np.empty(n)
+    dz = mid - z_star
+    for i in range(n):
+        fa = f_aff[i] if isinstance(f_aff[i], Affine) else Affine(float(f_aff[i]), np.zeros(mid.size))
+        lin = float(a_full[i] @ dz)
+        coeff = fa.c - a_full[i] * rad
+        bound = abs(fa.x0 - f_star.mid[i] - lin) + f_star.rad[i] + np.abs(coeff).sum() + fa.err
+        scale = abs(fa.x0) + abs(f_star.mid[i]) + abs(lin) + np.abs(fa.c).sum() + np.abs(a_full[i] * rad).sum()
+        out[i] = bound * (1 + 1e-12) + 16 * np.finfo(float).eps * scale
+    return out
 
 
 @dataclass
@@ -213,12 +258,14 @@ def _step_unguarded(ode: ODE, r_set: Zonotope, w: Zonotope, opt: NonlinearOption
         p_r = step.input_solution(u_t)
         h, end = step.first_interval(r_set, u_c)
         omega = h + p_r
-        rem = lagrange_remainder(ode, omega.interval_hull(), box_w, z_star)
-        box_z = Interval(
-            np.concatenate([omega.interval_hull().lo, box_w.lo]), np.concatenate([omega.interval_hull().hi, box_w.hi])
-        ).hull(as_interval(z_star))
-        jac_err = jac.rad @ (box_z - z_star).mag  # (J(z*) - A)(z - z*) with A the midpoint of J(z*)
-        need = np.maximum(np.abs(rem.lo), np.abs(rem.hi)) + jac_err
+        box_x = omega.interval_hull()
+        if opt.remainder == "affine":
+            need = affine_remainder(ode, box_x, box_w, z_star, jac.mid)
+        else:
+            rem = lagrange_remainder(ode, box_x, box_w, z_star)
+            box_z = Interval(np.concatenate([box_x.lo, box_w.lo]), np.concatenate([box_x.hi, box_w.hi]))
+            jac_err = jac.rad @ (box_z.hull(as_interval(z_star)) - z_star).mag  # (J(z*) - A)(z - z*), A = mid J(z*)
+            need = np.maximum(np.abs(rem.lo), np.abs(rem.hi)) + jac_err
         if not np.isfinite(need).all() or need.max() > opt.max_remainder:
             return None
         if (need <= l_bar).all():

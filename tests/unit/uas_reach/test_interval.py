@@ -50,6 +50,10 @@ def test_functions_enclose_pointwise_results(xa):
     small = x * 0.1
     assert _inside(iv.exp(small), np.exp(p * 0.1))
     assert _inside(iv.absolute(x), np.abs(p))
+    pos = iv.absolute(x) + 0.5
+    assert _inside(pos**1.5, (np.abs(p) + 0.5) ** 1.5)
+    assert _inside(pos**-0.5, (np.abs(p) + 0.5) ** -0.5)
+    assert _inside(pos**-1.5, (np.abs(p) + 0.5) ** -1.5)
 
 
 def test_sin_cos_reach_extrema_inside_interval():

@@ -1,0 +1,260 @@
+"""Models whose tubes the reach layer computes: agents (closed loop and envelope), piloted aircraft, radar tracks.
+
+Real-time design (docs/reachability.md, "Agent tubes"):
+
+* **Full closed loop** (:func:`closed_loop_error_ode`): the 12-state quadrotor of ``uas_sim.quadrotor`` with the
+  flatness tracker of ``uas_sim.tracking`` — the very functions the simulator flies, evaluated on sympy symbols —
+  written in tracking-error coordinates ``e = x - x_ref`` (the loop is invariant to translating position and
+  velocity together with the reference). Inputs: reference acceleration, wind acceleration, state-estimate noise.
+  :func:`reach_nonlinear` of this model gives the tracking-error tube E(t) offline.
+* **Online agent tube** (:func:`agent_tube`): the reference (carrot-following point) moves within the flight envelope
+  (bounded speed and acceleration): a kinematic double integrator from the measured state; the vehicle stays within
+  the tracking-error bound of it: ``P(t) = Ref(t) ⊕ E(t)``.
+* **Aircraft** (:func:`aircraft_tube`): kinematic model with bounded acceleration (turn + along-track) and vertical
+  speed per emitter category (``config/aircraft_envelopes.yaml``); initial set from the track's declared position /
+  velocity error bounds, propagated over the track's age; radar-only tracks get at least the radar minimum bounds.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+import yaml
+
+from uas_reach.interval import Interval
+from uas_reach.reach_nonlinear import SymbolicODE
+from uas_reach.tube import ReachTube
+from uas_reach.zonotope import Zonotope
+
+
+def _vec3(name: str, value, nonneg: bool = True) -> np.ndarray:
+    v = np.asarray(value, dtype=float).reshape(-1)
+    if v.shape == (1,):
+        v = np.repeat(v, 3)
+    if v.shape != (3,) or not np.isfinite(v).all() or (nonneg and (v < 0).any()):
+        raise ValueError(f"{name}: must be 3 finite numbers{' >= 0' if nonneg else ''}, got {value!r}")
+    return v
+
+
+# ----------------------------------------------------------------------------------------------- kinematics
+@dataclass(frozen=True)
+class KinematicEnvelope:
+    """Bounds of a point mass: horizontal speed/accel [m/s, m/s^2], vertical accel, climb and descent rates [m/s]."""
+
+    max_speed: float
+    max_accel: float
+    max_vertical_accel: float
+    max_climb: float
+    max_descent: float
+
+    def __post_init__(self) -> None:
+        for name in ("max_speed", "max_accel", "max_vertical_accel", "max_climb", "max_descent"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"envelope.{name}: must be a finite number > 0, got {v!r}")
+
+
+def kinematic_position_sets(
+    p_center: np.ndarray,
+    p_half: np.ndarray,
+    v_center: np.ndarray,
+    v_half: np.ndarray,
+    env: KinematicEnvelope,
+    times: np.ndarray,
+) -> list[Zonotope]:
+    """Position sets over time intervals ``times`` (K, 2) [s after the state] of ``p'' = a``.
+
+    ``p(t) = p0 + v0 t + ∫_0^t (t - s) a(s) ds`` with ``p0 ∈ p_c ⊕ P``, ``v0 ∈ v_c ⊕ V``, ``|a_i| <= a_i,max`` (box ⊇
+    the envelope's ball): over ``[t0, t1]`` this lies in ``p_c ⊕ P ⊕ v_c·[t0, t1] ⊕ t1 V ⊕ ½ t1² A`` (the last
+    three sets contain 0, so they grow with t). It also lies in the speed box ``p_c ⊕ P ⊕ [-v_max t1, v_max t1]``
+    (vertical: ``[-descent t1, climb t1]``); where that box is smaller, the intersection of the two boxes is used.
+    """
+    a_half = np.array([env.max_accel, env.max_accel, env.max_vertical_accel])
+    sets = []
+    for t0, t1 in np.asarray(times, dtype=float):
+        centre = p_center + v_center * 0.5 * (t0 + t1)
+        z = Zonotope(centre, (v_center * 0.5 * (t1 - t0))[:, None])
+        z = z.add_box(p_half + v_half * t1 + 0.5 * a_half * t1 * t1)
+        hull = z.interval_hull()
+        s_lo = p_center - p_half - np.array([env.max_speed, env.max_speed, env.max_descent]) * t1
+        s_hi = p_center + p_half + np.array([env.max_speed, env.max_speed, env.max_climb]) * t1
+        if (hull.lo < s_lo).any() or (hull.hi > s_hi).any():
+            lo, hi = np.maximum(hull.lo, s_lo), np.minimum(hull.hi, s_hi)
+            box = Zonotope.from_interval(Interval(lo, hi))
+            if np.prod(hi - lo) < np.prod(hull.hi - hull.lo):
+                z = box
+        sets.append(z.add_box(z.rounding_radius()))
+    return sets
+
+
+def step_times(n_steps: int, dt: float, offset: float = 0.0) -> np.ndarray:
+    k = np.arange(n_steps)
+    return np.stack([offset + k * dt, offset + (k + 1) * dt], axis=1)
+
+
+# ----------------------------------------------------------------------------------------------- aircraft
+@dataclass(frozen=True)
+class AircraftTrack:
+    """Core view of one piloted-aircraft track (ENU, SI); bounds are the declared hard error bounds per axis."""
+
+    track_id: int
+    position: np.ndarray
+    velocity: np.ndarray
+    position_bound: np.ndarray
+    velocity_bound: np.ndarray
+    category: int = 0
+    radar_only: bool = False
+    stamp: float = 0.0  # time of the last sensor update [s]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position", _vec3("track.position", self.position, nonneg=False))
+        object.__setattr__(self, "velocity", _vec3("track.velocity", self.velocity, nonneg=False))
+        object.__setattr__(self, "position_bound", _vec3("track.position_bound", self.position_bound))
+        object.__setattr__(self, "velocity_bound", _vec3("track.velocity_bound", self.velocity_bound))
+        if not math.isfinite(self.stamp):
+            raise ValueError(f"track.stamp: must be finite, got {self.stamp}")
+
+
+@dataclass(frozen=True)
+class AircraftModelConfig:
+    """Envelopes per MAVLink emitter category; ``default`` for unknown ones; radar minimum error bounds [m, m/s]."""
+
+    envelopes: dict[int, KinematicEnvelope]
+    default: KinematicEnvelope
+    radar_min_position_bound: np.ndarray = field(default_factory=lambda: np.array([50.0, 50.0, 30.0]))
+    radar_min_velocity_bound: np.ndarray = field(default_factory=lambda: np.array([10.0, 10.0, 5.0]))
+
+    def envelope(self, category: int) -> KinematicEnvelope:
+        return self.envelopes.get(int(category), self.default)
+
+
+def load_aircraft_model(path: str | None = None) -> AircraftModelConfig:
+    """From YAML (default: the packaged ``config/aircraft_envelopes.yaml``); errors name the field."""
+    if path is None:
+        with importlib.resources.files("uas_reach").joinpath("config", "aircraft_envelopes.yaml").open("r") as fh:
+            data = yaml.safe_load(fh)
+    else:
+        with open(path, encoding="utf-8") as fh:
+            data = yaml.safe_load(fh)
+    try:
+        cats = data["categories"]
+        envs = {int(k): KinematicEnvelope(**v) for k, v in cats.items() if k != "default"}
+        return AircraftModelConfig(
+            envs,
+            KinematicEnvelope(**cats["default"]),
+            _vec3("aircraft.radar_min_position_bound", data.get("radar_min_position_bound", [50.0, 50.0, 30.0])),
+            _vec3("aircraft.radar_min_velocity_bound", data.get("radar_min_velocity_bound", [10.0, 10.0, 5.0])),
+        )
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"aircraft: malformed envelope configuration ({exc})") from None
+
+
+def aircraft_tube(track: AircraftTrack, now: float, n_steps: int, dt: float, cfg: AircraftModelConfig) -> ReachTube:
+    """Position tube from ``now`` over ``n_steps`` of ``dt``; the initial set is the track at its stamp (age >= 0)."""
+    age = max(0.0, now - track.stamp)
+    p_half, v_half = track.position_bound, track.velocity_bound
+    if track.radar_only:
+        p_half = np.maximum(p_half, cfg.radar_min_position_bound)
+        v_half = np.maximum(v_half, cfg.radar_min_velocity_bound)
+    rel = step_times(n_steps, dt, offset=age)
+    sets = kinematic_position_sets(track.position, p_half, track.velocity, v_half, cfg.envelope(track.category), rel)
+    return ReachTube(rel - age + now, sets)
+
+
+# ----------------------------------------------------------------------------------------------- agents
+@dataclass(frozen=True)
+class AgentSnapshot:
+    """Measured agent state (ENU, SI) and the declared hard bounds of its estimation error per axis."""
+
+    agent_id: int
+    position: np.ndarray
+    velocity: np.ndarray
+    position_noise: np.ndarray
+    velocity_noise: np.ndarray
+    stamp: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position", _vec3("agent.position", self.position, nonneg=False))
+        object.__setattr__(self, "velocity", _vec3("agent.velocity", self.velocity, nonneg=False))
+        object.__setattr__(self, "position_noise", _vec3("agent.position_noise", self.position_noise))
+        object.__setattr__(self, "velocity_noise", _vec3("agent.velocity_noise", self.velocity_noise))
+
+
+@dataclass(frozen=True)
+class TrackingErrorBound:
+    """Bound of ``x - x_ref`` at all times: position half-widths (horizontal radius, vertical) [m], velocity [m/s].
+
+    Horizontal bounds are radii so that the box is valid whatever the heading (the loop is symmetric in yaw).
+    """
+
+    horizontal: float
+    vertical: float
+    horizontal_velocity: float
+    vertical_velocity: float
+
+    def __post_init__(self) -> None:
+        for name in ("horizontal", "vertical", "horizontal_velocity", "vertical_velocity"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"tracking_error.{name}: must be a finite number >= 0, got {v!r}")
+
+    @property
+    def position(self) -> np.ndarray:
+        return np.array([self.horizontal, self.horizontal, self.vertical])
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return np.array([self.horizontal_velocity, self.horizontal_velocity, self.vertical_velocity])
+
+
+def agent_tube(
+    snap: AgentSnapshot, env: KinematicEnvelope, error: TrackingErrorBound, now: float, n_steps: int, dt: float
+) -> ReachTube:
+    """Online agent position tube ``Ref(t) ⊕ E``: reference within the envelope, vehicle within E of it.
+
+    The reference's state is not measured, but ``x_ref = x_true - e = x_meas - n - e``, so it starts in
+    ``x_meas ⊕ N ⊕ E`` (noise bound N, error bound E).
+    """
+    age = max(0.0, now - snap.stamp)
+    rel = step_times(n_steps, dt, offset=age)
+    ref = kinematic_position_sets(
+        snap.position,
+        snap.position_noise + error.position,
+        snap.velocity,
+        snap.velocity_noise + error.velocity,
+        env,
+        rel,
+    )
+    return ReachTube(rel - age + now, [z.add_box(error.position) for z in ref])
+
+
+def closed_loop_error_ode(params, gains, noise_components: Sequence[int] = ()) -> SymbolicODE:
+    """Tracking-error dynamics of the simulator's closed loop, generated from ``uas_sim`` on sympy symbols.
+
+    State ``e`` (12): position and velocity errors, Euler angles, body rates (the reference yaw is 0; the loop is
+    symmetric in yaw). Inputs ``w``: reference acceleration (3) [m/s^2], wind acceleration (3) [m/s^2], then the
+    estimation noise of the listed state components (the controller sees ``e + n``, the vehicle moves with ``e``).
+    """
+    from uas_sim.math_namespace import sympy_namespace
+    from uas_sim.quadrotor import dynamics
+    from uas_sim.tracking import FlatnessTracker
+
+    ns = sympy_namespace()
+    tracker = FlatnessTracker(params, gains)
+    e = list(sp.symbols("e0:12", real=True))
+    a_ref = list(sp.symbols("aref0:3", real=True))
+    wind = list(sp.symbols("wind0:3", real=True))
+    noise = [sp.Symbol(f"noise{i}", real=True) for i in noise_components]
+    seen = list(e)
+    for i, s in zip(noise_components, noise, strict=True):
+        seen[i] = e[i] + s
+    ref = [0, 0, 0, 0, 0, 0, *a_ref, 0, 0]
+    u = tracker.control_law(seen, ref, ns)
+    f = dynamics(e, u, params, wind, ns)
+    f_err = [f[i] - a_ref[i - 3] if 3 <= i < 6 else f[i] for i in range(12)]
+    return SymbolicODE(f_err, e, a_ref + wind + noise)

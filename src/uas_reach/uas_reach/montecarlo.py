@@ -1,0 +1,85 @@
+"""Monte Carlo of the simulator's closed loop for soundness evidence (tests) and tightness figures (benchmark).
+
+Samples fly the real ``uas_sim`` loop — ``FlatnessTracker.control_batch`` (tilt limit, rotor saturation) and
+``quadrotor.rk4_step_batch`` — tracking a reference that moves within the flight envelope with piecewise-constant,
+mostly extreme (bang-bang) accelerations, under bang-bang wind at its bound and bounded estimation noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ClosedLoopScenario:
+    """Bounds of one Monte Carlo campaign (ENU, SI)."""
+
+    max_speed: float
+    max_accel: float
+    max_climb: float
+    max_descent: float
+    wind_bound: np.ndarray  # (3,) [m/s^2]
+    noise_bound: np.ndarray  # (12,) state-estimate error bound
+    initial_error: np.ndarray  # (12,) half-widths of x - x_ref at t = 0 (angles/rates absolute)
+    hold_range: tuple[float, float] = (0.05, 0.6)  # s, duration of each constant input
+
+
+def _bang_bang_accel(rng: np.random.Generator, n: int, amax: float) -> np.ndarray:
+    """Directions mostly on the sphere's axes/diagonals (extreme), magnitude amax (80 %) or uniform in the ball."""
+    d = rng.choice([-1.0, 0.0, 1.0], size=(n, 3))
+    d[~d.any(axis=1), 0] = 1.0
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    mag = np.where(rng.uniform(size=n) < 0.8, amax, amax * rng.uniform(size=n) ** (1 / 3))
+    return d * mag[:, None]
+
+
+def simulate(
+    scn: ClosedLoopScenario,
+    params,
+    tracker,
+    x_meas: np.ndarray,
+    n: int,
+    horizon: float,
+    dt: float,
+    rng: np.random.Generator,
+):
+    """Generator of ``(t, x_true (n, 12), ref_pos (n, 3))`` after every physics step of ``dt`` [s] up to ``horizon``.
+
+    All samples share one measurement ``x_meas`` (12,) — what a reach node receives — and differ in what it leaves
+    open: the estimation error (true state = measured - noise), the tracking error (reference = true - error, within
+    ``initial_error``; angles and rates are absolute) and the future reference, wind and noise.
+    """
+    from uas_sim.quadrotor import rk4_step_batch
+
+    def extreme(half):
+        sgn = rng.choice([-1.0, 1.0], (n, half.size))
+        return np.where(rng.uniform(size=(n, half.size)) < 0.7, sgn, rng.uniform(-1, 1, (n, half.size))) * half
+
+    x = x_meas - extreme(scn.noise_bound)
+    e0 = extreme(scn.initial_error)
+    p_r = x[:, 0:3] - e0[:, 0:3]
+    v_r = x[:, 3:6] - e0[:, 3:6]
+    x[:, 6:12] = e0[:, 6:12]
+    a_r = _bang_bang_accel(rng, n, scn.max_accel)
+    wind = rng.choice([-1.0, 1.0], (n, 3)) * scn.wind_bound
+    next_switch = rng.uniform(*scn.hold_range, n)
+    t = 0.0
+    for _ in range(round(horizon / dt)):
+        due = next_switch <= t
+        if due.any():
+            a_r[due] = _bang_bang_accel(rng, int(due.sum()), scn.max_accel)
+            wind[due] = rng.choice([-1.0, 1.0], (int(due.sum()), 3)) * scn.wind_bound
+            next_switch[due] = t + rng.uniform(*scn.hold_range, int(due.sum()))
+        refs = np.concatenate([p_r, v_r, a_r, np.zeros((n, 2))], axis=1)
+        noise = rng.choice([-1.0, 1.0], (n, 12)) * scn.noise_bound
+        u = tracker.control_batch(x + noise, refs)
+        x = rk4_step_batch(x, u, params, dt, wind)
+        p_r = p_r + v_r * dt + 0.5 * a_r * dt * dt
+        v_r = v_r + a_r * dt
+        h = np.linalg.norm(v_r[:, :2], axis=1, keepdims=True)
+        v_r[:, :2] *= np.minimum(1.0, scn.max_speed / np.maximum(h, 1e-12))  # envelope: speed saturates
+        v_r[:, 2] = np.clip(v_r[:, 2], -scn.max_descent, scn.max_climb)
+        t += dt
+        yield t, x, p_r
