@@ -33,6 +33,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
+import shapely
 from shapely.geometry import Polygon
 
 from uas_bringup.safety_metrics import PairSeries, closest, in_cylinder, in_sphere, violations
@@ -100,10 +101,11 @@ class MapInfo:
     decay_time: float
 
     def free(self):
-        free = Polygon(self.area)
+        """Area minus obstacles; self-intersecting rings from a bad map are repaired (make_valid), not fatal."""
+        free = shapely.make_valid(Polygon(self.area))
         for o in self.obstacles:
             if len(o) >= 3:
-                free = free.difference(Polygon(o))
+                free = free.difference(shapely.make_valid(Polygon(o)))
         return free
 
 

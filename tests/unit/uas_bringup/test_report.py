@@ -218,3 +218,19 @@ def test_cli_writes_report_next_to_recording(recording, capsys):
                                                                                                5 + 0.264575))
     assert str(out / "map.png") in capsys.readouterr().out
     assert report_main([str(recording.parent / "none.mcap")]) == 2
+
+
+def test_empty_and_malformed_inputs_give_a_report_not_a_crash(tmp_path):
+    with McapRecorder(tmp_path / "empty.mcap"):
+        pass
+    paths = write_report(tmp_path / "empty.mcap", tmp_path / "empty")
+    doc = json.loads(paths[0].read_text())
+    assert doc["closest_approach"] == {"agent_agent": None, "agent_aircraft": None} and doc["coverage"] is None
+    bowtie = CorridorMap(sensor_range=10.0)
+    bowtie.area = Polygon(points=[Point32(x=x, y=y) for x, y in ((0., 0.), (10., 10.), (10., 0.), (0., 10.))])
+    nan_state = _state(0, T0_NS, (math.nan, 0, 10), AgentState.MODE_PATROL)
+    msgs = [("/planner/corridors", 1000.0, bowtie), ("/uav0/state", 1000.0, nan_state)]
+    msgs += [("/uav0/state", 1000.0 + k, _state(0, T0_NS + k * 10**9, (k, 5, 10), AgentState.MODE_PATROL))
+             for k in range(1, 4)]
+    report, *_ = compute_report(extract(msgs))
+    assert report["counts"]["agents"] == 1 and report["coverage"]["final_fraction"] > 0.0
