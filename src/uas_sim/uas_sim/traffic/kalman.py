@@ -21,12 +21,8 @@ def transition(dt: float) -> np.ndarray:
 
 def process_noise(dt: float, q: np.ndarray) -> np.ndarray:
     """Q (6, 6) for a step dt >= 0 [s]; q (3,) acceleration spectral density per axis [m^2/s^3]."""
-    out = np.zeros((6, 6))
-    i = np.arange(3)
-    out[i, i] = dt**3 / 3 * q
-    out[i, i + 3] = out[i + 3, i] = dt**2 / 2 * q
-    out[i + 3, i + 3] = dt * q
-    return out
+    c = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+    return (c[:, None, :, None] * np.diag(q)[None, :, None, :]).reshape(6, 6)  # = kron(c, diag(q))
 
 
 def predict(x: np.ndarray, p: np.ndarray, dt: float, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -143,7 +143,8 @@ class TrackManager:
     # -- validation ----------------------------------------------------------------------------------------------
     def _valid(self, r: Report, now: float) -> bool:
         arrays = [r.pos, r.pos_cov, r.pos_bound] + ([r.vel, r.vel_cov, r.vel_bound] if r.vel is not None else [])
-        if not all(np.all(np.isfinite(a)) for a in arrays) or not math.isfinite(r.time):
+        # one sum per array: NaN and +-Inf propagate into it (inf - inf is NaN), so this is the finiteness check
+        if not (math.isfinite(r.time) and all(math.isfinite(float(np.sum(a))) for a in arrays)):
             return self._reject("nonfinite")
         if r.time > now + self.config.max_future:
             return self._reject("bad_time")
@@ -182,8 +183,8 @@ class TrackManager:
     def _fits(self, s: _State, r: Report) -> bool:
         """Inside the jump gate of its own track, or consistent with the track's and the report's hard bounds."""
         dt = r.time - s.t  # < 0 for an out-of-sequence report: predict backwards, inflate by |dt|
-        x = kalman.transition(dt) @ s.x
-        p = kalman.transition(dt) @ s.p @ kalman.transition(dt).T + kalman.process_noise(abs(dt), self.config.q)
+        f = kalman.transition(dt)
+        x, p = f @ s.x, f @ s.p @ f.T + kalman.process_noise(abs(dt), self.config.q)
         e = r.pos - x[:3]
         if kalman.mahalanobis2(e, p[:3, :3] + r.pos_cov) <= self.config.jump_chi2:
             return True

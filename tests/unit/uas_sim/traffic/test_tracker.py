@@ -185,3 +185,15 @@ def test_far_apart_crossing_aircraft_do_not_swap_ids():
     last = {tr.track_id: tr.vel[0] for tr in dict(history)[140.0]}
     assert first.keys() == last.keys() and len(first) == 2
     assert all(np.sign(first[k]) == np.sign(last[k]) for k in first)
+
+
+def test_process_noise_matches_the_continuous_white_acceleration_integral():
+    """Oracle: Q = integral_0^dt F(s) G q G^T F(s)^T ds, by quadrature."""
+    from scipy.integrate import quad_vec
+
+    from uas_sim.traffic import kalman
+
+    q, dt = np.array([4.0, 2.0, 1.0]), 1.7
+    g = np.vstack([np.zeros((3, 3)), np.eye(3)])
+    ref, _ = quad_vec(lambda s: kalman.transition(s) @ g @ np.diag(q) @ g.T @ kalman.transition(s).T, 0.0, dt)
+    np.testing.assert_allclose(kalman.process_noise(dt, q), ref, atol=1e-9)
