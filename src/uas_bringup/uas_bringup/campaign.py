@@ -17,14 +17,17 @@ import argparse
 import json
 import math
 import multiprocessing
+import subprocess
 import sys
 import time
+import traceback
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from uas_bringup import batch_sim
 from uas_bringup.batch_sim import MODES, BatchRun
 from uas_bringup.randomize import RandomizeConfig, random_scenario
 
@@ -41,8 +44,6 @@ def mode_available(mode: str) -> str | None:
         except ImportError as exc:
             return str(exc)
     if mode == "full":
-        from uas_bringup import batch_sim
-
         return batch_sim.reach_unavailable()
     return None
 
@@ -50,11 +51,14 @@ def mode_available(mode: str) -> str | None:
 def run_one(job: tuple[int, int, str, float]) -> dict[str, Any]:
     """One (seed, index, mode, duration) -> its JSON row. Top-level so that worker processes can import it."""
     seed, index, mode, duration = job
-    scenario = random_scenario(seed, index, RandomizeConfig(duration=duration) if duration else None)
-    from uas_bringup import batch_sim
-
-    reach = batch_sim.reach_layer(scenario) if mode == "full" else None
-    result = BatchRun(scenario, mode, reach=reach).run()
+    try:
+        scenario = random_scenario(seed, index, RandomizeConfig(duration=duration) if duration else None)
+        reach = batch_sim.reach_layer(scenario) if mode == "full" else None
+        result = BatchRun(scenario, mode, reach=reach).run()
+    except Exception as exc:  # one broken run must not end a 600-run campaign: reported as a failed run
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        return {"seed": seed, "index": index, "mode": mode,
+                "error": f"{type(exc).__name__}: {exc} ({Path(where.filename).name}:{where.lineno})"}
     return {"seed": seed, "index": index, **result.metrics()}
 
 
@@ -66,8 +70,12 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Totals per mode (only rows of runs that exist in every listed mode are compared: same seeds)."""
     rows = list(rows)
     by_mode: dict[str, list[dict]] = {}
+    failed: dict[str, int] = {}
     for r in rows:
-        by_mode.setdefault(r["mode"], []).append(r)
+        if "error" in r:
+            failed[r["mode"]] = failed.get(r["mode"], 0) + 1
+        else:
+            by_mode.setdefault(r["mode"], []).append(r)
     out = {}
     for mode, rs in by_mode.items():
         def col(key: str, rs=rs) -> np.ndarray:
@@ -76,7 +84,8 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
         ca = [r["closest_agent_aircraft"]["distance"] for r in rs if r["closest_agent_aircraft"]]
         cg = [r["closest_agent_agent"]["distance"] for r in rs if r["closest_agent_agent"]]
         out[mode] = {
-            "runs": len(rs), "agents": int(col("agents").sum()), "aircraft": int(col("aircraft").sum()),
+            "runs": len(rs), "failed_runs": failed.get(mode, 0),
+            "agents": int(col("agents").sum()), "aircraft": int(col("aircraft").sum()),
             "nmac": int(col("nmac").sum()), "runs_with_nmac": int((col("nmac") > 0).sum()),
             "well_clear": int(col("well_clear").sum()), "separation": int(col("separation").sum()),
             "collisions": int(col("collisions").sum()), "runs_with_collision": int((col("collisions") > 0).sum()),
@@ -99,7 +108,7 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
 def summary_markdown(summary: dict[str, dict[str, Any]], header: str = "") -> str:
     modes = [m for m in MODES if m in summary]
     rows = [
-        ("runs", lambda s: str(s["runs"])),
+        ("runs (failed)", lambda s: f"{s['runs']} ({s['failed_runs']})"),
         ("NMAC encounters (152 m / 30 m)", lambda s: f"{s['nmac']} in {s['runs_with_nmac']} runs"),
         ("well-clear encounters (610 m / 76 m)", lambda s: str(s["well_clear"])),
         ("agent–agent separation violations", lambda s: str(s["separation"])),
@@ -183,14 +192,21 @@ def main(argv: Sequence[str] | None = None) -> int:
                 out.write(json.dumps(row) + "\n")
                 out.flush()
                 rows.append(row)
+                if "error" in row:
+                    print(f"[{n}/{len(jobs)}] run {row['index']:4d} {row['mode']:8s} FAILED: {row['error']}",
+                          flush=True)
+                    continue
                 print(f"[{n}/{len(jobs)}] run {row['index']:4d} {row['mode']:8s} {row['agents']:2d} agents "
                       f"{row['aircraft']} aircraft  NMAC {row['nmac']}  collisions {row['collisions']}  "
                       f"cpu {row['cpu_time_s']:.1f} s wall {row['wall_time_s']:.1f} s", flush=True)
     elapsed = time.perf_counter() - started
     summary = summarize(r for r in rows if r["mode"] in modes)
+    summary = {m: summary[m] for m in modes if m in summary}
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=Path(__file__).parent).stdout.strip() or "unknown"
     header = (f"Safety campaign, seed {args.seed}, runs {args.start}..{args.start + args.runs - 1} "
               f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {elapsed:.0f} s wall on {args.jobs} "
-              f"worker(s), {len(jobs)} runs this invocation)\n")
+              f"worker(s), {len(jobs)} runs this invocation, commit {commit})\n")
     text = summary_markdown(summary, header)
     (args.out / "summary.md").write_text(text)
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
