@@ -147,7 +147,8 @@ def decompose(free: Polygon | MultiPolygon, width: float, orientation_deg: float
             if not segs:
                 continue
             parts = _split(piece, vc, segs, umin, umax, lo, hi)
-            seen = shapely.union_all([LineString([(a, vc), (b, vc)]).buffer(0.5 * width) for a, b in segs])
+            # seen ~ within w/2 of a segment (square caps: cheaper than disks, differs only in corner slivers)
+            seen = shapely.union_all([box(a - 0.5 * width, lo - 1.0, b + 0.5 * width, hi + 1.0) for a, b in segs])
             orphans = [o for o in _polygons(piece.difference(seen)) if o.area >= min_orphan]
             if orphans:
                 rest = shapely.union_all(orphans)

@@ -333,6 +333,8 @@ class Planner:
             raise ValueError(f"state_file: cannot read {path}: {e}") from None
         if not isinstance(doc, dict) or doc.get("version") != STATE_VERSION:
             raise ValueError(f"state_file: unsupported version in {path}")
+        if not isinstance(doc.get("saved_at"), (int, float)) or doc["saved_at"] > now + config.agent_timeout:
+            raise ValueError(f"state_file: saved at {doc.get('saved_at')}, after now ({now:.1f}): from another run")
         try:
             p = cls(config, Mission.from_dict(doc["mission"]), now)
             if not p.grid.restore(doc["grid"]):

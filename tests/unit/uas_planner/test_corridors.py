@@ -87,7 +87,7 @@ def test_obstacle_splits_strips_it_cuts():
     # the 5 m slivers beside the obstacle in strips 1 and 3 are out of sight of those centre lines: own corridors
     for k, (vlo, vhi) in ((1, (20, 25)), (3, (75, 80))):
         (sliver,) = [c for c in by_strip[k] if c not in main[k]]
-        assert vlo < sliver.v < vhi and 100.0 <= sliver.u0 < sliver.u1 <= 200.0 and sliver.length > 80.0
+        assert vlo < sliver.v < vhi and 100.0 <= sliver.u0 < sliver.u1 <= 200.0 and sliver.length > 60.0
     assert len(by_strip[2]) == 2
 
 

@@ -160,6 +160,8 @@ def test_state_file_roundtrip(tmp_path):
         {a: [(t.corridor_id, t.exit) for t in pl.tasks] for a, pl in p.plans.items()}
     q.observe(_obs(1, 200.0, 90.0, 25.0))
     assert q.step(25.0).assignments[1].revision > p.plans[1].revision
+    with pytest.raises(ValueError, match="another run"):
+        Planner.load(str(path), CFG, 5.0)                 # a clock that restarted: the file is from another run
     path.write_text("{not json")
     with pytest.raises(ValueError, match="state_file"):
         Planner.load(str(path), CFG, 0.0)
