@@ -196,12 +196,14 @@ def test_restart_recovers_from_state_file_or_agents(ros, tmp_path):
     rev = w.maps[-1].revision
     w.stop_planner()
     w.run(2.0)                                        # agents keep flying their last assignment meanwhile
+    n_before = [len(w.assignments[i]) for i in range(2)]
     w.start_planner()
+    assert w.node.planner is None                     # built at its first period, when the sim clock runs
+    w.run(1.0 + DT)
     assert w.node.planner.recovered_from == "file"
     assert w.node.planner.corridor_times().keys() == times.keys()
     assert all(w.node.planner.corridor_times()[c] >= t for c, t in times.items())
-    n_before = [len(w.assignments[i]) for i in range(2)]
-    w.run(2.0)
+    w.run(1.0)
     assert w.maps[-1].revision > rev
     assert all(len(w.assignments[i]) > n_before[i] for i in range(2))
     assert all(w.assignments[i][-1].revision > w.assignments[i][n_before[i] - 1].revision for i in range(2))
@@ -209,7 +211,7 @@ def test_restart_recovers_from_state_file_or_agents(ros, tmp_path):
     w.stop_planner()
     w.state_file = str(tmp_path / "absent" / "none.json")
     w.start_planner()
-    w.run(1.0)
+    w.run(1.0 + DT)
     assert w.node.planner.recovered_from == "agents" and w.node.planner.adopted >= 1
 
 

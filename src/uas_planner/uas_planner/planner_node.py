@@ -42,7 +42,8 @@ class PlannerNode(Node):
         area_yaml = self.declare_parameter("area_yaml", "").value
         self.state_file = self.declare_parameter("state_file", "").value
         self.save_period = float(self.declare_parameter("state_save_period", 5.0, dyn).value)
-        self.planner = self._start(load_mission(area_yaml, self.cfg))
+        self.mission = load_mission(area_yaml, self.cfg)
+        self.planner: Planner | None = None       # built at the first period, once the (sim) clock runs
         self.map_pub = self.create_publisher(CorridorMap, "corridors", latched())
         self.marker_pub = self.create_publisher(MarkerArray, "~/markers", newest())
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", newest())
@@ -90,7 +91,7 @@ class PlannerNode(Node):
     def _agent(self, aid: int) -> tuple:
         if aid not in self.agents:
             events = SubscriptionEventCallbacks(
-                liveliness=lambda info, a=aid: self.planner.set_alive(a, info.alive_count > 0),
+                liveliness=lambda info, a=aid: self.planner and self.planner.set_alive(a, info.alive_count > 0),
                 deadline=lambda _info: self._reject("agent state deadline missed"))
             sub = self.create_subscription(AgentState, f"/uav{aid}/state", lambda msg, a=aid: self._on_state(a, msg),
                                            periodic(), event_callbacks=events)
@@ -100,6 +101,8 @@ class PlannerNode(Node):
         return self.agents[aid]
 
     def _on_state(self, aid: int, msg: AgentState) -> None:
+        if self.planner is None:
+            return None
         if msg.agent_id != aid:
             return self._reject("agent_id does not match topic")
         if conv.to_sec(msg.header.stamp) > self._now() + FUTURE_TOLERANCE_S:
@@ -109,6 +112,8 @@ class PlannerNode(Node):
             self._reject(f"agent state: {reason}")
 
     def _on_tracks(self, msg: TrafficTracks) -> None:
+        if self.planner is None:
+            return None
         stamp = conv.to_sec(msg.header.stamp)
         if stamp > self._now() + FUTURE_TOLERANCE_S:
             return self._reject("traffic tracks stamped in the future")
@@ -116,6 +121,9 @@ class PlannerNode(Node):
 
     # ---- service -----------------------------------------------------------------------------------------------
     def _on_set_area(self, req, resp):
+        if self.planner is None:
+            resp.accepted, resp.reason, resp.revision = False, "planner starting: no clock yet", 0
+            return resp
         try:
             mission = conv.mission(req)
         except ValueError as e:
@@ -132,6 +140,8 @@ class PlannerNode(Node):
     # ---- the planning period -----------------------------------------------------------------------------------
     def _cycle(self) -> None:
         t0, now = time.perf_counter(), self._now()
+        if self.planner is None:
+            self.planner = self._start(self.mission)
         out = self.planner.step(now)
         stamp = self.get_clock().now().to_msg()
         for aid, a in out.assignments.items():
