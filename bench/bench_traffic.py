@@ -13,6 +13,7 @@ Run: .venv/bin/python bench/bench_traffic.py [--aircraft 500] [--rate 2] [--dura
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -70,6 +71,7 @@ def main() -> None:
 
     period = 1.0 / args.rate
     core, publish, n_tracks, n_reports = [], [], [], 0
+    cpu0 = time.process_time()
     for k in range(1, round(args.duration * args.rate) + 1):
         now = k * period
         t0 = time.perf_counter()
@@ -86,6 +88,7 @@ def main() -> None:
         publish.append(t2 - t1)
         n_tracks.append(len(tracks))
         n_reports += service.counters["reports"] - before
+    cpu_per_tick = (time.process_time() - cpu0) / len(core)  # this process only: independent of other load
     core, publish = np.array(core), np.array(publish)
     total = core + publish
     steady = slice(len(total) // 4, None)  # after every radar-only track is confirmed
@@ -107,6 +110,11 @@ def main() -> None:
         f"sustained: {np.mean(n_tracks[steady]) / total[steady].mean():.0f} tracks/s "
         f"(needed: {args.aircraft * args.rate:.0f} tracks/s); "
         f"max aircraft at {args.rate} Hz ~ {args.aircraft / utilisation:.0f}"
+    )
+    print(
+        f"CPU time per tick {1e3 * cpu_per_tick:.1f} ms -> CPU utilisation {100 * cpu_per_tick / period:.0f} % "
+        f"(wall figures above include time the shared machine gave to other processes; "
+        f"load average {os.getloadavg()[0]:.1f})"
     )
     rej = service.diagnostics()["tracker_rejected"]
     print(f"tracker: created {service.tracker.created}, dropped {service.tracker.dropped}, rejected {rej or 0}")
