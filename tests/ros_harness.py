@@ -225,7 +225,9 @@ def _scalar_or_msg(type_str: str, seed: int, current: Any = None) -> Any:
         return float(seed) + 0.5
     if type_str == "boolean":
         return seed % 2 == 1
-    if type_str.startswith(("uint", "int", "octet", "byte")):
+    if type_str in ("octet", "byte"):
+        return bytes([seed % 100 + 1])
+    if type_str.startswith(("uint", "int")):
         return seed % 100 + 1
     if type_str.startswith("string"):
         return f"s{seed}"
