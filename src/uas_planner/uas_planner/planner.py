@@ -115,7 +115,9 @@ class Planner:
         self.map_revision = 0
         self.recovered_from = "none"      # "file" | "agents" | "none" (fresh start)
         self.adopted = 0                  # agents whose current corridor was taken over from their motion
-        self._published: dict[int, tuple[Waypoint, ...]] = {}
+        # per agent: the task structure last published and how many of those tasks were completed since
+        self._published: dict[int, tuple] = {}
+        self._done: dict[int, int] = {}
         self._passed: dict[int, tuple[float, float]] = {}   # last waypoint each agent came within tolerance of
         self._started = now
         self._install(mission, now)
@@ -177,12 +179,17 @@ class Planner:
                 p0 = p1
             self.grid.sweep(obs.agent_id, p0, p1, obs.stamp, 0.5 * self.mission.sensor_range)
         if obs.agent_id in self.plans and prev is not None:
-            passed = asg.advance(self.plans[obs.agent_id], prev.obs.position[:2], obs.position[:2],
-                                 self.config.waypoint_tolerance)
-            if passed:
-                self._passed[obs.agent_id] = passed[-1]
+            self._advance(obs.agent_id, prev.obs.position[:2], obs.position[:2])
         self.agents[obs.agent_id] = _Agent(obs, prev.alive if prev is not None else True)
         return None
+
+    def _advance(self, a: int, p0, p1) -> None:
+        plan = self.plans[a]
+        n = len(plan.tasks)
+        passed = asg.advance(plan, p0, p1, self.config.waypoint_tolerance)
+        if passed:
+            self._passed[a] = passed[-1]
+            self._done[a] = self._done.get(a, 0) + n - len(plan.tasks)
 
     def set_alive(self, agent_id: int, alive: bool) -> None:
         """Liveliness change reported by the middleware."""
@@ -263,9 +270,7 @@ class Planner:
             self.plans.setdefault(a, AgentPlan(a))
         pos = {a: ag.obs.position[:2] for a, ag in active.items()}
         for a in active:
-            passed = asg.advance(self.plans[a], pos[a], pos[a], cfg.waypoint_tolerance)
-            if passed:
-                self._passed[a] = passed[-1]
+            self._advance(a, pos[a], pos[a])
         asg.prune(self.plans, needs, self.corridors)
         asg.switch_approaching(self.plans, pos, self.corridors, cfg.switch_separation)
         # never covered counts as due at the grid's start (as idleness does)
@@ -273,18 +278,18 @@ class Planner:
         asg.fill(self.plans, pos, self.corridors, needs, due, cfg.tasks_per_agent, cfg.speed)
         out = {}
         for a in sorted(active):
-            wps = asg.waypoints(self.plans[a], self.mission.altitude, cfg.speed)
+            plan = self.plans[a]
+            key = tuple((t.corridor_id, t.entry, t.exit) for t in plan.tasks)
             old = self._published.get(a)
+            if old is not None and old[self._done.get(a, 0):] == key:
+                continue          # only progress along the published path: the agent knows it already
+            wps = asg.waypoints(plan, self.mission.altitude, cfg.speed)
             q = self._passed.get(a)
-            if old is not None and q is not None and math.dist(q, pos[a]) < cfg.waypoint_tolerance and \
-                    (len(wps) >= len(old) or old[len(old) - len(wps):] != wps):
+            if old is not None and q is not None and math.dist(q, pos[a]) < cfg.waypoint_tolerance:
                 # passed within tolerance but not yet at it: a new path keeps it first, so corners are not cut
                 wps = (Waypoint(q[0], q[1], self.mission.altitude, cfg.speed, -1), *wps)
-            if old is not None and (len(wps) <= len(old) and old[len(old) - len(wps):] == wps):
-                continue
-            plan = self.plans[a]
             plan.revision = max(plan.revision, active[a].obs.plan_revision) + 1
-            self._published[a] = wps
+            self._published[a], self._done[a] = key, 0
             out[a] = Assignment(a, plan.revision, now, wps, tuple(dict.fromkeys(t.corridor_id for t in plan.tasks)))
         if out and not rebuilt:
             self.map_revision += 1

@@ -188,3 +188,19 @@ def test_set_mission_replaces_map_and_requeues():
     out = p.step(1.0)
     assert 0 in out.assignments
     assert all(w.x <= 100.0 + 1e-9 for w in out.assignments[0].waypoints)
+
+
+def test_dropped_tasks_publish_a_hold():
+    """A keep-out over the whole area drops every task: the agent is told to hold (empty path), not left flying
+    its old path; when the aircraft has gone, it gets corridors again."""
+    cfg = PlannerConfig(**{**CFG.__dict__, "keepout_radius": 1000.0})
+    p = _planner(cfg)
+    p.observe(_obs(0, 0.0, 10.0, 0.0))
+    assert p.step(0.0).assignments[0].waypoints
+    p.set_tracks([Track("ac1", (100.0, 50.0, 30.0), (0.0, 0.0, 0.0))], 1.0)
+    p.observe(_obs(0, 5.0, 10.0, 1.0))
+    out = p.step(1.0)
+    assert not p.corridors and out.assignments[0].waypoints == ()
+    p.set_tracks([], 2.0)
+    p.observe(_obs(0, 5.0, 10.0, 2.0))
+    assert p.step(2.0).assignments[0].waypoints
