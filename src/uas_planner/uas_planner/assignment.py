@@ -176,8 +176,9 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
     deadline + arrival time one task, arrival = (agent's queued path + distance from its queue end to the corridor's
     nearest end) / speed.  With equal deadlines (first coverage) this is nearest-end-first (Table 1 rule 1) and the
     agent that will be nearest a corridor when it is free gets it; among decayed corridors the most overdue win, so
-    none starves.  Classes as in the module docstring: cover, then help
-    (agents still without a task), then refresh by earliest deadline + travel time.  Returns agents changed.
+    none starves.  Classes as in the module docstring: cover, then help (agents with at most their current task),
+    then refresh by earliest deadline + travel time.  A current task that is an un-entered refresh is re-planned
+    too (it is the lowest priority).  Returns agents changed.
     """
     before = {a: [(t.corridor_id, t.entry, t.exit) for t in p.tasks] for a, p in plans.items()}
     agents = [a for a in sorted(plans) if a in positions]
