@@ -33,8 +33,9 @@ import yaml
 from shapely.affinity import rotate, translate
 from shapely.geometry import Point, Polygon, box
 
-from uas_bringup.scenario import Scenario, flight_spec, parse_scenario
+from uas_bringup.scenario import Scenario, parse_scenario
 from uas_sim.traffic.flights import Runway
+from uas_sim.traffic.flights import flight_spec_from_mapping as flight_spec
 from uas_sim.traffic.performance import performance_for
 from uas_sim.traffic.scenario import build_aircraft
 from uas_sim.traffic.track import EmitterCategory

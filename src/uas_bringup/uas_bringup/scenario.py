@@ -46,9 +46,8 @@ from typing import Any
 import yaml
 from shapely.geometry import Polygon
 
-from uas_sim.traffic.flights import FlightSpec, Runway
+from uas_sim.traffic.flights import FlightSpec, Runway, flight_spec_from_mapping
 from uas_sim.traffic.scenario import build_aircraft
-from uas_sim.traffic.track import EmitterCategory
 
 SCHEMA_VERSION = 1
 NODE_KINDS = ("traffic", "planner", "reach", "agent", "clock", "recorder")
@@ -296,21 +295,17 @@ def _traffic(f: _Fields) -> Traffic:
     runway_names = {r["name"] for r in runways}
     flights = []
     for name, item in f.items("flights"):
-        _Fields(item, name, _FLIGHT_FIELDS)  # unknown keys
+        _Fields(item, name, _FLIGHT_FIELDS)  # unknown keys, named with the scenario path
         spec = dict(item)
-        if "category" in spec:
-            cat = spec["category"]
-            if not isinstance(cat, str) or cat.upper() not in EmitterCategory.__members__:
-                raise ValueError(f"{name}.category: must be one of {list(EmitterCategory.__members__)}, got {cat!r}")
         if spec.get("runway") and spec["runway"] not in runway_names:
             raise ValueError(f"{name}.runway: unknown runway {spec['runway']!r}; defined: {sorted(runway_names)}")
         try:
-            flight_spec(spec)
+            flight_spec_from_mapping(spec)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"{name}: {exc}") from None
         flights.append(spec)
     try:
-        build_aircraft([flight_spec(x) for x in flights],
+        build_aircraft([flight_spec_from_mapping(x) for x in flights],
                        {r["name"]: Runway(r["name"], tuple(r["threshold"]), r["course_deg"], r["length"])
                         for r in runways})
     except ValueError as exc:
@@ -326,19 +321,6 @@ def _traffic(f: _Fields) -> Traffic:
             raise ValueError(f"{name}: must be a pymavlink URL such as 'udpin:127.0.0.1:14550', got {url!r}")
         mavlink.append(url)
     return Traffic(tuple(runways), tuple(flights), tuple(replay), tuple(mavlink))
-
-
-def flight_spec(spec: dict) -> FlightSpec:
-    """A FlightSpec from its YAML mapping (category by name, tuples for points)."""
-    kwargs = dict(spec)
-    if "category" in kwargs:
-        kwargs["category"] = EmitterCategory[str(kwargs["category"]).upper()]
-    for key in ("start",):
-        if key in kwargs:
-            kwargs[key] = tuple(float(v) for v in kwargs[key])
-    if "waypoints" in kwargs:
-        kwargs["waypoints"] = tuple(tuple(float(v) for v in p) for p in kwargs["waypoints"])
-    return FlightSpec(**kwargs)
 
 
 def _safety(f: _Fields) -> Safety:

@@ -8,8 +8,9 @@ import yaml
 from shapely.geometry import Point, Polygon
 
 from uas_bringup.randomize import AIRCRAFT_KINDS, RandomizeConfig, random_scenario, random_scenario_data
-from uas_bringup.scenario import flight_spec, parse_scenario
+from uas_bringup.scenario import parse_scenario
 from uas_sim.traffic.flights import Runway
+from uas_sim.traffic.flights import flight_spec_from_mapping as flight_spec
 from uas_sim.traffic.scenario import build_aircraft
 
 CFG = RandomizeConfig()

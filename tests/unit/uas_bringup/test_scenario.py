@@ -79,7 +79,7 @@ def _mutate(data: dict, path: str, value) -> dict:
     ("agents.start_line", [[0, 0]], "scenario.agents.start_line"),
     ("traffic.flights.0.runway", "36", "scenario.traffic.flights[0].runway: unknown runway"),
     ("traffic.flights.0.kind", "teleport", "scenario.traffic.flights[0]: flight.kind"),
-    ("traffic.flights.0.category", "dragon", "scenario.traffic.flights[0].category"),
+    ("traffic.flights.0.category", "dragon", "scenario.traffic.flights[0]: flight.category"),
     ("traffic.flights.0.wings", 2, "scenario.traffic.flights[0]: unknown key(s) ['wings']"),
     ("traffic.runways.0.length", -1, "scenario.traffic.runways[0]"),
     ("safety.nmac", {"horizontal": 700, "vertical": 30}, "scenario.safety.nmac: the NMAC volume"),
