@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -41,15 +42,18 @@ class Task:
     kind: TaskKind = TaskKind.COVER
     entered: bool = False
     switched: bool = False   # exit replaced by a mid-corridor switch waypoint
+    via: tuple[Point2, ...] = ()   # transit route to the entry around static obstacles (routing.py), not yet flown
 
     def to_dict(self) -> dict:
         return {"corridor_id": self.corridor_id, "strip": self.strip, "entry": list(self.entry),
-                "exit": list(self.exit), "kind": self.kind.value, "entered": self.entered, "switched": self.switched}
+                "exit": list(self.exit), "kind": self.kind.value, "entered": self.entered, "switched": self.switched,
+                "via": [list(p) for p in self.via]}
 
     @classmethod
     def from_dict(cls, d: dict) -> Task:
         return cls(int(d["corridor_id"]), int(d["strip"]), tuple(d["entry"]), tuple(d["exit"]),
-                   TaskKind(d["kind"]), bool(d["entered"]), bool(d["switched"]))
+                   TaskKind(d["kind"]), bool(d["entered"]), bool(d["switched"]),
+                   tuple(tuple(p) for p in d.get("via", ())))
 
 
 @dataclass
@@ -73,11 +77,12 @@ class Waypoint:
 
 
 def waypoints(plan: AgentPlan, altitude: float, speed: float) -> tuple[Waypoint, ...]:
-    """Remaining ordered path of the plan: entry (unless reached; transit leg) and exit (corridor leg) per task."""
+    """Remaining ordered path of the plan: transit via points and entry (unless reached; transit legs) and exit
+    (corridor leg) per task."""
     out = []
     for t in plan.tasks:
         if not t.entered:
-            out.append(Waypoint(t.entry[0], t.entry[1], altitude, speed, -1))
+            out += [Waypoint(p[0], p[1], altitude, speed, -1) for p in (*t.via, t.entry)]
         out.append(Waypoint(t.exit[0], t.exit[1], altitude, speed, t.corridor_id))
     return tuple(out)
 
@@ -96,12 +101,14 @@ def advance(plan: AgentPlan, p0: Point2, p1: Point2, tol: float) -> list[Point2]
     passed = []
     while plan.tasks:
         t = plan.tasks[0]
-        target = t.exit if t.entered else t.entry
+        target = t.exit if t.entered else (t.via[0] if t.via else t.entry)
         if _segment_distance(target, p0, p1) > tol:
             break
         passed.append(target)
         if t.entered:
             plan.tasks.pop(0)
+        elif t.via:
+            t.via = t.via[1:]
         else:
             t.entered = True
     return passed
@@ -163,13 +170,14 @@ def _queue_length(plan: AgentPlan, pos: Point2) -> float:
     """Path length [m] from `pos` through the plan's remaining waypoints."""
     d, p = 0.0, pos
     for t in plan.tasks:
-        for q in ([t.exit] if t.entered else [t.entry, t.exit]):
+        for q in ([t.exit] if t.entered else [*t.via, t.entry, t.exit]):
             d, p = d + math.dist(p, q), q
     return d
 
 
 def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: dict[int, Corridor],
-         needs_cover: set[int], deadlines: dict[int, float], tasks_per_agent: int, speed: float) -> set[int]:
+         needs_cover: set[int], deadlines: dict[int, float], tasks_per_agent: int, speed: float,
+         route: Callable[[Point2, Point2], tuple[Point2, ...]] | None = None) -> set[int]:
     """Re-plan the look-ahead (every task after the current one) and top every queue up to `tasks_per_agent`.
 
     Sequential greedy on urgency: each step gives the (agent, corridor) pair with the smallest
@@ -178,7 +186,8 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
     agent that will be nearest a corridor when it is free gets it; among decayed corridors the most overdue win, so
     none starves.  Classes as in the module docstring: cover, then help (agents with at most their current task),
     then refresh by earliest deadline + travel time.  A current task that is an un-entered refresh is re-planned
-    too (it is the lowest priority).  Returns agents changed.
+    too (it is the lowest priority).  `route(a, b)` gives transit via points around obstacles (routing.Router).
+    Returns agents changed.
     """
     before = {a: [(t.corridor_id, t.entry, t.exit) for t in p.tasks] for a, p in plans.items()}
     agents = [a for a in sorted(plans) if a in positions]
@@ -191,6 +200,7 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
 
     def take(a: int, c: Corridor, kind: TaskKind) -> None:
         d, task = _task_for(c, start[a], kind)
+        task.via = route(start[a], task.entry) if route else ()
         plans[a].tasks.append(task)
         claimed.add(c.id)
         togo[a] += d + c.length
@@ -215,7 +225,7 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
             take(open_[i], corridors[ids[j]], TaskKind.COVER)
             free[j] = False
     _help(plans, positions, corridors, [a for a in agents if len(plans[a].tasks) < min(2, tasks_per_agent)],
-          start, togo)
+          start, togo, route)
     for a in agents:
         while len(plans[a].tasks) < tasks_per_agent:
             rest = [c for c in corridors.values() if c.id not in claimed]
@@ -228,7 +238,8 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
 
 
 def _help(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: dict[int, Corridor],
-          helpers: list[int], start: dict[int, Point2], togo: dict[int, float]) -> None:
+          helpers: list[int], start: dict[int, Point2], togo: dict[int, float],
+          route: Callable[[Point2, Point2], tuple[Point2, ...]] | None) -> None:
     """Class 2: send agents with at most their current task to the far end of a corridor that one agent is covering,
     when that saves time (Table 1 rule 2 then makes the two switch in the middle).
 
@@ -258,7 +269,8 @@ def _help(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: 
         if a in got or cid in used:
             continue
         t = plans[o].tasks[0]
-        plans[a].tasks.append(Task(cid, t.strip, t.exit, t.entry, TaskKind.HELP))
+        via = route(start[a], t.exit) if route else ()
+        plans[a].tasks.append(Task(cid, t.strip, t.exit, t.entry, TaskKind.HELP, via=via))
         togo[a] += math.dist(start[a], t.exit) + math.dist(t.exit, t.entry)
         start[a] = t.entry
         got.add(a)
@@ -299,7 +311,7 @@ def remap(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: 
             a, b = max(lo, best.u0), min(hi, best.u1)
             ne, nx = (best.point_at(a), best.point_at(b)) if ue <= ux else (best.point_at(b), best.point_at(a))
             if not t.entered:
-                nt = Task(best.id, best.strip, ne, nx, t.kind, False, t.switched)
+                nt = Task(best.id, best.strip, ne, nx, t.kind, False, t.switched, t.via)
             else:
                 nt = Task(best.id, best.strip, t.entry, nx, t.kind, True, t.switched)
             new_tasks.append(nt)

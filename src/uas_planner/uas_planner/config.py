@@ -185,6 +185,7 @@ class PlannerConfig:
     waypoint_tolerance: float = 5.0     # an agent within this of its target waypoint has reached it [m]
     tasks_per_agent: int = 2            # corridors queued per agent (current + look-ahead)
     switch_separation: float = 10.0     # gap between the two mid-corridor switch waypoints [m]
+    obstacle_margin: float = 5.0        # transit routes pass static obstacles at least this far [m]
     grid_resolution: float = 0.0        # coverage-grid cell [m]; 0 = sensor_range / 4
     covered_fraction: float = 0.95      # a corridor counts as covered when this fraction of its cells is
     keepout_horizon: float = 30.0       # predicted-path horizon of piloted aircraft [s]
@@ -213,7 +214,7 @@ class PlannerConfig:
         for name in positive:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"planner.{name}: must be > 0, got {getattr(self, name)}")
-        for name in ("switch_separation", "grid_resolution", "keepout_radius", "keepout_vertical",
+        for name in ("switch_separation", "obstacle_margin", "grid_resolution", "keepout_radius", "keepout_vertical",
                      "keepout_sigma_scale", "altitude"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"planner.{name}: must be >= 0, got {getattr(self, name)}")

@@ -30,6 +30,7 @@ from .config import Mission, PlannerConfig
 from .corridors import Corridor, decompose, strip_anchor, to_uv
 from .coverage import CoverageGrid
 from .keepout import Track, keepout_region
+from .routing import Router
 
 STATE_VERSION = 1
 
@@ -129,6 +130,7 @@ class Planner:
         self.anchor = strip_anchor(self.static_free, mission.orientation_deg)
         self.grid = CoverageGrid(self.static_free, self._cell(mission), now, self.config.redundancy_window)
         self.keepout = shapely.Polygon()
+        self.router = Router([shapely.Polygon(o) for o in mission.area.obstacles], self.config.obstacle_margin)
         self.plans = {a: AgentPlan(a, [], p.revision) for a, p in self.plans.items()}
         self._layout(remap=False)
 
@@ -275,7 +277,7 @@ class Planner:
         asg.switch_approaching(self.plans, pos, self.corridors, cfg.switch_separation)
         # never covered counts as due at the grid's start (as idleness does)
         due = {c: max(t + self.mission.refresh_time, self.grid.t0) for c, t in times.items()}
-        asg.fill(self.plans, pos, self.corridors, needs, due, cfg.tasks_per_agent, cfg.speed)
+        asg.fill(self.plans, pos, self.corridors, needs, due, cfg.tasks_per_agent, cfg.speed, self.router.route)
         out = {}
         for a in sorted(active):
             plan = self.plans[a]
