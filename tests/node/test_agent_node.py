@@ -215,22 +215,28 @@ def test_head_on_swap_and_crossing_keep_separation(ros, controller_yaml):
     assert max(np.linalg.norm([s.velocity.x, s.velocity.y]) for s in world.states[0]) > 2.5  # at speed
 
 
-def test_agent_yields_to_a_fast_aircraft_and_resumes(ros, controller_yaml):
-    """A 50 m/s aircraft crosses the agent's path at the same altitude (inside well clear): the agent leaves
-    its path (emergency avoidance, carrot frozen), lets it pass, and completes the path."""
-    world = World(ros, controller_yaml, [(0.0, -60.0)])
+def test_agents_yield_to_a_fast_aircraft_and_resume(ros, controller_yaml):
+    """Three agents on parallel paths; a 50 m/s aircraft crosses all of them at their altitude (inside well clear):
+    each leaves its path (emergency avoidance, carrot frozen), lets it pass, and completes the path."""
+    xs = (-30.0, 0.0, 30.0)
+    world = World(ros, controller_yaml, [(x, -60.0) for x in xs])
     t0 = ros.now
 
     def aircraft(t):
         return (50.0 * (t - t0 - 30.0), 40.0, ALT), (50.0, 0.0, 0.0)
     world.aircraft = aircraft
-    world.assign(0, [(0.0, -60.0, ALT), (0.0, 120.0, ALT)])
-    world.run_until(lambda: np.linalg.norm(world.pos(0) - [0.0, 120.0, ALT]) < 1.5, 150.0, "path end")
-    modes = {s.mode for s in world.states[0]}
-    assert AgentState.MODE_EMERGENCY_AVOID in modes
-    assert "well clear: aircraft 7" in {s.mode_cause for s in world.states[0]}
-    # without yielding the agent would be at y ≈ 40 when the aircraft passes x = 0: tens of metres from it
+    for i, x in enumerate(xs):
+        world.assign(i, [(x, -60.0, ALT), (x, 120.0, ALT)])
+    goals = [np.array([x, 120.0, ALT]) for x in xs]
+    world.run_until(lambda: all(a.core.carrot.complete(world.pos(i)) for i, a in enumerate(world.agents)), 150.0,
+                    "all paths complete")
+    assert all(np.linalg.norm(world.pos(i) - g) < 2.0 for i, g in enumerate(goals))
+    for i in range(len(xs)):
+        assert AgentState.MODE_EMERGENCY_AVOID in {s.mode for s in world.states[i]}
+        assert "well clear: aircraft 7" in {s.mode_cause for s in world.states[i]}
+    # without yielding the agents would be at y ≈ 40 when the aircraft passes: within metres of it
     assert world.min_aircraft > 80.0
+    assert world.min_pair >= world.agents[0].core.config.separation
 
 
 def test_conversions_edge_cases():

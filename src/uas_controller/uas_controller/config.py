@@ -115,7 +115,7 @@ class MinimaConfig:
 
     window: float = 4.0           # [s] progress is measured over this sliding window
     min_displacement: float = 1.0  # [m] less motion than this over the window counts as no progress
-    stuck_distance: float = 4.0   # [m] ... but only while at least this far from the carrot
+    stuck_distance: float = 8.0   # [m] ... but only while at least this far from the carrot
     escape_speed: float = 3.0     # [m/s] tangential velocity added while escaping
     escape_duration: float = 20.0  # [s] longest escape; it ends earlier once the way to the carrot is open
 

@@ -107,7 +107,8 @@ def test_b_i_switches_neighbours_off_beyond_the_communication_radius():
     near = Movers.of([[40.0, 0.0, 0.0]], [[0.0, 0.0, 0.0]])
     far = Movers.of([[60.0, 0.0, 0.0]], [[0.0, 0.0, 0.0]])
     x = np.zeros(3)
-    assert pot.evaluate(x, np.zeros(3), None, near, Movers.empty()).value == pytest.approx(cfg.agent_push * 125.0 / 1600)
+    k_a = cfg.agent_push * 5.0**3
+    assert pot.evaluate(x, np.zeros(3), None, near, Movers.empty()).value == pytest.approx(k_a / 40.0**2)
     assert pot.evaluate(x, np.zeros(3), None, far, Movers.empty()).value == 0.0
 
 

@@ -32,7 +32,7 @@ descent:
 minima:
   window: 4.0              # s
   min_displacement: 1.0    # m
-  stuck_distance: 4.0      # m
+  stuck_distance: 8.0      # m
   escape_speed: 3.0        # m/s
   escape_duration: 20.0    # s, upper bound; ends once the way is open
 modes:
