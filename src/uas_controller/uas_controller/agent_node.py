@@ -195,8 +195,11 @@ class AgentNode(Node):
         self._last_control = t
         battery = self._battery()
         wall = time.perf_counter()
-        out = self.core.step(t, dt, cv.own_state(self.vehicle.state()),
-                             battery=1.0 if np.isnan(battery) else battery, healthy=self.vehicle.healthy())
+        try:
+            out = self.core.step(t, dt, cv.own_state(self.vehicle.state()),
+                                 battery=1.0 if np.isnan(battery) else battery, healthy=self.vehicle.healthy())
+        except ValueError as exc:  # e.g. a non-finite vehicle estimate: keep flying the last reference
+            return self._reject(f"control step: {str(exc).split(':')[0]}")
         self.step_times = [*self.step_times[-99:], time.perf_counter() - wall]
         self.vehicle.send_reference(out.reference)
         if out.mode is not Mode.IDLE:
