@@ -134,6 +134,7 @@ def test_mode_flow_publications_and_commands(ros, controller_yaml):
     last = world.states[0][-1]
     assert last.mode == AgentState.MODE_PATROL and last.mode_cause == "takeoff complete"
     assert last.plan_revision == 3 and last.health == AgentState.HEALTH_OK
+    assert cv.seconds(last.header.stamp) == pytest.approx(ros.now, abs=0.11)  # stamps follow /clock (sim time)
     assert len(world.states[0]) >= 10 * (ros.now - 1000.0) * 0.8  # ~state_rate
     assert poses and poses[-1].pose.position.z == pytest.approx(last.position.z, abs=0.5)
     assert paths and len(paths[-1].poses) >= 2 and paths[-1].poses[-1].pose.position.x == pytest.approx(40.0)
