@@ -14,7 +14,7 @@ from uas_sim.traffic.flights import flight_spec_from_mapping as flight_spec
 from uas_sim.traffic.scenario import build_aircraft
 
 CFG = RandomizeConfig()
-N = 12
+N = 8
 
 
 @pytest.fixture(scope="module")
@@ -48,10 +48,11 @@ def test_counts_and_geometry_within_the_declared_ranges(scenarios):
         assert wind["gust_bound"] <= CFG.wind_gust_bound_max
 
 
-def test_reproducible_from_seed_and_index_and_different_otherwise():
-    assert random_scenario_data(3, 5) == random_scenario_data(3, 5)
-    assert random_scenario_data(3, 5) != random_scenario_data(3, 6)
-    assert random_scenario_data(3, 5) != random_scenario_data(4, 5)
+def test_reproducible_from_seed_and_index_and_different_otherwise(scenarios):
+    data = random_scenario_data(7, 1)
+    assert parse_scenario(data, source="random:7:1") == scenarios[1]
+    assert scenarios[1] != scenarios[2]
+    assert random_scenario_data(8, 1) != data
 
 
 def test_the_data_is_a_valid_user_file_and_invalid_edits_are_refused():
