@@ -10,6 +10,7 @@ touch within solver tolerance, never "disjoint" for sets that intersect.
 from __future__ import annotations
 
 import itertools
+import math
 from typing import Literal
 
 import numpy as np
@@ -20,7 +21,7 @@ from uas_reach.interval import Interval, as_interval
 ReduceMethod = Literal["girard", "pca"]
 
 #: Above this many candidate facet normals the exact tests use the LP instead of the H-representation.
-MAX_HREP_NORMALS = 4000
+MAX_HREP_NORMALS = 40000
 
 
 class Zonotope:
@@ -246,9 +247,9 @@ class Zonotope:
                 return None
             normals = np.cross(g[:, i].T, g[:, j].T)
         else:
-            combos = list(itertools.combinations(range(p), n - 1))
-            if len(combos) > MAX_HREP_NORMALS:
+            if math.comb(p, n - 1) > MAX_HREP_NORMALS:
                 return None
+            combos = itertools.combinations(range(p), n - 1)
             normals = np.array([np.linalg.svd(g[:, list(cb)].T)[2][-1] for cb in combos])
         norms = np.linalg.norm(normals, axis=1)
         keep = norms > 1e-12 * max(norms.max(), 1e-300)

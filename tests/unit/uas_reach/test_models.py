@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from uas_reach.models import (
+    DEFAULT_TRACKING_ERROR,
     AgentSnapshot,
     AircraftTrack,
     KinematicEnvelope,
-    TrackingErrorBound,
     agent_tube,
     aircraft_tube,
     load_aircraft_model,
@@ -89,8 +89,7 @@ def test_aircraft_radar_tracks_are_wider_and_unknown_categories_use_default():
         AircraftTrack(*args[:3], [-1.0, 0.0, 0.0], [1.0, 1.0, 1.0])
 
 
-# the error bound E verified by the closed-loop Monte Carlo below (and used by the node by default)
-ERROR = TrackingErrorBound(horizontal=1.0, vertical=1.5, horizontal_velocity=1.5, vertical_velocity=1.5)
+ERROR = DEFAULT_TRACKING_ERROR  # the bound the node uses by default, checked by the closed-loop Monte Carlo below
 
 
 def agent_campaign(n, seed, x_meas=None):
