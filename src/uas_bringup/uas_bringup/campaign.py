@@ -67,8 +67,12 @@ def _fmt(v: float | None, digits: int = 1) -> str:
 
 
 def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Totals per mode (only rows of runs that exist in every listed mode are compared: same seeds)."""
+    """Totals per mode, over the run indices that finished (or failed) in every mode present: same seeds."""
     rows = list(rows)
+    modes = {r["mode"] for r in rows}
+    common = set.intersection(*({(r["seed"], r["index"]) for r in rows if r["mode"] == m} for m in modes)) \
+        if modes else set()
+    rows = [r for r in rows if (r["seed"], r["index"]) in common]
     by_mode: dict[str, list[dict]] = {}
     failed: dict[str, int] = {}
     for r in rows:

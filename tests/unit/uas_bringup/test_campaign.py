@@ -22,13 +22,14 @@ def row(mode: str, index: int, nmac: int = 0, collisions: int = 0, closest: floa
 def test_summary_totals_per_mode():
     rows = [row("full", 0), row("full", 1, closest=None), row("no_reach", 0, nmac=2, closest=80.0),
             row("no_reach", 1, nmac=1, collisions=1, closest=120.0),
-            {"seed": 1, "index": 2, "mode": "full", "error": "ValueError: x"}]
+            {"seed": 1, "index": 2, "mode": "full", "error": "ValueError: x"}, row("no_reach", 2),
+            row("no_reach", 3, nmac=9)]   # index 3 has no full run: not compared
     s = summarize(rows)
-    assert s["full"]["failed_runs"] == 1 and s["no_reach"]["failed_runs"] == 0
+    assert s["full"]["failed_runs"] == 1 and s["no_reach"]["failed_runs"] == 0 and s["no_reach"]["runs"] == 3
     assert s["full"]["nmac"] == 0 and s["full"]["runs"] == 2 and s["full"]["closest_agent_aircraft_min"] == 300.0
-    assert s["no_reach"]["nmac"] == 3 and s["no_reach"]["runs_with_nmac"] == 2
+    assert s["no_reach"]["nmac"] == 3 and s["no_reach"]["runs_with_nmac"] == 2   # index 3 left out
     assert s["no_reach"]["collisions"] == 1 and s["no_reach"]["runs_with_collision"] == 1
-    assert s["no_reach"]["closest_agent_aircraft_median"] == pytest.approx(100.0)
+    assert s["no_reach"]["closest_agent_aircraft_median"] == pytest.approx(120.0)
     assert s["full"]["planner_errors"] == 1 and s["full"]["alerts"] == 6
     table = summary_markdown(s, "title")
     lines = table.splitlines()
