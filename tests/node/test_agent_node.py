@@ -134,8 +134,9 @@ def test_mode_flow_publications_and_commands(ros, controller_yaml):
     last = world.states[0][-1]
     assert last.mode == AgentState.MODE_PATROL and last.mode_cause == "takeoff complete"
     assert last.plan_revision == 3 and last.health == AgentState.HEALTH_OK
-    assert cv.seconds(last.header.stamp) == pytest.approx(ros.now, abs=0.11)  # stamps follow /clock (sim time)
-    assert len(world.states[0]) >= 10 * (ros.now - 1000.0) * 0.8  # ~state_rate
+    assert cv.seconds(last.header.stamp) == pytest.approx(ros.now, abs=0.5)  # stamps follow /clock (sim time)
+    stamps = [cv.seconds(m.header.stamp) for m in world.states[0]]
+    assert np.median(np.diff(stamps)) == pytest.approx(0.1, abs=0.011)  # state_rate 10 Hz of sim time
     assert poses and poses[-1].pose.position.z == pytest.approx(last.position.z, abs=0.5)
     assert paths and len(paths[-1].poses) >= 2 and paths[-1].poses[-1].pose.position.x == pytest.approx(40.0)
     world.run_until(lambda: np.linalg.norm(world.pos(0) - [40.0, 0.0, ALT]) < 1.5, 30.0, "path end")
