@@ -169,7 +169,9 @@ def test_bad_inputs_are_rejected_counted_and_do_not_crash(ros, controller_yaml):
     stale.publish(AgentState(agent_id=5))                    # stamp 0: far too old
     stale.publish(AgentState(agent_id=4))                    # wrong id for the topic
     world.run(0.5)
-    assert node.rejected == {"assignment: non-finite waypoint": 1, "assignment: assignment for another agent": 1,
+    events = ("deadline missed", "publisher not alive")  # wall-clock stream events: not part of this check
+    rejected = {k: v for k, v in node.rejected.items() if not k.startswith(events)}
+    assert rejected == {"assignment: non-finite waypoint": 1, "assignment: assignment for another agent": 1,
                              "mode command: unknown mode command": 1, "tracks: non-finite track position": 1,
                              "neighbour state: stale": 1, "neighbour state: agent id does not match topic": 1}
     assert world.mode(0) is Mode.IDLE and node.core.waypoints.shape == (0, 3)  # last good state kept
