@@ -22,6 +22,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "uas-reach = uas_reach.reach_node:main",
+            "reach_node = uas_reach.reach_node:main",
         ],
     },
 )

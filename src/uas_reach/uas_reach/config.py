@@ -1,0 +1,59 @@
+"""Reach node configuration: one frozen dataclass, every field defaulted, validated at construction.
+
+Units SI. Field names are the ROS parameter names (docs/development.md, launcher contract).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+
+@dataclass(frozen=True)
+class ReachConfig:
+    period: float = 0.1  # s, one reach cycle (all tubes, all pair checks)
+    horizon: float = 3.0  # s, prediction horizon of every tube
+    time_step: float = 0.1  # s, length of each time-interval set
+    budget_fraction: float = 0.8  # share of the period the computation may use before falling back to cached tubes
+    agent_separation: float = 5.0  # m, agent-agent horizontal separation (cylinder radius)
+    agent_separation_vertical: float = 2.0  # m, agent-agent vertical separation (cylinder half height)
+    well_clear_horizontal: float = 610.0  # m
+    well_clear_vertical: float = 76.0  # m
+    nmac_horizontal: float = 152.0  # m
+    nmac_vertical: float = 30.0  # m
+    vehicle: str = "hummingbird"  # vehicle YAML (flight envelope of the agents' references)
+    tracking_error_horizontal: float = 1.0  # m, bound of |p - p_ref| horizontally (models.DEFAULT_TRACKING_ERROR)
+    tracking_error_vertical: float = 1.5  # m
+    tracking_error_velocity: float = 1.5  # m/s
+    sigma_to_bound: float = 3.0  # declared noise bound = this x the published 1-sigma (clip of uas_sim's noise)
+    state_timeout: float = 1.0  # s, an agent state older than this is dropped (liveliness lease is 1 s)
+    track_timeout: float = 10.0  # s, a track not updated for this long is dropped
+    polygon_half_sides: int = 6  # cylinders as prisms over 2s-gons
+    zonotope_order: float = 4.0  # order of the published sets
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "vehicle":
+                if not isinstance(v, str) or not v:
+                    raise ValueError(f"reach.vehicle: must be a non-empty string, got {v!r}")
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ValueError(f"reach.{f.name}: must be a finite number, got {v!r}")
+            lower_ok = v >= 0 if f.name.startswith("tracking_error") else v > 0
+            if not lower_ok:
+                raise ValueError(
+                    f"reach.{f.name}: must be {'>= 0' if f.name.startswith('tracking') else '> 0'}, got {v}"
+                )
+        if self.time_step > self.horizon:
+            raise ValueError(f"reach.time_step: must be <= horizon ({self.horizon}), got {self.time_step}")
+        if self.budget_fraction > 1:
+            raise ValueError(f"reach.budget_fraction: must be <= 1, got {self.budget_fraction}")
+        if self.polygon_half_sides < 2 or int(self.polygon_half_sides) != self.polygon_half_sides:
+            raise ValueError(f"reach.polygon_half_sides: must be an integer >= 2, got {self.polygon_half_sides}")
+        if self.zonotope_order < 1:
+            raise ValueError(f"reach.zonotope_order: must be >= 1, got {self.zonotope_order}")
+
+    @property
+    def n_steps(self) -> int:
+        return math.ceil(self.horizon / self.time_step - 1e-9)

@@ -1,0 +1,132 @@
+"""Messages <-> core types for the reach node (the only module besides reach_node.py that touches uas_msgs)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import Point, Vector3
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker
+
+from uas_msgs.msg import AgentState, ReachTube, TrafficTrack, TubeAlert
+from uas_msgs.msg import Zonotope as ZonotopeMsg
+from uas_reach.collision import Conflict, Severity
+from uas_reach.models import AgentSnapshot, AircraftTrack
+from uas_reach.tube import ReachTube as CoreTube
+from uas_reach.zonotope import Zonotope
+
+SOURCE_RADAR = TrafficTrack.SOURCE_RADAR
+
+
+def to_seconds(t: TimeMsg) -> float:
+    return t.sec + t.nanosec * 1e-9
+
+
+def to_time(s: float) -> TimeMsg:
+    ns = round(s * 1e9)
+    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _xyz(v) -> np.ndarray:
+    return np.array([v.x, v.y, v.z], dtype=float)
+
+
+def agent_snapshot(msg: AgentState, sigma_to_bound: float) -> AgentSnapshot:
+    """ValueError (naming the field) on non-finite or negative values; noise bound = k x the published sigma."""
+    ps, vs = float(msg.position_sigma), float(msg.velocity_sigma)
+    for name, v in (("position_sigma", ps), ("velocity_sigma", vs)):
+        if not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"agent_state.{name}: must be finite and >= 0, got {v}")
+    return AgentSnapshot(
+        int(msg.agent_id),
+        _xyz(msg.position),
+        _xyz(msg.velocity),
+        np.full(3, sigma_to_bound * ps),
+        np.full(3, sigma_to_bound * vs),
+        to_seconds(msg.header.stamp),
+    )
+
+
+def aircraft_track(msg: TrafficTrack, sigma_to_bound: float) -> AircraftTrack:
+    """Declared hard bounds, but never less than k x the published sigma (the tracker may leave bounds at 0)."""
+    return AircraftTrack(
+        int(msg.track_id),
+        _xyz(msg.position),
+        _xyz(msg.velocity),
+        np.maximum(_xyz(msg.position_bound), sigma_to_bound * _xyz(msg.position_sigma)),
+        np.maximum(_xyz(msg.velocity_bound), sigma_to_bound * _xyz(msg.velocity_sigma)),
+        category=int(msg.emitter_category),
+        radar_only=int(msg.source) == SOURCE_RADAR,
+        stamp=to_seconds(msg.last_update),
+    )
+
+
+def zonotope_msg(z: Zonotope) -> ZonotopeMsg:
+    return ZonotopeMsg(
+        dimensions=["x", "y", "z"][: z.dim],
+        center=z.c.tolist(),
+        num_generators=z.n_generators,
+        generators=z.G.reshape(-1).tolist(),
+    )
+
+
+def zonotope_from_msg(msg: ZonotopeMsg) -> Zonotope:
+    n, m = len(msg.center), int(msg.num_generators)
+    return Zonotope(np.array(msg.center), np.array(msg.generators, dtype=float).reshape(n, m))
+
+
+def tube_msg(tube: CoreTube, owner_id: int, owner_kind: int, stamp: TimeMsg, fallback: bool, order: float):
+    return ReachTube(
+        header=header(stamp),
+        owner_id=owner_id,
+        owner_kind=owner_kind,
+        t_start=[to_time(t) for t in tube.times[:, 0]],
+        t_end=[to_time(t) for t in tube.times[:, 1]],
+        sets=[zonotope_msg(z.reduce(order)) for z in tube.sets],
+        conservative_fallback=fallback,
+    )
+
+
+def alert_msg(c: Conflict, stamp: TimeMsg) -> TubeAlert:
+    d = c.escape_direction
+    return TubeAlert(
+        header=header(stamp),
+        agent_id=c.agent_id,
+        other_id=c.other_id,
+        other_kind=int(c.other_kind),
+        severity=int(c.severity),
+        time_to_intersection=c.time_to_intersection,
+        separation_lower_bound=c.separation_lower_bound,
+        escape_direction=Vector3(x=float(d[0]), y=float(d[1]), z=float(d[2])),
+    )
+
+
+def clear_msg(agent_id: int, other_id: int, other_kind: int, stamp: TimeMsg) -> TubeAlert:
+    return TubeAlert(
+        header=header(stamp),
+        agent_id=agent_id,
+        other_id=other_id,
+        other_kind=other_kind,
+        severity=int(Severity.CLEAR),
+        time_to_intersection=math.inf,
+        separation_lower_bound=0.0,
+    )
+
+
+def tube_marker(tube: CoreTube, ns: str, marker_id: int, stamp: TimeMsg, alert: bool) -> Marker:
+    """The tube's interval hulls as a CUBE_LIST (one cube per time interval; red when in conflict)."""
+    boxes = tube.boxes()
+    m = Marker(ns=ns, id=marker_id, type=Marker.CUBE_LIST, action=Marker.ADD)
+    m.header = header(stamp)
+    size = np.median(boxes.hi - boxes.lo, axis=0)
+    m.scale = Vector3(x=float(size[0]), y=float(size[1]), z=float(size[2]))
+    m.points = [Point(x=float(c[0]), y=float(c[1]), z=float(c[2])) for c in boxes.mid]
+    m.color.r, m.color.g, m.color.b, m.color.a = (1.0, 0.1, 0.1, 0.35) if alert else (0.1, 0.6, 1.0, 0.2)
+    m.pose.orientation.w = 1.0
+    return m
+
+
+def header(stamp: TimeMsg) -> Header:
+    return Header(stamp=stamp, frame_id="world")

@@ -1,0 +1,109 @@
+"""Reach node in-process on the harness clock: agent discovery, tubes, alerts (and their clearing), aircraft
+severity, bad input rejected, and the conservative fallback when a period's budget runs out."""
+
+from __future__ import annotations
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray
+
+from uas_msgs.msg import AgentState, ReachTube, TrafficTrack, TrafficTracks, TubeAlert
+from uas_reach import conversions as conv
+from uas_reach.reach_node import ReachNode
+from uas_sim import qos
+
+
+class World:
+    def __init__(self, ros, **params):
+        self.ros = ros
+        self.probe = ros.helper_node("reach_probe")
+        self.pos = {1: [0.0, 0.0, 30.0], 2: [12.0, 0.0, 30.0]}
+        self.vel = {1: [2.0, 0.0, 0.0], 2: [-2.0, 0.0, 0.0]}
+        self.state_pubs = {
+            i: self.probe.create_publisher(AgentState, f"/uav{i}/state", qos.periodic()) for i in self.pos
+        }
+        self.track_pub = self.probe.create_publisher(TrafficTracks, "/traffic/tracks", qos.periodic())
+        self.tubes: list[ReachTube] = []
+        self.alerts: list[TubeAlert] = []
+        self.own: list[TubeAlert] = []
+        self.diags: list[DiagnosticArray] = []
+        self.probe.create_subscription(ReachTube, "/reach/tubes", self.tubes.append, qos.events())
+        self.probe.create_subscription(TubeAlert, "/reach/alerts", self.alerts.append, qos.events())
+        self.probe.create_subscription(TubeAlert, "/uav1/alert", self.own.append, qos.events())
+        self.probe.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, qos.newest())
+        self.tracks: list[TrafficTrack] = []
+        self.node = ros.add(ReachNode(**ros.node_kwargs(namespace="reach", **params)))
+        ros.spin_until(lambda: (self.node._discover(), set(self.node.agents) == {1, 2})[1], what="agent discovery")
+
+    def publish(self):
+        now = conv.to_time(self.ros.now)
+        for i, pub in self.state_pubs.items():
+            m = AgentState(agent_id=i, position_sigma=0.02, velocity_sigma=0.02)
+            m.header.stamp = now
+            m.position.x, m.position.y, m.position.z = self.pos[i]
+            m.velocity.x, m.velocity.y, m.velocity.z = self.vel[i]
+            pub.publish(m)
+        for t in self.tracks:
+            t.last_update = now  # a fresh sensor report every step
+        msg = TrafficTracks(tracks=self.tracks)
+        msg.header.stamp = now
+        self.track_pub.publish(msg)
+
+    def run(self, predicate, timeout=3.0, what="condition"):
+        def step_pred():
+            self.publish()
+            return predicate()
+
+        self.ros.run_until(step_pred, timeout_sim=timeout, dt=0.05, what=what)
+
+
+def test_discovers_agents_publishes_tubes_and_alerts_then_clears(ros):
+    w = World(ros)
+    w.run(lambda: any(a.severity == TubeAlert.SEVERITY_SEPARATION for a in w.own), what="separation alert")
+    alert = next(a for a in w.own if a.severity == TubeAlert.SEVERITY_SEPARATION)
+    assert alert.agent_id == 1 and alert.other_id == 2 and alert.other_kind == TubeAlert.OTHER_AGENT
+    assert alert.escape_direction.x < 0  # agent 1 approaches from -x
+    assert 0 <= alert.time_to_intersection <= 3.0
+    owners = {(t.owner_kind, t.owner_id) for t in w.tubes}
+    assert {(ReachTube.OWNER_AGENT, 1), (ReachTube.OWNER_AGENT, 2)} <= owners
+    tube = w.tubes[-1]
+    assert len(tube.sets) == len(tube.t_start) == 30 and not tube.conservative_fallback
+    # the published set contains the agent's measured position at the start
+    z = conv.zonotope_from_msg(tube.sets[0])
+    assert z.contains_point(w.pos[tube.owner_id])
+    status = w.diags[-1].status[0]
+    assert status.name == "reach" and float(dict((v.key, v.value) for v in status.values)["compute_time_ms"]) > 0
+    # agent 2 climbs far away: the conflict clears once
+    w.pos[2], w.vel[2] = [12.0, 0.0, 300.0], [0.0, 0.0, 0.0]
+    w.run(lambda: any(a.severity == TubeAlert.SEVERITY_CLEAR for a in w.own), what="clear alert")
+
+
+def test_aircraft_conflict_has_severity_and_bad_input_is_rejected(ros):
+    w = World(ros)
+    w.pos[2] = [5000.0, 0.0, 30.0]  # the other agent out of the way
+    t = TrafficTrack(track_id=42, source=TrafficTrack.SOURCE_RADAR, emitter_category=TrafficTrack.EMITTER_LIGHT)
+    t.position.x, t.position.y, t.position.z = 300.0, 50.0, 40.0
+    t.velocity.x = -50.0
+    t.position_bound.x = t.position_bound.y = t.position_bound.z = 20.0
+    t.velocity_bound.x = t.velocity_bound.y = t.velocity_bound.z = 2.0
+    bad = TrafficTrack(track_id=43)
+    bad.position.x = math.nan
+    w.tracks = [t, bad]
+    w.run(lambda: any(a.other_kind == TubeAlert.OTHER_AIRCRAFT for a in w.own), what="aircraft alert")
+    a = next(a for a in w.own if a.other_kind == TubeAlert.OTHER_AIRCRAFT)
+    assert a.other_id == 42 and a.severity == TubeAlert.SEVERITY_NMAC
+    assert any(k.startswith("track.position") for k in w.node.rejected)
+    nan_state = AgentState(agent_id=1, position_sigma=math.nan)
+    nan_state.header.stamp = conv.to_time(ros.now)
+    w.state_pubs[1].publish(nan_state)
+    ros.step(0.05)
+    assert any("position_sigma" in k for k in w.node.rejected)
+
+
+def test_budget_overrun_publishes_grown_cached_tubes(ros):
+    w = World(ros, budget_fraction=1e-9)
+    w.run(lambda: any(t.conservative_fallback for t in w.tubes), what="fallback tubes")
+    status = w.diags[-1].status[0]
+    assert status.level == status.WARN and "overrun" in status.message
+    fb = next(t for t in w.tubes if t.conservative_fallback)
+    assert len(fb.sets) == 30
