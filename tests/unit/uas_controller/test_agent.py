@@ -15,6 +15,7 @@ from uas_controller.carrot import CarrotStatus
 from uas_controller.config import ControllerConfig
 from uas_controller.modes import Cause, Command, Mode
 from uas_controller.obstacles import Prism
+from uas_sim.vehicle import SimVehicle
 from uas_sim.vehicle_params import load_vehicle
 
 ENV = load_vehicle()
@@ -285,3 +286,26 @@ def test_battery_low_returns_and_critical_lands():
     causes = [tr.cause for tr in agent.modes.history]
     assert causes[-2:] == [Cause.BATTERY_LOW, Cause.BATTERY_CRITICAL]
     assert agent.modes.disabled_action == "land" and pos[2] < ALT - 20.0  # descending at land_speed
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_quadrotor_in_gusty_wind_stays_out_of_the_tower(seed):
+    """Closed loop with the 12-state model, the flatness tracker and seeded gusts blowing towards the tower: the
+    vehicle (truth, not the reference) never enters O and still reaches the goal behind it."""
+    tower = Prism(np.array([[20.0, -15.0], [30.0, -15.0], [30.0, 15.0], [20.0, 15.0]]), 0.0, 80.0, name="tower")
+    agent = Agent(0, ControllerConfig(), ENV, np.zeros(3), [tower])
+    agent.set_assignment(np.array([[0.0, 0.0, ALT], [60.0, 0.0, ALT]]), 1, 0.0)
+    wind = {"wind": {"steady": [1.0, 0.0, 0.0], "gust_sigma": 0.4, "gust_bound": 1.0}}  # ≤ 2 m/s² towards it
+    vehicle = SimVehicle.from_config(ENV, disturbances=wind, seed=seed, x0=np.zeros(12), ground=0.0)
+    t, dt, clearance = 0.0, 0.1, np.inf
+    for _ in range(1500):
+        agent.note_tube_check(t)
+        vs = vehicle.state()
+        out = agent.step(t, dt, OwnState(np.array(vs.pos), np.array(vs.vel), float(vs.euler[2])))
+        vehicle.send_reference(out.reference)
+        vehicle.step(dt)
+        t += dt
+        p = vehicle.true_state().pos
+        clearance = min(clearance, float(np.linalg.norm(p - tower.nearest_point(p))))
+    assert clearance > 0.0 and not tower.contains(p)
+    assert np.linalg.norm(p - [60.0, 0.0, ALT]) < 2.0
