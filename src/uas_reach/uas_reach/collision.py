@@ -106,8 +106,11 @@ _FAN /= np.linalg.norm(_FAN, axis=1, keepdims=True)
 
 
 def _tube_boxes(tube: ReachTube) -> tuple[np.ndarray, np.ndarray]:
-    b = tube.boxes()
-    return b.lo, b.hi
+    """Interval hulls (K, 3) of the sets, widened by a relative 1e-12 (covers the rounding of the sums)."""
+    c = np.array([z.c for z in tube.sets])
+    r = np.array([np.abs(z.G).sum(axis=1) for z in tube.sets])
+    r = r * (1 + 1e-12) + 1e-12 * np.abs(c)
+    return c - r, c + r
 
 
 def sweep_candidates(
@@ -127,10 +130,11 @@ def sweep_candidates(
     return out
 
 
-def _exact_steps(a: ReachTube, b: ReachTube, volume: Zonotope, half_widths: np.ndarray, steps: np.ndarray) -> list:
+def _exact_steps(
+    a: ReachTube, b: ReachTube, volume: Zonotope, half_widths: np.ndarray, steps: np.ndarray, boxes_a, boxes_b
+) -> list:
     """Steps (subset of ``steps``) where ``(A_k ⊕ V) ∩ B_k ≠ ∅``; box pre-filter, then exact zonotope test."""
-    alo, ahi = _tube_boxes(a)
-    blo, bhi = _tube_boxes(b)
+    (alo, ahi), (blo, bhi) = boxes_a, boxes_b
     box_hit = ((alo - half_widths <= bhi) & (blo <= ahi + half_widths)).all(axis=1)
     return [int(k) for k in steps if box_hit[k] and (a.sets[k] + volume).intersects(b.sets[k])]
 
@@ -173,30 +177,30 @@ def check_all(
     if not a_tubes:
         return []
     s = cfg.polygon_half_sides
-    boxes_a = [t.bounding_box() for t in a_tubes]
-    lo_a, hi_a = np.array([b.lo for b in boxes_a]), np.array([b.hi for b in boxes_a])
+    step_a = [_tube_boxes(t) for t in a_tubes]
+    lo_a, hi_a = np.array([b[0].min(axis=0) for b in step_a]), np.array([b[1].max(axis=0) for b in step_a])
     conflicts: list[Conflict] = []
     all_steps = np.arange(len(a_tubes[0]))
 
     sep = cfg.agent_separation
     sep_z = sep.zonotope(s)
     for i, j in sweep_candidates(lo_a - sep.half_widths, hi_a + sep.half_widths, lo_a, hi_a, same=True):
-        steps = _exact_steps(a_tubes[i], a_tubes[j], sep_z, sep.half_widths, all_steps)
+        steps = _exact_steps(a_tubes[i], a_tubes[j], sep_z, sep.half_widths, all_steps, step_a[i], step_a[j])
         if steps:
             ai, aj = a_ids[i], a_ids[j]
             conflicts.append(_conflict(ai, aj, OtherKind.AGENT, Severity.SEPARATION, a_tubes[i], a_tubes[j], steps))
             conflicts.append(_conflict(aj, ai, OtherKind.AGENT, Severity.SEPARATION, a_tubes[j], a_tubes[i], steps))
 
     if c_tubes:
-        boxes_c = [t.bounding_box() for t in c_tubes]
-        lo_c, hi_c = np.array([b.lo for b in boxes_c]), np.array([b.hi for b in boxes_c])
+        step_c = [_tube_boxes(t) for t in c_tubes]
+        lo_c, hi_c = np.array([b[0].min(axis=0) for b in step_c]), np.array([b[1].max(axis=0) for b in step_c])
         wc, nm = cfg.well_clear, cfg.nmac
         wc_z, nm_z = wc.zonotope(s), nm.zonotope(s)
         for i, j in sweep_candidates(lo_a - wc.half_widths, hi_a + wc.half_widths, lo_c, hi_c, same=False):
-            steps = _exact_steps(a_tubes[i], c_tubes[j], wc_z, wc.half_widths, all_steps)
+            steps = _exact_steps(a_tubes[i], c_tubes[j], wc_z, wc.half_widths, all_steps, step_a[i], step_c[j])
             if not steps:
                 continue
-            nmac = _exact_steps(a_tubes[i], c_tubes[j], nm_z, nm.half_widths, np.array(steps))
+            nmac = _exact_steps(a_tubes[i], c_tubes[j], nm_z, nm.half_widths, np.array(steps), step_a[i], step_c[j])
             sev = Severity.NMAC if nmac else Severity.WELL_CLEAR
             # time: the earliest possible well-clear entry; severity: the worst volume possibly entered
             conflicts.append(_conflict(a_ids[i], c_ids[j], OtherKind.AIRCRAFT, sev, a_tubes[i], c_tubes[j], steps))

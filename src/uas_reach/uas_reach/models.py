@@ -75,20 +75,24 @@ def kinematic_position_sets(
     (vertical: ``[-descent t1, climb t1]``); where that box is smaller, the intersection of the two boxes is used.
     """
     a_half = np.array([env.max_accel, env.max_accel, env.max_vertical_accel])
+    times = np.asarray(times, dtype=float)
+    t0, t1 = times[:, :1], times[:, 1:]  # (K, 1), vectorised over the K intervals
+    centre = p_center + v_center * 0.5 * (t0 + t1)
+    seg = v_center * 0.5 * (t1 - t0)  # generator of the segment v_c [t0, t1]
+    box = p_half + v_half * t1 + 0.5 * a_half * t1 * t1
+    mag = np.abs(centre) + np.abs(seg) + box
+    box = box + 8 * np.finfo(float).eps * mag + np.finfo(float).tiny  # rounding of the few operations above
+    h_lo, h_hi = centre - np.abs(seg) - box, centre + np.abs(seg) + box
+    s_lo = p_center - p_half - np.array([env.max_speed, env.max_speed, env.max_descent]) * t1
+    s_hi = p_center + p_half + np.array([env.max_speed, env.max_speed, env.max_climb]) * t1
+    lo, hi = np.maximum(h_lo, s_lo), np.minimum(h_hi, s_hi)
+    use_box = np.prod(hi - lo, axis=1) < np.prod(h_hi - h_lo, axis=1)
     sets = []
-    for t0, t1 in np.asarray(times, dtype=float):
-        centre = p_center + v_center * 0.5 * (t0 + t1)
-        z = Zonotope(centre, (v_center * 0.5 * (t1 - t0))[:, None])
-        z = z.add_box(p_half + v_half * t1 + 0.5 * a_half * t1 * t1)
-        hull = z.interval_hull()
-        s_lo = p_center - p_half - np.array([env.max_speed, env.max_speed, env.max_descent]) * t1
-        s_hi = p_center + p_half + np.array([env.max_speed, env.max_speed, env.max_climb]) * t1
-        if (hull.lo < s_lo).any() or (hull.hi > s_hi).any():
-            lo, hi = np.maximum(hull.lo, s_lo), np.minimum(hull.hi, s_hi)
-            box = Zonotope.from_interval(Interval(lo, hi))
-            if np.prod(hi - lo) < np.prod(hull.hi - hull.lo):
-                z = box
-        sets.append(z.add_box(z.rounding_radius()))
+    for k in range(len(times)):
+        if use_box[k]:
+            sets.append(Zonotope.from_interval(Interval(lo[k], hi[k])))
+        else:
+            sets.append(Zonotope._raw(centre[k], np.hstack([seg[k][:, None], np.diag(box[k])])))
     return sets
 
 

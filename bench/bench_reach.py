@@ -1,0 +1,142 @@
+"""Benchmark of uas_reach (prints figures; no asserts). Run: .venv/bin/python bench/bench_reach.py [--quick]
+
+1. per-agent tube time vs horizon (online envelope tube; LTI engine vs horizon and zonotope order; nonlinear engine)
+2. all-pairs check time vs number of agents and aircraft (up to 50 + 50)
+3. the node's period target: 20 agents (3 s horizon) + 20 aircraft + all pair checks, with where the time goes
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from uas_reach.collision import check_all
+from uas_reach.config import ReachConfig
+from uas_reach.models import (
+    DEFAULT_TRACKING_ERROR,
+    AgentSnapshot,
+    AircraftTrack,
+    KinematicEnvelope,
+    agent_tube,
+    aircraft_tube,
+    load_aircraft_model,
+)
+from uas_reach.monitor import ReachMonitor
+from uas_reach.reach_linear import ReachOptions, reach_lti
+from uas_reach.reach_nonlinear import NonlinearOptions, SymbolicODE, reach_nonlinear
+from uas_reach.zonotope import Zonotope
+
+ENV = KinematicEnvelope(5.0, 3.0, 3.0, 2.0, 1.5)
+RNG = np.random.default_rng(0)
+
+
+def timeit(fn, repeat=5) -> float:
+    """Median wall time [s] of fn()."""
+    out = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t)
+    return float(np.median(out))
+
+
+def agents(n):
+    return {
+        i: AgentSnapshot(
+            i,
+            [RNG.uniform(0, 500), RNG.uniform(0, 500), 30.0],
+            RNG.uniform(-4, 4, 3) * [1, 1, 0.2],
+            [0.15] * 3,
+            [0.15] * 3,
+            0.0,
+        )
+        for i in range(n)
+    }
+
+
+def tracks(n):
+    out = {}
+    for i in range(n):
+        ang = RNG.uniform(0, 2 * np.pi)
+        p = np.array([250 + 3000 * np.cos(ang), 250 + 3000 * np.sin(ang), RNG.uniform(100, 600)])
+        v = -p / np.linalg.norm(p) * 60.0
+        v[2] = 0.0
+        out[100 + i] = AircraftTrack(100 + i, p, v, [30.0, 30.0, 15.0], [3.0, 3.0, 2.0], category=1, stamp=-0.5)
+    return out
+
+
+def section_tubes(quick):
+    print("== 1. tube computation time per object")
+    cfg = load_aircraft_model()
+    snap = agents(1)[0]
+    trk = tracks(1)[100]
+    print("horizon [s] | online agent tube [ms] | aircraft tube [ms]   (time step 0.1 s)")
+    for h in (1, 2, 3, 4, 5):
+        n = round(h / 0.1)
+        ta = timeit(lambda n=n: agent_tube(snap, ENV, DEFAULT_TRACKING_ERROR, 0.0, n, 0.1))
+        tc = timeit(lambda n=n: aircraft_tube(trk, 0.0, n, 0.1, cfg))
+        print(f"{h:11d} | {ta * 1e3:22.2f} | {tc * 1e3:18.2f}")
+    a = -np.eye(12) * 0.5 + RNG.normal(size=(12, 12)) * 0.3
+    x0 = Zonotope.box(-np.ones(12) * 0.1, np.ones(12) * 0.1)
+    u = Zonotope.box(-np.ones(12) * 0.05, np.ones(12) * 0.05)
+    print("LTI engine, 12 states, step 0.05 s: horizon [s] x order -> time [ms]")
+    print("horizon | " + " | ".join(f"order {o:>3}" for o in (2, 5, 10, 20)))
+    for h in (1, 3, 5):
+        row = [
+            timeit(lambda h=h, o=o: reach_lti(a, x0, u, ReachOptions(0.05, h, o)), repeat=1 if quick else 3)
+            for o in (2, 5, 10, 20)
+        ]
+        print(f"{h:7d} | " + " | ".join(f"{t * 1e3:9.1f}" for t in row))
+    ode = SymbolicODE.from_function(lambda x, w, m: [x[1], (1 - x[0] ** 2) * x[1] - x[0] + w[0]], 2, 1)
+    x0v, wv = Zonotope.box([1.35, 2.3], [1.45, 2.4]), Zonotope.box([-0.05], [0.05])
+    print("nonlinear engine (Van der Pol, step 0.01 s, order 20, Hessian / affine remainder): horizon -> time [ms]")
+    for h in (1, 2, 3) if not quick else (1,):
+        t_h = timeit(lambda h=h: reach_nonlinear(ode, x0v, wv, NonlinearOptions(ReachOptions(0.01, h, 20))), 1)
+        t_a = timeit(
+            lambda h=h: reach_nonlinear(ode, x0v, wv, NonlinearOptions(ReachOptions(0.01, h, 20), remainder="affine")),
+            1,
+        )
+        print(f"  {h} s: hessian {t_h * 1e3:8.1f} | affine {t_a * 1e3:8.1f}")
+
+
+def section_pairs():
+    print("== 2. all-pairs check time (3 s horizon, 30 intervals); tubes precomputed")
+    cfg = load_aircraft_model()
+    print("agents + aircraft | pairs | check [ms] | conflicts")
+    for na, nc in ((5, 5), (10, 10), (20, 20), (30, 30), (50, 50)):
+        at = {i: agent_tube(s, ENV, DEFAULT_TRACKING_ERROR, 0.0, 30, 0.1) for i, s in agents(na).items()}
+        ct = {i: aircraft_tube(t, 0.0, 30, 0.1, cfg) for i, t in tracks(nc).items()}
+        t = timeit(lambda at=at, ct=ct: check_all(at, ct), repeat=3)
+        n_conf = len(check_all(at, ct))
+        print(f"{na:7d} + {nc:<7d} | {na * (na - 1) // 2 + na * nc:5d} | {t * 1e3:10.1f} | {n_conf}")
+
+
+def section_target():
+    print("== 3. node period target: 20 agents (3 s) + 20 aircraft + all pair checks (budget 100 ms, one core)")
+    mon = ReachMonitor(ReachConfig(), ENV, load_aircraft_model())
+    for s in agents(20).values():
+        mon.update_agent(s)
+    mon.update_tracks(list(tracks(20).values()))
+    times = [mon.cycle(0.0, deadline=float("inf")).compute_time for _ in range(10)]
+    res = mon.cycle(0.0, deadline=float("inf"))
+    t_tubes = timeit(
+        lambda: (
+            [agent_tube(s, ENV, DEFAULT_TRACKING_ERROR, 0.0, 30, 0.1) for s in mon.agents.values()]
+            + [aircraft_tube(t, 0.0, 30, 0.1, mon.aircraft_model) for t in mon.tracks.values()]
+        )
+    )
+    t_check = timeit(lambda: check_all(res.agent_tubes, res.aircraft_tubes, mon.collision))
+    print(
+        f"full cycle: median {np.median(times) * 1e3:.1f} ms, max {np.max(times) * 1e3:.1f} ms "
+        f"({len(res.conflicts)} conflicts)"
+    )
+    print(f"  of which tubes {t_tubes * 1e3:.1f} ms (40 objects), pair checks {t_check * 1e3:.1f} ms")
+
+
+if __name__ == "__main__":
+    quick = "--quick" in sys.argv
+    section_tubes(quick)
+    section_pairs()
+    section_target()
