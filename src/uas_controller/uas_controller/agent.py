@@ -60,10 +60,8 @@ class AgentOutput:
     transition: Transition | None
     carrot: np.ndarray | None
     carrot_status: CarrotStatus
-    evaluation: Evaluation | None
     degraded: tuple[str, ...]     # reasons for conservative behaviour, e.g. ("no tube checks",)
-    escaping: bool
-    path_complete: bool
+    path_complete: bool           # the carrot is at the path end and the agent within arrive_tolerance
 
 
 @dataclass
@@ -218,7 +216,6 @@ class Agent:
         degraded = self.degraded(t)
         scale = mc.degraded_speed_scale if degraded else 1.0
         mode = self.modes.mode
-        evaluation: Evaluation | None = None
         urgent = False
         if mode is Mode.IDLE or (mode is Mode.DISABLED and height <= mc.landed_altitude):
             self.generator.reset(x, np.zeros(3), own.yaw)
@@ -226,17 +223,17 @@ class Agent:
         else:
             if mode is Mode.EMERGENCY_AVOID:
                 self.carrot.update(x, dt, frozen=True)
-                v_des, evaluation = self._emergency_velocity(x, v, agents, aircraft, intruders)
+                v_des, _ = self._emergency_velocity(x, v, agents, aircraft, intruders)
                 urgent = True
             else:
-                v_des, evaluation = self._descent_velocity(t, dt, x, v, agents, aircraft, mode)
+                v_des, _ = self._descent_velocity(t, dt, x, v, agents, aircraft, mode)
             if mode not in (Mode.TAKEOFF, Mode.LAND) and not self._landing():
                 # floor: descend at most (height − min_altitude) · 1/s, so the reference levels off smoothly
                 v_des[2] = max(v_des[2], -max(height - cfg.descent.min_altitude, 0.0))
             reference = self.generator.step(dt, x, v_des, speed_scale=scale, urgent=urgent)
         return AgentOutput(reference=reference, mode=mode, transition=transition, carrot=self.carrot.position(),
-                           carrot_status=self.carrot.status, evaluation=evaluation, degraded=degraded,
-                           escaping=self.minima.escaping(t), path_complete=self.carrot.complete(x))
+                           carrot_status=self.carrot.status, degraded=degraded,
+                           path_complete=self.carrot.complete(x))
 
     def degraded(self, t: float) -> tuple[str, ...]:
         """Reasons for conservative behaviour at time t (empty: nominal)."""

@@ -53,6 +53,7 @@ class AgentNode(Node):
         self._last_control: float | None = None
         self._last_dynamics: float | None = None
         self._published_path: np.ndarray | None = None
+        self._completed_revision = -1
         self._neighbour_subs: dict[int, object] = {}
         self._state_pub = self.create_publisher(AgentState, "state", qos.periodic())
         self._pose_pub = self.create_publisher(PoseStamped, "pose", qos.periodic())
@@ -208,6 +209,9 @@ class AgentNode(Node):
             tr, detail = out.transition, self.core.cause_detail
             self.get_logger().info(f"mode {tr.source.name} -> {tr.target.name}: {cv.cause_text(tr.cause)}"
                                    + (f" ({detail})" if detail else ""))
+        if out.path_complete and self._completed_revision != self.core.revision:
+            self._completed_revision = self.core.revision
+            self.get_logger().info(f"path complete (assignment revision {self.core.revision})")
         path = self.core.carrot.path
         if self._published_path is None or not np.array_equal(path, self._published_path):
             self._published_path = path
@@ -243,6 +247,7 @@ class AgentNode(Node):
                   "control_step_ms_median": f"{np.median(times):.3f}", "control_step_ms_max": f"{times.max():.3f}",
                   "neighbours_dropped": stats.neighbours_dropped, "tracks_dropped": stats.tracks_dropped,
                   "alerts_expired": stats.alerts_expired, "escapes": self.core.minima.escapes,
+                  "escaping": self.core.minima.escaping(self._now()),
                   **{f"rejected: {k}": v for k, v in sorted(self.rejected.items())}}
         self._diag_pub.publish(cv.diagnostics_msg(self._now(), f"agent{self.cfg.agent_id}", level,
                                                   fault or ", ".join(degraded) or "ok", values))
