@@ -61,13 +61,14 @@ class World:
         self.cmd_pub = self.probe.create_publisher(ModeCommand, "/uav0/mode_cmd", qos.events())
         self.tube_pub = self.probe.create_publisher(ReachTube, "/reach/tubes", qos.newest())
         self.track_pub = self.probe.create_publisher(TrafficTracks, "/traffic/tracks", qos.periodic())
-        for i in range(len(starts)):
-            self.probe.create_subscription(AgentState, f"/uav{i}/state", self.states[i].append, qos.periodic())
+        subs = [self.probe.create_subscription(AgentState, f"/uav{i}/state", self.states[i].append, qos.periodic())
+                for i in range(len(starts))]
         self.tube_checks = tube_checks
         self.aircraft = None  # callable t -> (pos, vel)
         self.min_pair = np.inf
         self.min_aircraft = np.inf
-        ros.spin_until(lambda: all(p.get_subscription_count() == 1 for p in self.assign_pubs), what="matching")
+        ros.spin_until(lambda: all(p.get_subscription_count() == 1 for p in self.assign_pubs)
+                       and all(s.get_publisher_count() >= 1 for s in subs), what="matching")
 
     def assign(self, i, waypoints, revision=1, agent_id=None):
         msg = Assignment(agent_id=i if agent_id is None else agent_id, revision=revision)
@@ -124,8 +125,9 @@ class World:
 def test_mode_flow_publications_and_commands(ros, controller_yaml):
     world = World(ros, controller_yaml, [(0.0, 0.0)])
     poses, paths = [], []
-    world.probe.create_subscription(PoseStamped, "/uav0/pose", poses.append, qos.periodic())
-    world.probe.create_subscription(Path, "/uav0/path", paths.append, qos.latched())
+    subs = [world.probe.create_subscription(PoseStamped, "/uav0/pose", poses.append, qos.periodic()),
+            world.probe.create_subscription(Path, "/uav0/path", paths.append, qos.latched())]
+    ros.spin_until(lambda: all(s.get_publisher_count() >= 1 for s in subs), what="pose/path matching")
     world.run(1.0)
     assert world.mode(0) is Mode.IDLE and world.states[0][-1].mode == AgentState.MODE_IDLE
     world.assign(0, [(0.0, 0.0, ALT), (40.0, 0.0, ALT)], revision=3)
@@ -165,7 +167,7 @@ def test_bad_inputs_are_rejected_counted_and_do_not_crash(ros, controller_yaml):
     bad.tracks = [tr]
     world.track_pub.publish(bad)
     stale = world.probe.create_publisher(AgentState, "/uav5/state", qos.periodic())
-    world.run(1.5)  # discovery finds /uav5/state
+    world.run_until(lambda: 5 in node.neighbour_topics, 10.0, "discovery of /uav5/state")
     stale.publish(AgentState(agent_id=5))                    # stamp 0: far too old
     stale.publish(AgentState(agent_id=4))                    # wrong id for the topic
     world.run(0.5)
@@ -176,7 +178,8 @@ def test_bad_inputs_are_rejected_counted_and_do_not_crash(ros, controller_yaml):
                              "neighbour state: stale": 1, "neighbour state: agent id does not match topic": 1}
     assert world.mode(0) is Mode.IDLE and node.core.waypoints.shape == (0, 3)  # last good state kept
     diags = []
-    world.probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, qos.newest())
+    sub = world.probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, qos.newest())
+    ros.spin_until(lambda: sub.get_publisher_count() >= 1, what="diagnostics matching")
     world.run(1.1)
     values = {kv.key: kv.value for kv in diags[-1].status[0].values}
     assert values["rejected: assignment: non-finite waypoint"] == "1" and values["mode"] == "IDLE"
@@ -186,8 +189,7 @@ def test_bad_inputs_are_rejected_counted_and_do_not_crash(ros, controller_yaml):
 
 def test_neighbours_are_discovered_and_dropped_when_stale(ros, controller_yaml):
     world = World(ros, controller_yaml, [(0.0, 0.0), (20.0, 0.0), (0.0, 20.0)])
-    world.run(2.0)
-    assert world.agents[0].core.neighbour_ids == [1, 2]
+    world.run_until(lambda: world.agents[0].core.neighbour_ids == [1, 2], 10.0, "neighbours discovered")
     silent = world.agents.pop()  # agent 2 dies: leaves the executor and the harness
     ros.executor.remove_node(silent)
     ros.nodes.remove(silent)

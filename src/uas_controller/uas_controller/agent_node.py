@@ -125,6 +125,11 @@ class AgentNode(Node):
                     AgentState, name, partial(self._on_neighbour, nid), qos.periodic(),
                     event_callbacks=self._watch(name))
 
+    @property
+    def neighbour_topics(self) -> list[int]:
+        """Ids N of the /uavN/state topics subscribed so far."""
+        return sorted(self._neighbour_subs)
+
     def _on_neighbour(self, expected_id: int, msg: AgentState) -> None:
         now = self._now()
         try:
