@@ -23,6 +23,10 @@ ReduceMethod = Literal["girard", "pca"]
 #: Above this many candidate facet normals the exact tests use the LP instead of the H-representation.
 MAX_HREP_NORMALS = 40000
 
+#: Relative slack of the exact intersection tests, in the safe direction (touching within it counts as
+#: intersecting); larger than HiGHS' default feasibility tolerance (1e-7), so an LP answer cannot be unsafe.
+INTERSECT_TOL = 1e-6
+
 
 class Zonotope:
     """Center ``c`` (n,) and generator matrix ``G`` (n, p)."""
@@ -213,7 +217,7 @@ class Zonotope:
             boxed = u * np.abs(u.T @ rest).sum(axis=1)
         else:
             raise ValueError(f"zonotope.reduce.method: unknown {method!r}")
-        boxed = boxed + np.diag(np.abs(boxed).sum(axis=1) * 8 * np.finfo(float).eps)
+        boxed = boxed * (1 + 8 * np.finfo(float).eps * (n + 2))  # lengthening covers the rounding of the sums
         return Zonotope._raw(z.c, np.hstack([keep, boxed]))
 
     def split(self, index: int | None = None) -> tuple[Zonotope, Zonotope]:
@@ -345,10 +349,10 @@ class Zonotope:
             hs = diff.halfspaces()
             if hs is not None:
                 h, b = hs
-                return bool((h @ d <= b + 1e-9 * (1.0 + np.abs(b))).all())
+                return bool((h @ d <= b + INTERSECT_TOL * (1.0 + np.abs(b))).all())
             if method == "hrep":
                 raise ValueError("zonotope.intersects: H-representation unavailable (degenerate or too large)")
-        return diff._lp_scale(d) <= 1.0 + 1e-9
+        return diff._lp_scale(d) <= 1.0 + INTERSECT_TOL
 
     def intersects_box(self, box: Interval) -> bool:
         return self.intersects(Zonotope.from_interval(as_interval(box)))

@@ -45,10 +45,11 @@ def test_generated_model_is_the_simulators_closed_loop(setup):
     np.testing.assert_allclose(tracker.control_batch(e, refs), tracker.control_law(e, refs), rtol=1e-12)
 
 
-def test_monte_carlo_stays_in_the_full_closed_loop_tube(setup):
+@pytest.mark.parametrize("n", [100, pytest.param(1000, marks=pytest.mark.slow)])
+def test_monte_carlo_stays_in_the_full_closed_loop_tube(setup, n):
     _, _, ode, tube = setup
-    rng = np.random.default_rng(1)
-    n, dt = 400, 0.001
+    rng = np.random.default_rng(n)
+    dt = 0.001
     sgn = rng.choice([-1.0, 1.0], (n, 12))
     x = np.where(rng.uniform(size=(n, 12)) < 0.7, sgn, rng.uniform(-1, 1, (n, 12))) * E0
     escapes = 0
