@@ -1,0 +1,195 @@
+"""Fault injection across real processes (issue #9, item 2): small accelerated scenarios, one fault each.
+
+Every test writes a small scenario (3 agents 62 m apart, a 150 m x 40 m area of north-south corridors, RTF 2.5),
+runs it with the launcher's own `plan_processes` / `ProcessSet` (recorder, traffic, planner, reach, agents, clock:
+real OS processes), injects the fault while watching sim time through the launcher's `RunMonitor`, and asserts on
+what the nodes published, read back from the run's recording (log time = sim time). Wall-clock figures are sim
+time / RTF (DDS liveliness leases are wall time). docs/faults-and-multihost.md lists what each test shows.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+import yaml
+
+from uas_bringup.launch_plan import plan_processes
+from uas_bringup.launcher import ProcessSet, prepare_run_dir
+from uas_bringup.monitor import RunMonitor
+from uas_bringup.scenario import parse_scenario
+from uas_msgs.msg import AgentState
+from uas_sim.recorder_node import decoded
+from uas_sim.ros_env import ros_environment
+
+pytestmark = pytest.mark.system
+RTF = 2.5
+DOMAIN = int(os.environ.get("UAS_FAULT_DOMAIN", "63"))
+STARTUP_TIMEOUT_S = 90.0
+
+
+def scenario_data(name: str, *, duration: float = 40.0, flights: list | None = None, faults: list | None = None,
+                  nodes: dict | None = None) -> dict:
+    """A parse_scenario-valid small scenario: 3 agents south of a 150 m x 40 m area (6 corridors)."""
+    return {
+        "schema_version": 1, "name": name, "origin": {"lat": 52.46, "lon": 5.52, "alt": 0.0},
+        "duration": duration, "real_time_factor": RTF, "seed": 3,
+        "area": {"polygon": [[-75, -20], [75, -20], [75, 20], [-75, 20]], "sensor_range": 25.0,
+                 "orientation_deg": 90.0, "decay_time": 60.0, "patrol_altitude": 8.0},
+        "agents": {"count": 3, "start_line": [[-62, -24], [62, -24]]},
+        "traffic": {"runways": [{"name": "27", "threshold": [1500, 0, 0], "course_deg": 270.0, "length": 2000.0}],
+                    "flights": flights or []},
+        "faults": faults or [], "nodes": nodes or {},
+    }
+
+
+def t_of(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class FaultRun:
+    """One run of real processes, driven from the test: start, wait for sim time, kill/restart, read back."""
+
+    def __init__(self, data: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                 without: frozenset[str] = frozenset()) -> None:
+        src = tmp_path / f"{data['name']}.yaml"
+        src.write_text(yaml.safe_dump(data))
+        self.scenario = parse_scenario(data, source=str(src))
+        self.specs = plan_processes(self.scenario, without=without)
+        self.run_dir, params = prepare_run_dir(self.scenario, tmp_path / "run", self.specs)
+        self.recording = self.run_dir / "recording.mcap"
+        env = ros_environment(DOMAIN)
+        for k, v in env.items():  # the monitor's context reads the domain at init; restored at teardown
+            monkeypatch.setenv(k, v)
+        self.procs = ProcessSet(env, self.run_dir / "logs", params)
+        self.monitor = RunMonitor(self.scenario)
+        self.events: dict[str, float] = {}   # what the test did, at which sim time
+        self.wall: dict[str, float] = {}     # ... and at which monotonic wall time
+
+    def start(self) -> None:
+        for spec in self.specs[:-1]:
+            self.procs.start(spec)
+        expected = {s.fqn for s in self.specs[:-1]}
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
+        while not expected <= self.monitor.node_fqns():
+            self.monitor.spin(0.1)
+            assert not self.procs.dead_unexpectedly(), self.logs()
+            assert time.monotonic() < deadline, f"not up: {sorted(expected - self.monitor.node_fqns())}"
+        self.procs.start(self.specs[-1])
+
+    def run_until(self, sim_t: float, wall_timeout: float = 60.0) -> None:
+        deadline = time.monotonic() + wall_timeout
+        while self.monitor.sim_time < sim_t:
+            self.monitor.spin(0.05)
+            assert not self.procs.dead_unexpectedly(), "a process died:\n" + self.logs()
+            assert time.monotonic() < deadline, f"sim time {self.monitor.sim_time:.1f} < {sim_t} after " \
+                f"{wall_timeout} s wall"
+
+    def mark(self, what: str) -> None:
+        self.events[what], self.wall[what] = self.monitor.sim_time, time.monotonic()
+
+    def kill(self, kind: str, ident: int = 0) -> None:
+        proc = self.procs.find(kind, ident)
+        assert proc is not None, f"no running {kind}{ident}"
+        self.procs.kill(proc)
+        self.mark(f"kill {kind}{ident}")
+
+    def restart(self, kind: str) -> None:
+        self.procs.start(next(s for s in self.specs if s.kind == kind))
+        self.mark(f"restart {kind}")
+
+    def alive(self) -> list[str]:
+        return [p.spec.label for p in self.procs.running if p.popen.poll() is None]
+
+    def stop(self) -> None:
+        self.monitor.close()
+        self.procs.stop_all()
+
+    def logs(self, lines: int = 25) -> str:
+        return "\n".join(f"----- {p.spec.label} (exit {p.popen.poll()}) -----\n{p.tail(lines)}"
+                         for p in self.procs.running)
+
+    def log(self, label: str) -> str:
+        return (self.run_dir / "logs" / f"{label}.log").read_text(errors="replace")
+
+    def messages(self, *topics: str) -> list[tuple[float, str, object]]:
+        """(log time = sim time [s], topic, message) of the recording, in log order."""
+        return [(rec.log_time_ns * 1e-9, rec.topic, msg) for rec, msg in decoded(str(self.recording), list(topics))]
+
+
+@pytest.fixture
+def fault_run(tmp_path, monkeypatch, request):
+    runs: list[FaultRun] = []
+
+    def make(data: dict, **kw) -> FaultRun:
+        run = FaultRun(data, tmp_path, monkeypatch, **kw)
+        runs.append(run)
+        run.start()
+        return run
+    yield make
+    for run in runs:
+        logs = run.logs(40)
+        run.stop()
+        rep = getattr(request.node, "rep_call", None)
+        if rep is not None and rep.failed:
+            print(logs)
+
+
+def states_by_agent(run: FaultRun) -> dict[int, list[tuple[float, AgentState]]]:
+    out: dict[int, list] = defaultdict(list)
+    for t, _topic, m in run.messages(*(f"/uav{a.agent_id}/state" for a in run.scenario.agents)):
+        out[m.agent_id].append((t, m))
+    return out
+
+
+def diagnostics(run: FaultRun, name: str) -> list[tuple[float, dict[str, str]]]:
+    return [(t, {kv.key: kv.value for kv in s.values}) for t, _tp, m in run.messages("/diagnostics")
+            for s in m.status if s.name == name]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+def test_agent_killed_corridors_redistributed_and_reach_drops_it_after_its_state_times_out(fault_run):
+    run = fault_run(scenario_data("fault_agent", duration=60.0))
+    run.run_until(20.0)
+    run.kill("agent", 1)
+    run.run_until(run.events["kill agent1"] + 25.0)
+    run.stop()
+    t_kill = run.events["kill agent1"]
+    maps = [(t, m) for t, _tp, m in run.messages("/planner/corridors")]
+    before = next(m for t, m in reversed(maps) if t < t_kill)
+    owned = {c.corridor_id for c in before.corridors if c.assigned_agent == 1}
+    assert owned, "agent 1 had corridors before it was killed"
+    # the planner notices (no corridor assigned to agent 1 any more) and opens its corridors to the survivors
+    t_lost = next(t for t, m in maps if t > t_kill and all(c.assigned_agent != 1 for c in m.corridors))
+    lost_wall = (t_lost - t_kill) / RTF
+    print(f"agent 1 (corridors {sorted(owned)}) killed at sim {t_kill:.2f} s; dropped by the planner at "
+          f"{t_lost:.2f} s ({lost_wall:.2f} s wall)")
+    assert lost_wall < 1.6, "the planner must notice a dead agent within about a second (liveliness 1 s)"
+    assert all(c.assigned_agent != 1 for t, m in maps if t >= t_lost for c in m.corridors)
+    assert "agent 1 lost" in run.log("planner")
+    # the survivors' assignments change, and agent 1's corridors go to them
+    assigns = [(t, m) for t, tp, m in run.messages("/uav0/assignment", "/uav2/assignment") if t > t_kill]
+    assert assigns and min(t for t, _m in assigns) <= t_lost + 0.5
+    taken = {c.corridor_id: c.assigned_agent for t, m in maps if t >= t_lost for c in m.corridors
+             if c.corridor_id in owned and c.assigned_agent in (0, 2)}
+    assert taken, f"none of agent 1's corridors {sorted(owned)} was assigned to a survivor"
+    assert set(taken) <= {c for _t, m in assigns for c in m.corridor_ids}
+    covered_after = {c.corridor_id for t, m in maps if t > t_lost for c in m.corridors
+                     if c.status == c.STATUS_COVERED and t_of(c.last_covered) > t_lost}
+    assert covered_after, "coverage must continue after the agent is lost"
+    states = states_by_agent(run)
+    assert max(t for t, _s in states[1]) <= t_kill + 0.5
+    assert all(s[-1][1].mode == AgentState.MODE_PATROL or s[-1][1].mode == AgentState.MODE_EMERGENCY_AVOID
+               for i, s in states.items() if i != 1)
+    # reach: the dead agent's tube is predicted while its last state is younger than state_timeout (1 s), then
+    # dropped (docs/reachability.md); the survivors' tubes go on
+    last_state = max(t_of(s.header.stamp) for _t, s in states[1])
+    tubes = [m for _t, _tp, m in run.messages("/reach/tubes") if m.owner_kind == m.OWNER_AGENT]
+    last_tube_1 = max(t_of(m.header.stamp) for m in tubes if m.owner_id == 1)
+    print(f"agent 1 last state stamp {last_state:.2f} s, last tube {last_tube_1:.2f} s")
+    assert last_state - 0.05 <= last_tube_1 <= last_state + 1.0 + 0.25
+    assert last_tube_1 >= last_state + 0.5, "the tube must outlive the last state (not dropped at once)"
+    assert max(t_of(m.header.stamp) for m in tubes if m.owner_id == 0) > t_kill + 20.0
