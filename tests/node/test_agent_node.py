@@ -115,6 +115,12 @@ class World:
                 raise TimeoutError(f"{what} not reached within {timeout} s of sim time")
             self.run(0.1)
 
+    def wait_discovery(self):
+        """Every agent subscribes to every other agent's state (discovery is on the wall clock)."""
+        ids = list(range(len(self.agents)))
+        self.run_until(lambda: all(a.neighbour_topics == [j for j in ids if j != i]
+                                   for i, a in enumerate(self.agents)), 10.0, "neighbour discovery")
+
     def pos(self, i):
         return self.agents[i].vehicle.true_state().pos
 
@@ -211,6 +217,7 @@ def test_head_on_swap_and_crossing_keep_separation(ros, controller_yaml):
     r = 35.0
     starts = [(-r, 0.0), (r, 0.0), (0.0, -r), (0.0, r)]
     world = World(ros, controller_yaml, starts)
+    world.wait_discovery()
     for i, (x, y) in enumerate(starts):
         world.assign(i, [(-x, -y, ALT)])
     goals = [np.array([-x, -y, ALT]) for x, y in starts]
@@ -226,6 +233,7 @@ def test_agents_yield_to_a_fast_aircraft_and_resume(ros, controller_yaml):
     each leaves its path (emergency avoidance, carrot frozen), lets it pass, and completes the path."""
     xs = (-30.0, 0.0, 30.0)
     world = World(ros, controller_yaml, [(x, -60.0) for x in xs])
+    world.wait_discovery()
     t0 = ros.now
 
     def aircraft(t):
