@@ -3,6 +3,7 @@
 1. per-agent tube time vs horizon (online envelope tube; LTI engine vs horizon and zonotope order; nonlinear engine)
 2. all-pairs check time vs number of agents and aircraft (up to 50 + 50)
 3. the node's period target: 20 agents (3 s horizon) + 20 aircraft + all pair checks, with where the time goes
+4. soundness / tightness figures: Monte Carlo escapes and tube area / sample bounding box
 """
 
 from __future__ import annotations
@@ -135,8 +136,71 @@ def section_target():
     print(f"  of which tubes {t_tubes * 1e3:.1f} ms (40 objects), pair checks {t_check * 1e3:.1f} ms")
 
 
+def _rk4(f, x, w, dt):
+    k1 = f(x, w)
+    k2 = f(x + dt / 2 * k1, w)
+    k3 = f(x + dt / 2 * k2, w)
+    k4 = f(x + dt * k3, w)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def section_tightness(n):
+    print(f"== 4. soundness and tightness ({n} Monte Carlo samples, bang-bang inputs)")
+    models = {
+        "Van der Pol": (lambda x, w, m: [x[1], (1 - x[0] ** 2) * x[1] - x[0] + w[0]], [1.35, 2.3], [1.45, 2.4], 0.05),
+        "pendulum": (lambda x, w, m: [x[1], -9.81 * m.sin(x[0]) - 0.2 * x[1] + w[0]], [0.9, -0.1], [1.1, 0.1], 0.3),
+    }
+    for name, (fn, lo, hi, wb) in models.items():
+        ode = SymbolicODE.from_function(fn, 2, 1)
+        x0, w = Zonotope.box(lo, hi), Zonotope.box([-wb], [wb])
+        for rem in ("hessian", "affine", "affine-zonotope"):
+            tube = reach_nonlinear(ode, x0, w, NonlinearOptions(ReachOptions(0.01, 1.5, 20), remainder=rem))
+            rng = np.random.default_rng(11)
+            x = x0.c + rng.choice([-1.0, 1.0], (n, 2)) @ x0.G.T
+            escapes = 0
+            for k in range(len(tube)):
+                for s in range(10):
+                    if s % 5 == 0:
+                        wk = rng.choice([-wb, wb], (n, 1))
+                    x = _rk4(ode.f, x, wk, 0.001)
+                    escapes += int((~tube.sets[k].contains_points(x)).sum())
+            ratio = tube.points[-1].area_2d() / np.prod(np.ptp(x, axis=0))
+            print(f"  {name:12s} {rem:16s} escapes {escapes}  final area / sample box {ratio:.2f}")
+    from uas_reach.montecarlo import ClosedLoopScenario, simulate
+    from uas_sim.tracking import FlatnessTracker, load_gains
+    from uas_sim.vehicle_params import load_vehicle
+
+    params = load_vehicle()
+    scn = ClosedLoopScenario(
+        params.max_speed,
+        params.max_accel,
+        params.max_climb_rate,
+        params.max_descent_rate,
+        np.full(3, 1.0),
+        np.repeat([0.05, 0.05, 0.01, 0.02], 3),
+        np.array([0.3] * 6 + [0.05] * 3 + [0.2] * 3),
+    )
+    x_meas = np.zeros(12)
+    x_meas[:6] = [10.0, -5.0, 30.0, 3.0, -1.5, 0.5]
+    snap = AgentSnapshot(1, x_meas[:3], x_meas[3:6], scn.noise_bound[:3], scn.noise_bound[3:6], 0.0)
+    tube = agent_tube(snap, ENV, DEFAULT_TRACKING_ERROR, 0.0, 30, 0.1)
+    escapes, err_h, err_v = 0, 0.0, 0.0
+    tracker = FlatnessTracker(params, load_gains())
+    for t, x, p_ref in simulate(scn, params, tracker, x_meas, n, 3.0, 0.002, np.random.default_rng(3)):
+        for k in tube.indices_covering(t):
+            escapes += int((~tube.sets[k].contains_points(x[:, :3])).sum())
+        e = x[:, :3] - p_ref
+        err_h, err_v = max(err_h, np.linalg.norm(e[:, :2], axis=1).max()), max(err_v, np.abs(e[:, 2]).max())
+        if abs(t - round(t * 2) / 2) < 1e-9 and round(t * 2) in (1, 3, 6):
+            k = tube.indices_covering(t)[-1]
+            ratio = tube.sets[k].project([0, 1]).area_2d() / np.prod(np.ptp(x[:, :2], axis=0))
+            print(f"  agent tube vs closed-loop sim, t = {t:.1f} s: xy area / sample box {ratio:.1f}")
+    print(f"  agent tube escapes {escapes}; largest tracking error {err_h:.2f} m horizontal, {err_v:.2f} m vertical")
+
+
 if __name__ == "__main__":
     quick = "--quick" in sys.argv
     section_tubes(quick)
     section_pairs()
     section_target()
+    section_tightness(200 if quick else 1000)

@@ -58,6 +58,18 @@ class Affine:
             for j in range(n)
         ]
 
+    @classmethod
+    def from_zonotope(cls, c: np.ndarray, g: np.ndarray) -> list[Affine]:
+        """One form per dimension of ``<c, G>``, the generators' coefficients as the noise symbols: correlations
+        between the components (e.g. attitude and body rates) are kept exactly."""
+        r = np.abs(g).sum(axis=1)
+        return [
+            cls(
+                c[i], g[i].copy(), _ROUND * abs(c[i]), _dn(c[i] - r[i] * (1 + _ROUND)), _upr(c[i] + r[i] * (1 + _ROUND))
+            )
+            for i in range(len(c))
+        ]
+
     @property
     def rad(self) -> float:
         return float(np.abs(self.c).sum()) + self.err

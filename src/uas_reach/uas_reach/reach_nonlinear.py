@@ -161,15 +161,15 @@ class NonlinearOptions:
     enlarge: float = 1.2
     max_pieces: int = 16
     max_remainder: float = math.inf  # split a piece whose remainder bound exceeds this (tightness control)
-    remainder: Literal["hessian", "affine"] = "hessian"
+    remainder: Literal["hessian", "affine", "affine-zonotope"] = "hessian"
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1:
             raise ValueError(f"nonlinear.max_iterations: must be >= 1, got {self.max_iterations}")
         if not self.enlarge > 1.0:
             raise ValueError(f"nonlinear.enlarge: must be > 1, got {self.enlarge}")
-        if self.remainder not in ("hessian", "affine"):
-            raise ValueError(f"nonlinear.remainder: must be 'hessian' or 'affine', got {self.remainder!r}")
+        if self.remainder not in ("hessian", "affine", "affine-zonotope"):
+            raise ValueError(f"nonlinear.remainder: must be hessian, affine or affine-zonotope, got {self.remainder!r}")
         if not self.max_remainder > 0:
             raise ValueError(f"nonlinear.max_remainder: must be > 0, got {self.max_remainder}")
         if self.max_pieces < 1:
@@ -219,6 +219,33 @@ def affine_remainder(
     return out
 
 
+def affine_remainder_zonotope(
+    ode: SymbolicODE, omega: Zonotope, w: Zonotope, z_star: np.ndarray, a_full: np.ndarray
+) -> np.ndarray:
+    """As :func:`affine_remainder`, but over the zonotope ``Ω × W`` itself: the noise symbols are its generators.
+
+    With ``z = c + G ε``: remainder ``= (x0 - f(z*) - [A B](c - z*)) + Σ_j (c_j - [A B] g_j) ε_j ± err``. Keeps the
+    correlations the dynamics create between components, which a box forgets.
+    """
+    n, m = omega.dim, w.dim
+    c = np.concatenate([omega.c, w.c])
+    g = np.zeros((n + m, omega.n_generators + w.n_generators))
+    g[:n, : omega.n_generators] = omega.G
+    g[n:, omega.n_generators :] = w.G
+    f_aff = ode.f_affine(Affine.from_zonotope(c, g))
+    f_star = ode.f_interval(as_interval(z_star[:n]), as_interval(z_star[n:]))
+    lin_g = a_full @ g
+    dz = c - z_star
+    out = np.empty(n)
+    for i in range(n):
+        fa = f_aff[i] if isinstance(f_aff[i], Affine) else Affine(float(f_aff[i]), np.zeros(g.shape[1]))
+        lin = float(a_full[i] @ dz)
+        bound = abs(fa.x0 - f_star.mid[i] - lin) + f_star.rad[i] + np.abs(fa.c - lin_g[i]).sum() + fa.err
+        scale = abs(fa.x0) + abs(f_star.mid[i]) + abs(lin) + np.abs(fa.c).sum() + np.abs(lin_g[i]).sum()
+        out[i] = bound * (1 + 1e-12) + 16 * (g.shape[1] + n + m) * np.finfo(float).eps * scale
+    return out
+
+
 @dataclass
 class _StepResult:
     interval_set: Zonotope
@@ -259,7 +286,9 @@ def _step_unguarded(ode: ODE, r_set: Zonotope, w: Zonotope, opt: NonlinearOption
         h, end = step.first_interval(r_set, u_c)
         omega = h + p_r
         box_x = omega.interval_hull()
-        if opt.remainder == "affine":
+        if opt.remainder == "affine-zonotope":
+            need = affine_remainder_zonotope(ode, omega.reduce(base.order, base.reduction), w, z_star, jac.mid)
+        elif opt.remainder == "affine":
             need = affine_remainder(ode, box_x, box_w, z_star, jac.mid)
         else:
             rem = lagrange_remainder(ode, box_x, box_w, z_star)

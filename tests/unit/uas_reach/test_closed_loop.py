@@ -14,7 +14,9 @@ from uas_reach.zonotope import Zonotope
 
 E0 = np.array([0.03] * 3 + [0.03] * 3 + [0.005] * 3 + [0.02] * 3)  # initial tracking error half-widths
 W_BOUND = np.array([0.2] * 3 + [0.05] * 3)  # reference acceleration [m/s^2], wind [m/s^2]
-OPTIONS = NonlinearOptions(ReachOptions(time_step=0.01, horizon=0.1, order=20), remainder="affine", max_pieces=1)
+OPTIONS = NonlinearOptions(
+    ReachOptions(time_step=0.01, horizon=0.1, order=20), remainder="affine-zonotope", max_pieces=1
+)
 
 
 @pytest.fixture(scope="module")

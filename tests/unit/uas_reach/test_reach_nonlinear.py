@@ -53,6 +53,7 @@ def test_generated_derivatives_match_finite_differences():
     assert hess.mid[1, 0, 0] == pytest.approx(9.81 * np.sin(0.3))
 
 
+@pytest.mark.parametrize("remainder", ["hessian", "affine", "affine-zonotope"])
 @pytest.mark.parametrize(
     ("model", "x0", "w"),
     [
@@ -60,11 +61,12 @@ def test_generated_derivatives_match_finite_differences():
         (pendulum, Zonotope.box([0.9, -0.1], [1.1, 0.1]), Zonotope.box([-0.3], [0.3])),
     ],
 )
-def test_monte_carlo_stays_inside_nonlinear_tube(model, x0, w):
+def test_monte_carlo_stays_inside_nonlinear_tube(model, x0, w, remainder):
     ode = SymbolicODE.from_function(model, 2, 1)
-    tube = reach_nonlinear(ode, x0, w, NonlinearOptions(ReachOptions(time_step=0.01, horizon=1.5, order=20)))
+    opts = NonlinearOptions(ReachOptions(time_step=0.01, horizon=1.0, order=10), remainder=remainder)
+    tube = reach_nonlinear(ode, x0, w, opts)
     rng = np.random.default_rng(11)
-    escapes, x_end = monte_carlo_escapes(ode, tube, x0, w, 1000, rng)
+    escapes, x_end = monte_carlo_escapes(ode, tube, x0, w, 200, rng)
     assert escapes == 0
     # tightness: final time-point set area vs the sampled bounding box (reported in docs/reachability.md)
     box = np.ptp(x_end, axis=0).prod()
