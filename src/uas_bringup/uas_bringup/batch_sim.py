@@ -67,6 +67,7 @@ class BatchConfig:
     collision_distance: float = 0.5  # [m] agent-agent collision: about 2 x arm length (0.17 m) + rotor radius
     airborne_height: float = 0.5     # [m] an agent lower than this (truth) is on the ground, not in the airspace
     coverage_sample: float = 1.0     # [s] sampling of the coverage / idleness series
+    reach_period: float = 1.0        # [s] reach cycle in mode full (node default 0.1 s; docs/campaign.md, "Cost")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -387,19 +388,82 @@ def _severity_name(severity: int) -> str:
 
 
 
-REACH_CORE = "uas_reach.reach_node"  # where the reach node's core is expected (docs/campaign.md, "Reach layer")
+
+class MonitorReach:
+    """ReachLayer over `uas_reach.monitor.ReachMonitor`, the reach node's core, wired as reach_node.py wires it:
+    ReachConfig from the launcher's reach parameters (+ `nodes.reach`), the agents' envelope from the vehicle
+    YAML, the packaged aircraft envelopes; every period the newest agent states and tracks go in, every agent
+    with a tube counts as checked, every conflict is an alert and every cleared pair a CLEAR (severity 0).
+
+    Two deliberate differences from the node: the cycle gets no wall-clock budget (`deadline=inf`: every tube is
+    computed, so a run does not depend on the machine's load), and the message conversions of
+    uas_reach/conversions.py (noise bound = sigma_to_bound x sigma; track bounds never below that x sigma;
+    radar-only = source RADAR) are applied here to the core types directly (`_snapshot`, `_track`)."""
+
+    def __init__(self, scenario: Scenario, period: float | None = None) -> None:
+        from uas_reach.config import ReachConfig
+        from uas_reach.models import KinematicEnvelope, load_aircraft_model
+        from uas_reach.monitor import ReachMonitor
+
+        known = {f.name for f in fields(ReachConfig)}
+        params = {**node_parameters(scenario, ProcessSpec("reach", "/reach", "reach")),
+                  **scenario.nodes.get("reach", {})}
+        if period is not None:
+            params["period"] = period
+        self.config = ReachConfig(**{k: v for k, v in params.items() if k in known})
+        v = load_vehicle(self.config.vehicle)
+        env = KinematicEnvelope(v.max_speed, v.max_accel, v.max_accel, v.max_climb_rate, v.max_descent_rate)
+        self.monitor = ReachMonitor(self.config, env, load_aircraft_model())
+        self.period = self.config.period
+        self.onsets: Counter = Counter()   # severity name -> conflicts that started (pair newly in conflict)
+        self._active: set[tuple[int, int, bool]] = set()
+
+    def _snapshot(self, agent_id: int, st: VehicleState):
+        from uas_reach.models import AgentSnapshot
+
+        k = self.config.sigma_to_bound
+        return AgentSnapshot(agent_id, st.pos, st.vel, np.full(3, k * st.position_sigma),
+                             np.full(3, k * st.velocity_sigma), st.t)
+
+    def _track(self, tr: Track):
+        from uas_reach.models import AircraftTrack
+        from uas_sim.traffic.track import Source
+
+        k = self.config.sigma_to_bound
+        return AircraftTrack(tr.track_id, tr.pos, tr.vel, np.maximum(tr.pos_bound, k * tr.pos_sigma),
+                             np.maximum(tr.vel_bound, k * tr.vel_sigma), category=int(tr.category),
+                             radar_only=tr.source == Source.RADAR, stamp=tr.last_update)
+
+    def step(self, t: float, agents: dict[int, VehicleState], tracks: Sequence[Track]
+             ) -> tuple[set[int], list[tuple[int, Alert]]]:
+        from uas_reach.collision import OtherKind
+
+        for a, st in agents.items():
+            self.monitor.update_agent(self._snapshot(a, st))
+        self.monitor.update_tracks([self._track(tr) for tr in tracks])
+        res = self.monitor.cycle(t, deadline=float("inf"))
+        alerts = []
+        active = set()
+        for c in res.conflicts:
+            key = (c.agent_id, c.other_id, c.other_kind == OtherKind.AIRCRAFT)
+            active.add(key)
+            if key not in self._active:
+                self.onsets[_severity_name(int(c.severity))] += 1
+            alerts.append((c.agent_id, Alert(c.other_id, key[2], int(c.severity), t, np.asarray(c.escape_direction))))
+        alerts += [(a, Alert(o, kind == OtherKind.AIRCRAFT, 0, t)) for a, o, kind in res.cleared]
+        self._active = active
+        return set(res.agent_tubes), alerts
 
 
 def reach_unavailable() -> str | None:
     """None when the reach layer for mode ``full`` can be built here, else why not."""
-    import importlib.util
+    try:
+        import uas_reach.monitor  # noqa: F401
+    except ImportError as exc:
+        return f"the reach node's core (uas_reach.monitor.ReachMonitor) cannot be imported: {exc}"
+    return None
 
-    if importlib.util.find_spec(REACH_CORE) is None:
-        return f"the reach node's core ({REACH_CORE}) is not in this tree yet"
-    return "the reach node exposes no single core entry point the batch loop can call (docs/campaign.md)"
 
-
-def reach_layer(scenario: Scenario) -> ReachLayer:
-    """The reach node's core for `scenario` (mode ``full``); ValueError says why it cannot be built."""
-    why = reach_unavailable()
-    raise ValueError(f"batch.reach: {why}")
+def reach_layer(scenario: Scenario, config: BatchConfig | None = None) -> MonitorReach:
+    """The reach node's core for `scenario` (mode ``full``), cycling every `BatchConfig.reach_period`."""
+    return MonitorReach(scenario, (config or BatchConfig()).reach_period)

@@ -76,7 +76,7 @@ def test_modes_are_validated():
     s = parse_scenario(small_scenario())
     with pytest.raises(ValueError, match=r"batch\.mode"):
         BatchRun(s, "bogus")
-    with pytest.raises(ValueError, match="reach layer"):
+    with pytest.raises(ValueError, match="reach layer"):  # full needs the layer passed in
         BatchRun(s, "full")
     with pytest.raises(ValueError, match=r"batch\.physics_rate"):
         BatchConfig(physics_rate=5.0)
@@ -87,4 +87,19 @@ def test_orca_mode_flies_the_same_vehicles():
     r = BatchRun(parse_scenario(small_scenario()), "orca").run(duration=25.0)
     for p in r.agent_pos.values():
         assert p[-1, 2] > 10.0
+    assert r.metrics()["collisions"] == 0
+
+
+def test_full_mode_uses_the_reach_node_core():
+    """Mode full: the reach monitor checks every agent's tube (no degraded half speed) and alerts on the crosser."""
+    pytest.importorskip("uas_reach.monitor")
+    from uas_bringup.batch_sim import reach_layer, reach_unavailable
+
+    assert reach_unavailable() is None
+    s = parse_scenario(small_scenario())
+    reach = reach_layer(s)
+    assert reach.period == BatchConfig().reach_period and reach.config.agent_separation == 5.0
+    r = BatchRun(s, "full", reach=reach).run(duration=25.0)
+    for a, p in r.agent_pos.items():
+        assert p[-1, 2] > 10.0, f"agent {a} did not climb"
     assert r.metrics()["collisions"] == 0
