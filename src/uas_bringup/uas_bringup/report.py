@@ -21,8 +21,8 @@ episodes and closest approach are uas_bringup.safety_metrics (shared with the ba
   CoverageGrid and metrics (uas_planner.coverage / .metrics): the free area of the last CorridorMap, a sensor
   footprint of radius sensor_range / 2 swept between consecutive states in PATROL or EMERGENCY_AVOID (the
   planner's sensing modes);
-- reach compute time p50 / p99 and overruns from /diagnostics: KeyValue `compute_ms` per computation and the
-  cumulative counter `overruns` (the largest value seen is reported).
+- reach compute time p50 / p99 and overruns from /diagnostics: KeyValue `compute_time_ms` per computation and the
+  cumulative counter `overruns_total` (the largest value seen is reported), as the reach node publishes them.
 """
 
 from __future__ import annotations
@@ -210,9 +210,9 @@ def extract(messages: Iterable[tuple[str, float, Any]], options: ReportOptions =
                         value = float(kv.value)
                     except ValueError:
                         continue
-                    if kv.key == "compute_ms" and math.isfinite(value):
+                    if kv.key == "compute_time_ms" and math.isfinite(value):
                         data.compute_ms.append(value)
-                    elif kv.key == "overruns" and math.isfinite(value):
+                    elif kv.key == "overruns_total" and math.isfinite(value):
                         data.overruns = max(data.overruns, int(value))
     if not data.alerts:
         data.alerts = per_agent_alerts
