@@ -144,3 +144,21 @@ def test_invalid_input_raises_named_errors():
         Zonotope([np.nan, 0])
     with pytest.raises(ValueError, match="order"):
         Zonotope([0, 0], np.eye(2)).reduce(0.5)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 10_000), st.floats(0.0, 5.0))
+def test_2d_intersection_and_area_agree_with_shapely(seed, offset):
+    """Independent oracle: shapely polygons of the vertex lists (distance > 1e-6 or clear overlap only)."""
+    from shapely.geometry import Polygon
+
+    rng = np.random.default_rng(seed)
+    z1 = Zonotope(rng.normal(size=2), rng.normal(size=(2, 4)))
+    z2 = Zonotope(rng.normal(size=2) * offset, rng.normal(size=(2, 3)))
+    p1, p2 = Polygon(z1.vertices_2d()), Polygon(z2.vertices_2d())
+    assert z1.area_2d() == pytest.approx(p1.area, rel=1e-9)
+    gap = p1.distance(p2)
+    if gap > 1e-6:
+        assert not z1.intersects(z2)
+    elif p1.intersection(p2).area > 1e-6:
+        assert z1.intersects(z2)
