@@ -11,7 +11,8 @@ World picture rules (docs/controller.md, "Agent"):
 * tube checks (our own reach tube or an alert) missing for ``modes.reach_timeout`` → conservative behaviour: speed
   limits scaled by ``modes.degraded_speed_scale`` (also before the first check arrives);
 * the link counts as lost when no ground message (assignment, command, tracks, tube check, alert, neighbour state)
-  arrived for ``modes.link_timeout`` after the first one.
+  arrived for ``modes.link_timeout`` after the first one; the traffic feed counts as lost when no traffic picture
+  arrived for ``modes.traffic_timeout`` after the first one (an empty picture is a picture: the sky is known empty).
 """
 
 from __future__ import annotations
@@ -107,6 +108,7 @@ class Agent:
         self._alerts: dict[tuple[bool, int], Alert] = {}
         self._command = Command.NONE
         self._last_ground: float | None = None
+        self._last_traffic: float | None = None
         self._last_tube_check: float | None = None
         self._anchor = self.home.copy()   # takeoff / hold / land point, set on mode entry
         self.cause_detail = ""            # what caused the last transition, e.g. "aircraft 7 (severity 3)"
@@ -127,6 +129,7 @@ class Agent:
     def update_tracks(self, tracks: Iterable[tuple[int, float, np.ndarray, np.ndarray]], now: float) -> None:
         """A complete track picture (id, stamp, pos, vel): replaces the previous one."""
         self._tracks = {int(i): _Mover(s, np.asarray(p, float), np.asarray(v, float)) for i, s, p, v in tracks}
+        self._last_traffic = now
         self._heard(now)
 
     def update_alert(self, alert: Alert, now: float) -> None:
@@ -201,10 +204,11 @@ class Agent:
         agents, aircraft = self._movers(self._neighbours, t), self._movers(self._tracks, t)
         intruders = self._well_clear_intruders(x, aircraft)
         link_ok = self._last_ground is None or t - self._last_ground <= mc.link_timeout
+        traffic_ok = self._last_traffic is None or t - self._last_traffic <= mc.traffic_timeout
         height = float(x[2] - self.home[2])
         inputs = ModeInputs(t=t, height=height, has_assignment=self._path_pending and self.waypoints.shape[0] > 0,
                             tube_alert=bool(self._alerts), aircraft_well_clear=bool(intruders.any()),
-                            healthy=healthy, battery=battery, link_ok=link_ok,
+                            healthy=healthy, battery=battery, link_ok=link_ok, traffic_ok=traffic_ok,
                             at_home=bool(np.hypot(*(x[:2] - self.home[:2])) <= mc.home_tolerance),
                             command=self._command)
         self._command = Command.NONE
@@ -253,9 +257,9 @@ class Agent:
             self._anchor = np.array([x[0], x[1], self.home[2] + mc.takeoff_altitude])
         elif tr.target is Mode.PATROL:
             self._anchor = x.copy()
-            if self._path_pending or tr.source is not Mode.EMERGENCY_AVOID:
+            if self._path_pending or tr.source not in (Mode.EMERGENCY_AVOID, Mode.DISABLED):
                 self._take_path(x)
-            else:  # resume: transit back to where the carrot was frozen, then the rest of the path
+            else:  # resume (after an emergency or a recovered hold): back to the carrot, then the rest of the path
                 self.carrot.set_path(self.carrot.remaining(), x)
         elif tr.target is Mode.RETURN:
             z = max(x[2], self.home[2] + self.config.descent.min_altitude)

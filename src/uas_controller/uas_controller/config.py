@@ -142,11 +142,13 @@ class ModesConfig:
     battery_return: float = 0.25    # [1] battery fraction below which PATROL → RETURN
     battery_critical: float = 0.10  # [1] battery fraction below which → DISABLED
     link_timeout: float = 5.0       # [s] no ground message for this long (after the first) → DISABLED
+    traffic_timeout: float = 3.0    # [s] no traffic picture for this long (after the first) → DISABLED
     reach_timeout: float = 2.0      # [s] no tube check for this long → conservative behaviour
     degraded_speed_scale: float = 0.5  # [1] speed-limit factor while tube checks are missing
     disabled_action_fault: str = "land"     # hold | land
     disabled_action_battery: str = "land"   # hold | land
     disabled_action_link: str = "hold"      # hold | land
+    disabled_action_traffic: str = "hold"   # hold | land
     disabled_action_command: str = "hold"   # hold | land
 
     def __post_init__(self) -> None:
@@ -155,7 +157,7 @@ class ModesConfig:
             raise ValueError(f"{s}.auto_takeoff: must be a bool, got {self.auto_takeoff!r}")
         _positive(s, self, "takeoff_altitude", "takeoff_tolerance", "takeoff_timeout", "well_clear_horizontal",
                   "well_clear_vertical", "prediction_horizon", "home_tolerance", "land_speed", "landed_altitude",
-                  "link_timeout", "reach_timeout")
+                  "link_timeout", "traffic_timeout", "reach_timeout")
         _non_negative(s, self, "alert_hold_time")
         _check(s, "battery_return", self.battery_return, low=0.0, high=1.0, strict_low=False)
         _check(s, "battery_critical", self.battery_critical, low=0.0, high=1.0, strict_low=False)
@@ -164,7 +166,7 @@ class ModesConfig:
                              f"got {self.battery_critical}")
         _check(s, "degraded_speed_scale", self.degraded_speed_scale, low=0.0, high=1.0)
         for name in ("disabled_action_fault", "disabled_action_battery", "disabled_action_link",
-                     "disabled_action_command"):
+                     "disabled_action_traffic", "disabled_action_command"):
             if getattr(self, name) not in ("hold", "land"):
                 raise ValueError(f"{s}.{name}: must be 'hold' or 'land', got {getattr(self, name)!r}")
 

@@ -8,8 +8,13 @@ priority order and takes at most one transition per call; every transition carri
 2. Threat (tube alert, or a piloted aircraft inside the well-clear volume) → EMERGENCY_AVOID from any airborne mode;
    piloted aircraft always have priority, so while avoiding, battery, link and commands are deferred.
 3. EMERGENCY_AVOID → the mode it interrupted, once the threat has been clear for ``alert_hold_time`` (timed).
-4. BATTERY_CRITICAL, LINK_LOST, COMMAND_DISABLE → DISABLED (action hold or land per cause, from the config).
+4. BATTERY_CRITICAL, LINK_LOST, TRAFFIC_LOST, COMMAND_DISABLE → DISABLED (action hold or land per cause, from the
+   config).
 5. Commands: LAND → LAND, RETURN → RETURN, START → TAKEOFF (from IDLE), RESET → IDLE (DISABLED and landed).
+   DISABLED by LINK_LOST or TRAFFIC_LOST with action hold → PATROL (RECOVERED) once link and traffic feed are both
+   back: the vehicle held in the air, nothing is wrong with it, so it rejoins (the planner re-assigns it).
+   DISABLED by TRAFFIC_LOST → DISABLED by LINK_LOST when the whole link goes too (the lost link explains the lost
+   feed; its configured action applies).
 6. Mode-specific guards: assignment → TAKEOFF, takeoff complete / timeout (timed), battery low → RETURN,
    home reached → LAND, landed → IDLE.
 """
@@ -51,6 +56,8 @@ class Cause(Enum):
     COMMAND_RESET = 15      # DISABLED → IDLE (landed)
     HOME_REACHED = 16       # RETURN → LAND
     LANDED = 17             # LAND → IDLE
+    TRAFFIC_LOST = 18       # → DISABLED: no traffic picture for traffic_timeout (never fly as if the sky were empty)
+    RECOVERED = 19          # DISABLED (hold; link or traffic lost) → PATROL: link and traffic feed are back
 
 
 class Command(Enum):
@@ -79,6 +86,7 @@ class ModeInputs:
     healthy: bool = True
     battery: float = 1.0           # [1] remaining fraction
     link_ok: bool = True
+    traffic_ok: bool = True        # a traffic picture arrived within traffic_timeout (or none ever did)
     at_home: bool = False          # horizontally within home_tolerance of home
     command: Command = Command.NONE
 
@@ -133,6 +141,7 @@ class ModeMachine:
             self.disabled_action = {Cause.FAULT: c.disabled_action_fault, Cause.TAKEOFF_TIMEOUT:
                                     c.disabled_action_fault, Cause.BATTERY_CRITICAL: c.disabled_action_battery,
                                     Cause.LINK_LOST: c.disabled_action_link,
+                                    Cause.TRAFFIC_LOST: c.disabled_action_traffic,
                                     Cause.COMMAND_DISABLE: c.disabled_action_command}[cause]
         self.mode, self.since, self.cause = target, t, cause
         self.history.append(tr)
@@ -162,6 +171,8 @@ class ModeMachine:
                     return Mode.DISABLED, Cause.BATTERY_CRITICAL
                 if not inp.link_ok:
                     return Mode.DISABLED, Cause.LINK_LOST
+                if not inp.traffic_ok:
+                    return Mode.DISABLED, Cause.TRAFFIC_LOST
         return self._mode_guard(inp)
 
     def _mode_guard(self, inp: ModeInputs) -> tuple[Mode | None, Cause]:
@@ -172,6 +183,11 @@ class ModeMachine:
             if c.auto_takeoff and inp.has_assignment and inp.battery >= c.battery_return:
                 return Mode.TAKEOFF, Cause.ASSIGNMENT
         elif mode is Mode.DISABLED:
+            if self.cause is Cause.TRAFFIC_LOST and not inp.link_ok:
+                return Mode.DISABLED, Cause.LINK_LOST
+            if (self.cause in (Cause.LINK_LOST, Cause.TRAFFIC_LOST) and self.disabled_action == "hold"
+                    and inp.link_ok and inp.traffic_ok and inp.height > c.landed_altitude):
+                return Mode.PATROL, Cause.RECOVERED
             if cmd is Command.RESET and inp.height <= c.landed_altitude and inp.healthy:
                 return Mode.IDLE, Cause.COMMAND_RESET
         elif cmd is Command.LAND and mode is not Mode.LAND:

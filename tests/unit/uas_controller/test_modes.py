@@ -42,6 +42,7 @@ TRANSITIONS = [
     (Mode.LAND, inputs(height=0.2), Mode.IDLE, Cause.LANDED),
     (Mode.PATROL, inputs(battery=0.05), Mode.DISABLED, Cause.BATTERY_CRITICAL),
     (Mode.RETURN, inputs(link_ok=False), Mode.DISABLED, Cause.LINK_LOST),
+    (Mode.PATROL, inputs(traffic_ok=False), Mode.DISABLED, Cause.TRAFFIC_LOST),
     (Mode.PATROL, inputs(healthy=False), Mode.DISABLED, Cause.FAULT),
     (Mode.IDLE, inputs(height=0.0, healthy=False), Mode.DISABLED, Cause.FAULT),
     (Mode.EMERGENCY_AVOID, inputs(healthy=False, tube_alert=True), Mode.DISABLED, Cause.FAULT),
@@ -61,7 +62,7 @@ def test_transition(start, inp, target, cause):
 
 
 def test_every_cause_is_covered_by_the_table():
-    covered = {c for *_, c in TRANSITIONS} | {Cause.THREAT_CLEARED, Cause.NONE}
+    covered = {c for *_, c in TRANSITIONS} | {Cause.THREAT_CLEARED, Cause.RECOVERED, Cause.NONE}  # own tests
     assert covered == set(Cause)
 
 
@@ -135,3 +136,42 @@ def test_accepts_agrees_with_what_step_does(cmd):
         moved = m.step(inp) is not None
         assert ok == moved, (mode, cmd, reason)
         assert ok or reason
+
+
+@pytest.mark.parametrize(("lost", "cause"), [({"link_ok": False}, Cause.LINK_LOST),
+                                             ({"traffic_ok": False}, Cause.TRAFFIC_LOST)])
+def test_a_hold_for_a_lost_link_or_traffic_feed_resumes_patrol_once_both_are_back(lost, cause):
+    m = machine(Mode.PATROL)
+    assert m.step(inputs(t=1.0, **lost)).cause is cause and m.disabled_action == "hold"
+    assert m.step(inputs(t=2.0, **lost)) is None                                  # still lost: keep holding
+    assert m.step(inputs(t=3.0, traffic_ok=False)) is None                        # not both back yet
+    tr = m.step(inputs(t=4.0))
+    assert (tr.source, tr.target, tr.cause) == (Mode.DISABLED, Mode.PATROL, Cause.RECOVERED)
+
+
+@pytest.mark.parametrize(("config", "start_inputs", "back"), [
+    ({"disabled_action_link": "land"}, {"link_ok": False}, {}),          # landing was chosen: no way back
+    ({}, {"battery": 0.05}, {"battery": 0.05}),                          # other causes do not recover
+    ({}, {"healthy": False}, {"healthy": True}),
+    ({}, {"command": Command.DISABLE}, {}),
+])
+def test_no_recovery_from_other_causes_or_a_landing(config, start_inputs, back):
+    m = ModeMachine(dataclasses.replace(CFG, **config))
+    m.mode = Mode.PATROL
+    assert m.step(inputs(t=1.0, **start_inputs)).target is Mode.DISABLED
+    assert m.step(inputs(t=2.0, **back)) is None and m.mode is Mode.DISABLED
+
+
+def test_a_landed_hold_does_not_take_off_again_by_itself():
+    m = machine(Mode.PATROL)
+    m.step(inputs(t=1.0, link_ok=False))
+    assert m.step(inputs(t=2.0, height=0.1)) is None and m.mode is Mode.DISABLED
+
+
+def test_a_lost_link_supersedes_a_lost_traffic_feed_and_its_action_applies():
+    m = ModeMachine(dataclasses.replace(CFG, disabled_action_link="land"))
+    m.mode = Mode.PATROL
+    assert m.step(inputs(t=1.0, traffic_ok=False)).cause is Cause.TRAFFIC_LOST and m.disabled_action == "hold"
+    tr = m.step(inputs(t=3.0, traffic_ok=False, link_ok=False))
+    assert (tr.source, tr.target, tr.cause) == (Mode.DISABLED, Mode.DISABLED, Cause.LINK_LOST)
+    assert m.disabled_action == "land" and m.step(inputs(t=4.0, traffic_ok=False, link_ok=False)) is None

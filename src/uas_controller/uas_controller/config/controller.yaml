@@ -50,9 +50,11 @@ modes:
   battery_return: 0.25
   battery_critical: 0.10
   link_timeout: 5.0        # s
+  traffic_timeout: 3.0     # s
   reach_timeout: 2.0       # s
   degraded_speed_scale: 0.5
   disabled_action_fault: land
   disabled_action_battery: land
   disabled_action_link: hold
+  disabled_action_traffic: hold
   disabled_action_command: hold
