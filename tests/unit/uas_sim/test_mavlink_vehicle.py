@@ -47,7 +47,7 @@ class ScriptedAutopilot:
                 elif m.get_type() == "COMMAND_LONG":
                     self.commands.append(m)
             if self.conn.clients:  # the vehicle has spoken: we know where to send
-                ms = int((time.monotonic() - t0) * 1000)
+                ms = 1000 + int((time.monotonic() - t0) * 1000)  # the autopilot booted 1 s earlier
                 if self.heartbeat and k % 5 == 0:
                     self.conn.mav.heartbeat_send(
                         MAV.MAV_TYPE_QUADROTOR, MAV.MAV_AUTOPILOT_PX4, 0, 0, MAV.MAV_STATE_ACTIVE
