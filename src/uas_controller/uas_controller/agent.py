@@ -207,7 +207,7 @@ class Agent:
         traffic_ok = self._last_traffic is None or t - self._last_traffic <= mc.traffic_timeout
         height = float(x[2] - self.home[2])
         inputs = ModeInputs(t=t, height=height, has_assignment=self._path_pending and self.waypoints.shape[0] > 0,
-                            tube_alert=bool(self._alerts), aircraft_well_clear=bool(intruders.any()),
+                            tube_alert=bool(self.emergency_alerts()), aircraft_well_clear=bool(intruders.any()),
                             healthy=healthy, battery=battery, link_ok=link_ok, traffic_ok=traffic_ok,
                             at_home=bool(np.hypot(*(x[:2] - self.home[:2])) <= mc.home_tolerance),
                             command=self._command)
@@ -239,10 +239,21 @@ class Agent:
                            carrot_status=self.carrot.status, degraded=degraded,
                            path_complete=self.carrot.complete(x))
 
+    def emergency_alerts(self) -> list[Alert]:
+        """Alerts that demand EMERGENCY_AVOID: every agent-agent alert, and aircraft alerts from
+        `modes.emergency_aircraft_severity` (default NMAC) on. Milder aircraft alerts (the tubes may enter the
+        well-clear volume) are cautions: the agent keeps its mode at reduced speed, with g pushing it away; an
+        aircraft actually inside the well-clear volume triggers EMERGENCY_AVOID through `aircraft_well_clear`."""
+        floor = self.config.modes.emergency_aircraft_severity
+        return [a for a in self._alerts.values() if not a.other_is_aircraft or a.severity >= floor]
+
     def degraded(self, t: float) -> tuple[str, ...]:
         """Reasons for conservative behaviour at time t (empty: nominal)."""
         last = self._last_tube_check
-        return () if last is not None and t - last <= self.config.modes.reach_timeout else ("no tube checks",)
+        reasons = () if last is not None and t - last <= self.config.modes.reach_timeout else ("no tube checks",)
+        if len(self.emergency_alerts()) < len(self._alerts):
+            reasons += ("well-clear caution",)
+        return reasons
 
     def _landing(self) -> bool:
         return self.modes.mode is Mode.DISABLED and self.modes.disabled_action == "land"

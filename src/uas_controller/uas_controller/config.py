@@ -133,6 +133,8 @@ class ModesConfig:
     takeoff_tolerance: float = 1.5  # [m] TAKEOFF complete within this of the takeoff altitude
     takeoff_timeout: float = 60.0   # [s] TAKEOFF not complete by then → DISABLED (fault)
     alert_hold_time: float = 3.0    # [s] EMERGENCY_AVOID is left only after the threat is clear this long
+    emergency_aircraft_severity: int = 3  # [TubeAlert SEVERITY_*] aircraft tube alerts from this severity on
+    #                                       (3 = NMAC) → EMERGENCY_AVOID; milder ones (well clear) → caution
     well_clear_horizontal: float = 610.0  # [m] 2000 ft (ASTM F3442)
     well_clear_vertical: float = 76.0     # [m] 250 ft
     prediction_horizon: float = 30.0      # [s] aircraft predicted path = straight line over this horizon
@@ -159,6 +161,9 @@ class ModesConfig:
                   "well_clear_vertical", "prediction_horizon", "home_tolerance", "land_speed", "landed_altitude",
                   "link_timeout", "traffic_timeout", "reach_timeout")
         _non_negative(s, self, "alert_hold_time")
+        if isinstance(self.emergency_aircraft_severity, bool) or self.emergency_aircraft_severity not in (1, 2, 3):
+            raise ValueError(f"{s}.emergency_aircraft_severity: must be 1, 2 or 3 (TubeAlert SEVERITY_*), "
+                             f"got {self.emergency_aircraft_severity!r}")
         _check(s, "battery_return", self.battery_return, low=0.0, high=1.0, strict_low=False)
         _check(s, "battery_critical", self.battery_critical, low=0.0, high=1.0, strict_low=False)
         if self.battery_critical > self.battery_return:

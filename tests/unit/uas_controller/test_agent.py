@@ -167,11 +167,32 @@ def test_alert_without_refresh_expires():
     fleet = Fleet([(0.0, 0.0)])
     fleet.assign(0, [(0.0, 0.0, ALT), (300.0, 0.0, ALT)])
     fleet.run(30.0)
-    fleet.agents[0].update_alert(Alert(3, True, 2, fleet.t), fleet.t)
+    fleet.agents[0].update_alert(Alert(3, True, 3, fleet.t), fleet.t)  # NMAC-level tube alert
     fleet.run(1.0)
     assert fleet.outputs[0].mode is Mode.EMERGENCY_AVOID
     fleet.run(fleet.config.modes.reach_timeout + fleet.config.modes.alert_hold_time + 0.5)
     assert fleet.outputs[0].mode is Mode.PATROL and fleet.agents[0].stats.alerts_expired == 1
+
+
+def test_well_clear_tube_alert_is_a_caution_and_nmac_level_an_emergency():
+    """Two alert levels: a predicted well-clear loss slows the agent down in its mode; a predicted NMAC (or any
+    agent-agent alert) sends it into EMERGENCY_AVOID."""
+    fleet = Fleet([(0.0, 0.0)])
+    fleet.assign(0, [(0.0, 0.0, ALT), (300.0, 0.0, ALT)])
+    fleet.run(30.0)
+    agent = fleet.agents[0]
+    for _ in range(20):  # refreshed each period, as the reach node does
+        agent.update_alert(Alert(7, True, 2, fleet.t), fleet.t)
+        fleet.run(0.1)
+    assert fleet.outputs[0].mode is Mode.PATROL
+    assert "well-clear caution" in fleet.outputs[0].degraded
+    agent.update_alert(Alert(7, True, 3, fleet.t), fleet.t)
+    fleet.run(0.2)
+    assert fleet.outputs[0].mode is Mode.EMERGENCY_AVOID
+    agent.update_alert(Alert(7, True, 0, fleet.t), fleet.t)
+    agent.update_alert(Alert(4, False, 1, fleet.t), fleet.t)  # agent-agent: always an emergency
+    fleet.run(fleet.config.modes.alert_hold_time + 1.0)
+    assert fleet.outputs[0].mode is Mode.EMERGENCY_AVOID
 
 
 def test_away_from_path_points_off_the_predicted_line():
