@@ -9,6 +9,8 @@ time / RTF (DDS liveliness leases are wall time). docs/faults-and-multihost.md l
 
 from __future__ import annotations
 
+import itertools
+import math
 import os
 import time
 from collections import defaultdict
@@ -95,7 +97,7 @@ class FaultRun:
         proc = self.procs.find(kind, ident)
         assert proc is not None, f"no running {kind}{ident}"
         self.procs.kill(proc)
-        self.mark(f"kill {kind}{ident}")
+        self.mark(f"kill {proc.spec.label}")
 
     def restart(self, kind: str) -> None:
         self.procs.start(next(s for s in self.specs if s.kind == kind))
@@ -193,3 +195,74 @@ def test_agent_killed_corridors_redistributed_and_reach_drops_it_after_its_state
     assert last_state - 0.05 <= last_tube_1 <= last_state + 1.0 + 0.25
     assert last_tube_1 >= last_state + 0.5, "the tube must outlive the last state (not dropped at once)"
     assert max(t_of(m.header.stamp) for m in tubes if m.owner_id == 0) > t_kill + 20.0
+
+
+FAR_DEPARTURE = [{"kind": "departure", "runway": "09", "start_time": 0.0, "category": "small", "icao": 0x4CA2D1,
+                  "callsign": "EXS41K"}]
+FAR_RUNWAY = {"name": "09", "threshold": [2500, 600, 0], "course_deg": 90.0, "length": 2000.0}
+
+
+def half_width(zonotope) -> float:
+    """Largest half-width of a zonotope's interval hull [m] (sum of |generators| per row)."""
+    n, m = len(zonotope.center), zonotope.num_generators
+    return max(sum(abs(g) for g in zonotope.generators[i * m:(i + 1) * m]) for i in range(n))
+
+
+def test_traffic_feed_stops_tracks_coast_with_growing_tubes_then_agents_hold(fault_run):
+    data = scenario_data("fault_traffic", duration=60.0, flights=FAR_DEPARTURE)
+    data["traffic"]["runways"] = [FAR_RUNWAY]
+    run = fault_run(data)
+    run.run_until(16.0)
+    run.kill("traffic")
+    run.run_until(run.events["kill traffic"] + 14.0)
+    run.stop()
+    t_kill = run.events["kill traffic"]
+    tracks = [t for t, _tp, m in run.messages("/traffic/tracks") if m.tracks]
+    assert tracks and max(tracks) <= t_kill + 0.1
+    # reach: the track coasts, its tube's initial set grows with the age of the track, until track_timeout (10 s)
+    tubes = [(t_of(m.header.stamp), half_width(m.sets[0])) for _t, _tp, m in run.messages("/reach/tubes")
+             if m.owner_kind == m.OWNER_AIRCRAFT]
+    last_track = max(tracks)
+    before = [w for t, w in tubes if last_track - 2.0 < t <= last_track]
+    coast = [(t - last_track, w) for t, w in tubes if t > last_track + 0.5]
+    assert before and coast
+    grows = [w for _age, w in sorted(coast)]
+    print(f"aircraft tube half-width: {max(before):.0f} m fed, {grows[0]:.0f} m -> {grows[-1]:.0f} m coasting "
+          f"{coast[0][0]:.1f}..{coast[-1][0]:.1f} s")
+    assert grows[-1] > max(before) + 50.0 and all(b >= a - 1e-6 for a, b in itertools.pairwise(grows))
+    assert 9.0 <= coast[-1][0] <= 10.5, "the coasting track is dropped after track_timeout (10 s)"
+    # agents: fly on while the track coasts, then hold (DISABLED, cause traffic lost) — never patrol on
+    for i, states in states_by_agent(run).items():
+        after = [(t, s) for t, s in states if t > t_kill]
+        t_hold = next(t for t, s in after if s.mode == AgentState.MODE_DISABLED)
+        print(f"agent {i}: DISABLED ({after[-1][1].mode_cause}) {t_hold - t_kill:.1f} s after the feed stopped")
+        assert 2.0 <= t_hold - t_kill <= 4.5                      # traffic_timeout 3 s
+        held = [s for t, s in after if t > t_hold]
+        assert all(s.mode == AgentState.MODE_DISABLED and s.mode_cause.startswith("traffic lost") for s in held)
+        last = held[-1]
+        assert last.position.z > 5.0 and math.hypot(last.velocity.x, last.velocity.y) < 0.5   # holding in the air
+
+
+def test_reach_killed_agents_fly_conservatively_and_say_so(fault_run):
+    run = fault_run(scenario_data("fault_reach", duration=60.0))
+    run.run_until(16.0)
+    run.kill("reach")
+    run.run_until(run.events["kill reach"] + 8.0)
+    run.stop()
+    t_kill = run.events["kill reach"]
+    reach_timeout = 2.0  # modes.reach_timeout (controller.yaml)
+    for i, states in states_by_agent(run).items():
+        fed = [s for t, s in states if t_kill - 5.0 < t < t_kill]
+        assert fed and all(s.health == AgentState.HEALTH_OK for s in fed)
+        late = [s for t, s in states if t > t_kill + reach_timeout + 1.0]
+        assert late and all(s.health == AgentState.HEALTH_DEGRADED and "no tube checks" in s.health_detail
+                            for s in late)
+        assert all(s.mode in (AgentState.MODE_PATROL, AgentState.MODE_EMERGENCY_AVOID) for s in late)
+        speeds = [math.hypot(s.velocity.x, s.velocity.y) for s in late[len(late) // 2:]]
+        print(f"agent {i}: degraded after the reach node died, max ground speed {max(speeds):.2f} m/s")
+        assert max(speeds) <= 0.5 * 5.0 + 0.5   # degraded_speed_scale x max_speed (+ tracking)
+        diags = [d for t, d in diagnostics(run, f"agent{i}") if t > t_kill + reach_timeout + 1.0]
+        assert diags and all(d.get("mode") for d in diags)
+    levels = [s.level for t, _tp, m in run.messages("/diagnostics") if t > t_kill + reach_timeout + 1.0
+              for s in m.status if s.name.startswith("agent")]
+    assert levels and all(lv == b"\x01" or lv == 1 for lv in levels)   # WARN: conservative behaviour
