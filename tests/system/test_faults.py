@@ -23,7 +23,8 @@ from uas_bringup.launch_plan import plan_processes
 from uas_bringup.launcher import ProcessSet, prepare_run_dir
 from uas_bringup.monitor import RunMonitor
 from uas_bringup.scenario import parse_scenario
-from uas_msgs.msg import AgentState
+from uas_msgs.msg import AgentState, Corridor, CorridorMap, ReachTube
+from uas_sim import qos
 from uas_sim.recorder_node import decoded
 from uas_sim.ros_env import ros_environment
 
@@ -69,7 +70,17 @@ class FaultRun:
         self.procs = ProcessSet(env, self.run_dir / "logs", params)
         self.monitor = RunMonitor(self.scenario)
         self.events: dict[str, float] = {}   # what the test did, at which sim time
+        self.heard: dict[str, float] = {}    # node kind -> sim time of its last message seen by the monitor
+        for kind, topic, cls in (("planner", "/planner/corridors", CorridorMap),
+                                 ("reach", "/reach/tubes", ReachTube)):
+            self.monitor.node.create_subscription(cls, topic, lambda _m, k=kind: self._heard(k), qos.newest())
         self.wall: dict[str, float] = {}     # ... and at which monotonic wall time
+
+    def _heard(self, kind: str) -> None:
+        self.heard[kind] = self.monitor.sim_time
+
+    def published_since(self, kind: str, sim_t: float) -> bool:
+        return self.heard.get(kind, -1.0) > sim_t
 
     def start(self) -> None:
         for spec in self.specs[:-1]:
@@ -100,8 +111,17 @@ class FaultRun:
         self.mark(f"kill {proc.spec.label}")
 
     def restart(self, kind: str) -> None:
-        self.procs.start(next(s for s in self.specs if s.kind == kind))
+        """Start the process of `kind` again and wait until it publishes again (its node in the graph is not enough:
+        the constructor may still be loading)."""
+        spec = next(s for s in self.specs if s.kind == kind)
         self.mark(f"restart {kind}")
+        self.procs.start(spec)
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
+        while not self.published_since(spec.kind, self.events[f"restart {kind}"]):
+            self.monitor.spin(0.1)
+            assert not self.procs.dead_unexpectedly(), self.logs()
+            assert time.monotonic() < deadline, f"{spec.fqn} not back"
+        self.mark(f"{kind} back")
 
     def alive(self) -> list[str]:
         return [p.spec.label for p in self.procs.running if p.popen.poll() is None]
@@ -266,3 +286,50 @@ def test_reach_killed_agents_fly_conservatively_and_say_so(fault_run):
     levels = [s.level for t, _tp, m in run.messages("/diagnostics") if t > t_kill + reach_timeout + 1.0
               for s in m.status if s.name.startswith("agent")]
     assert levels and all(lv == b"\x01" or lv == 1 for lv in levels)   # WARN: conservative behaviour
+
+
+def test_planner_killed_and_restarted_agents_keep_flying_and_the_map_is_recovered(fault_run, tmp_path):
+    state_file = tmp_path / "planner_state.json"
+    run = fault_run(scenario_data("fault_planner", duration=60.0,
+                                  nodes={"planner": {"state_file": str(state_file), "state_save_period": 2.0}}))
+    run.run_until(18.0)
+    run.kill("planner")
+    run.run_until(run.events["kill planner"] + 6.0)
+    run.restart("planner")
+    run.run_until(run.events["planner back"] + 10.0)
+    run.stop()
+    t_kill, t_restart = run.events["kill planner"], run.events["restart planner"]
+    maps = [(t, m) for t, _tp, m in run.messages("/planner/corridors")]
+    before = next(m for t, m in reversed(maps) if t < t_kill)
+    after = [(t, m) for t, m in maps if t > t_restart]
+    assert after, "the restarted planner publishes its map"
+    assert not [t for t, _m in maps if t_kill + 0.5 < t < t_restart]
+    # agents keep flying their last assignment while the planner is down (transient_local assignments)
+    for i, states in states_by_agent(run).items():
+        gap = [s for t, s in states if t_kill + 0.5 < t < t_restart]   # (an assignment may be in flight at t_kill)
+        rev = gap[0].plan_revision if gap else -1
+        assert gap and all(s.plan_revision == rev and s.mode in (AgentState.MODE_PATROL,
+                                                                 AgentState.MODE_EMERGENCY_AVOID) for s in gap)
+        moved = math.dist((gap[0].position.x, gap[0].position.y), (gap[-1].position.x, gap[-1].position.y))
+        print(f"agent {i}: flew {moved:.1f} m on revision {rev} while the planner was down")
+        assert moved > 5.0
+        assert states[-1][1].mode in (AgentState.MODE_PATROL, AgentState.MODE_EMERGENCY_AVOID)
+    # the restarted planner recovered its map from the state file and says so (log and diagnostics)
+    log = run.log("planner")
+    assert "recovered from state file" in log, log[-2000:]
+    diag = [d for t, d in diagnostics(run, "planner") if t > t_restart]
+    assert diag and diag[-1]["recovered_from"] == "file"
+    first = after[0][1]
+    assert first.revision >= before.revision
+    kept = {c.corridor_id: t_of(c.last_covered) for c in before.corridors if c.status == c.STATUS_COVERED}
+    assert kept, "some corridor was covered before the planner was killed"
+    # (the file is up to state_save_period old: coverage gained after the last save may be missing from the first
+    # map for a moment; by the end every corridor covered before the kill is covered, no later than it was)
+    final = after[-1][1]
+    again = {c.corridor_id: (c.status, t_of(c.last_covered)) for c in final.corridors}
+    print(f"covered before the kill {kept}; after the restart {again}")
+    assert all(again[k][0] == Corridor.STATUS_COVERED and again[k][1] >= v - 1e-6 for k, v in kept.items()), \
+        "coverage state survives the restart"
+    # and the run continues: assignments from the new planner, corridors assigned to the live agents
+    assert {c.assigned_agent for _t, m in after[-3:] for c in m.corridors} - {-1} <= {0, 1, 2}
+    assert any(c.assigned_agent >= 0 for c in after[-1][1].corridors)
