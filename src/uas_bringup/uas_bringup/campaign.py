@@ -120,7 +120,7 @@ def summary_markdown(summary: dict[str, dict[str, Any]], header: str = "") -> st
         ("closest agent–aircraft, min / median [m]",
          lambda s: f"{_fmt(s['closest_agent_aircraft_min'])} / {_fmt(s['closest_agent_aircraft_median'])}"),
         ("closest agent–agent, min [m]", lambda s: _fmt(s["closest_agent_agent_min"], 2)),
-        ("tube alerts", lambda s: str(s["alerts"])),
+        ("tube alert messages (conflicts x reach periods)", lambda s: str(s["alerts"])),
         ("time in EMERGENCY_AVOID per run [agent·s]", lambda s: _fmt(s["emergency_time_s_per_run"])),
         ("coverage fraction (mean)", lambda s: _fmt(s["coverage_fraction_mean"], 3)),
         ("idleness average / worst (mean) [s]",
@@ -158,6 +158,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--duration", type=float, default=0.0, help="sim time per run [s] (default: RandomizeConfig)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--resume", action="store_true", help="skip the (index, mode) pairs already in runs.jsonl")
+    p.add_argument("--summary-only", action="store_true",
+                   help="run nothing: summarize the runs already in runs.jsonl (e.g. of a campaign still running)")
     args = p.parse_args(argv)
     modes = [m for m in args.modes.split(",") if m]
     if not modes or any(m not in MODES for m in modes):
@@ -182,16 +184,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     runs_file = args.out / "runs.jsonl"
-    rows = [r for r in _read_rows(runs_file) if r.get("seed") == args.seed] if args.resume else []
+    rows = [r for r in _read_rows(runs_file) if r.get("seed") == args.seed] if args.resume or args.summary_only \
+        else []
+    if args.summary_only:
+        rows = [r for r in rows if args.start <= r["index"] < args.start + args.runs]
     done = {(r["index"], r["mode"]) for r in rows}
-    jobs = [(args.seed, i, m, args.duration) for i in range(args.start, args.start + args.runs) for m in modes
-            if (i, m) not in done]
+    jobs = [] if args.summary_only else [(args.seed, i, m, args.duration) for i in range(args.start,
+                                                                                      args.start + args.runs)
+                                         for m in modes if (i, m) not in done]
     print(f"uas-campaign: seed {args.seed}, runs {args.start}..{args.start + args.runs - 1}, modes {modes}, "
           f"{len(jobs)} jobs on {args.jobs} worker(s) -> {args.out}", flush=True)
     started = time.perf_counter()
-    with runs_file.open("a" if args.resume else "w") as out:
+    with runs_file.open("a" if args.resume or args.summary_only else "w") as out:
         ctx = multiprocessing.get_context("fork")
-        with ctx.Pool(processes=min(args.jobs, len(jobs)) or 1, maxtasksperchild=20) as pool:
+        with ctx.Pool(processes=max(1, min(args.jobs, len(jobs))), maxtasksperchild=20) as pool:
             for n, row in enumerate(pool.imap_unordered(run_one, jobs), 1):
                 out.write(json.dumps(row) + "\n")
                 out.flush()
@@ -208,7 +214,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     summary = {m: summary[m] for m in modes if m in summary}
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             cwd=Path(__file__).parent).stdout.strip() or "unknown"
-    header = (f"Safety campaign, seed {args.seed}, runs {args.start}..{args.start + args.runs - 1} "
+    compared = next(iter(summary.values()))["runs"] + next(iter(summary.values()))["failed_runs"] if summary else 0
+    header = (f"Safety campaign, seed {args.seed}, runs {args.start}..{args.start + args.runs - 1}, "
+              f"{compared} compared in every mode "
               f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {elapsed:.0f} s wall on {args.jobs} "
               f"worker(s), {len(jobs)} runs this invocation, commit {commit})\n")
     text = summary_markdown(summary, header)
