@@ -98,13 +98,21 @@ class CoverageArea:
         return max(math.dist((xs[i], ys[i]), (xs[i + 1], ys[i + 1])) for i in range(len(xs) - 1))
 
 
+MAX_FOOTPRINTS = 100_000  # area / sensor_range² bound: corridors and the coverage grid (16 cells each) stay small
+
+
 def validate_sensor_range(area: CoverageArea, sensor_range: float, name: str = "planner.sensor_range") -> None:
-    """Sensor range (corridor width) must be positive, finite and not larger than the area's extent."""
+    """Sensor range (corridor width) must be positive, finite, not larger than the area's extent, and not so small
+    for the area that decomposing it would stall the planner (a huge area from a bad request, issue #9)."""
     if not math.isfinite(sensor_range) or sensor_range <= 0.0:
         raise ValueError(f"{name}: must be > 0 and finite, got {sensor_range}")
     ext = area.extent()
     if sensor_range > ext:
         raise ValueError(f"{name}: {sensor_range} m is larger than the area (extent {ext:.1f} m)")
+    footprints = Polygon(area.boundary).area / sensor_range ** 2
+    if footprints > MAX_FOOTPRINTS:
+        raise ValueError(f"{name}: {sensor_range} m is too small for the area ({footprints:.3g} sensor footprints "
+                         f"> {MAX_FOOTPRINTS})")
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,14 @@ def test_invalid_sensor_range_refused(sensor, why):
         Mission(CoverageArea(SQUARE), sensor, 0.0, 60.0, 30.0)
 
 
+@pytest.mark.parametrize(("ring", "sensor"), [(SQUARE, 0.3), (((-1e12, -1e12), (1e12, -1e12), (1e12, 1e12),
+                                                                 (-1e12, 1e12)), 25.0)])
+def test_an_area_too_large_for_its_sensor_range_is_refused_before_decomposition(ring, sensor):
+    with pytest.raises(ValueError, match=r"mission.sensor_range: .*too small for the area"):
+        Mission(CoverageArea(ring), sensor, 0.0, 60.0, 30.0)
+    Mission(CoverageArea(SQUARE), 0.5, 0.0, 60.0, 30.0)  # 40,000 footprints: still fine
+
+
 @pytest.mark.parametrize(("name", "value"), [("refresh_time", 0.0), ("altitude", -5.0), ("orientation_deg", math.nan)])
 def test_invalid_mission_values(name, value):
     args = {"area": CoverageArea(SQUARE), "sensor_range": 10.0, "orientation_deg": 0.0, "refresh_time": 60.0,
