@@ -1,5 +1,6 @@
 # The default scenario: five quadrotors patrol the field south of a regional airport's runway 09/27 while a
-# business jet departs, a light aircraft lands and an uncooperative (radar-only) helicopter crosses low.
+# business jet departs, a light aircraft lands and an uncooperative (radar-only) helicopter passes low south of the
+# field (about 450 m from its southern edge: agents near that edge must give way).
 schema_version: 1
 name: airport
 description: 5 agents, tower and two hangars, one ADS-B departure, one ADS-B landing, a radar-only helicopter
@@ -31,8 +32,15 @@ traffic:
     - {kind: approach, runway: "09", start_time: 0.0, category: light, icao: 0x3C6589, callsign: DEMCA,
        final_distance: 6000.0}
     - {kind: helicopter, start_time: 5.0, category: rotorcraft, cooperative: false, callsign: "",
-       start: [-1200, -900, 0], waypoints: [[1200, -300]], height: 70.0}
+       start: [-1500, -1250, 0], waypoints: [[1500, -1150]], height: 70.0}
 safety:
   agent_separation: 5.0
   well_clear: {horizontal: 610.0, vertical: 76.0}
   nmac: {horizontal: 152.0, vertical: 30.0}
+nodes:
+  traffic:
+    # A modern electronically scanned GBSAA radar (1 s revisit, 10 m range / 0.3 deg elevation noise) instead of the
+    # 4 s rotating default, and piloted traffic manoeuvring at most 0.8 g (GA and helicopters near the field): the
+    # hard bounds of radar-only tracks then shrink from ~450 m to ~100 m (docs/traffic.md, "Declared bounds").
+    radar_yaml: "{scan_period: 1.0, sigma_range: 10.0, sigma_elevation_deg: 0.3}"
+    tracker_yaml: "{max_accel: 8.0}"
