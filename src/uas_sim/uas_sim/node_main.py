@@ -7,8 +7,10 @@ naming the field, instead of a traceback).
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable
+from pathlib import Path
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -16,8 +18,19 @@ from rclpy.node import Node
 
 
 def run_node(make_node: Callable[[], Node], argv: list[str] | None = None) -> int:
-    """Create the node with `make_node()` after rclpy.init, spin it until shutdown; return the exit code."""
-    rclpy.init(args=sys.argv if argv is None else argv)
+    """Create the node with `make_node()` after rclpy.init, spin it until shutdown; return the exit code.
+
+    DDS discovery defaults to LOCALHOST when the environment does not choose (a node started by hand must not
+    multicast on the machine's network); `-h`/`--help` before `--ros-args` prints the node's description and exits.
+    """
+    argv = sys.argv if argv is None else argv
+    own_args = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if "-h" in own_args or "--help" in own_args:
+        doc = sys.modules[getattr(make_node, "__module__", "__main__")].__doc__ or ""
+        print(f"usage: {Path(argv[0]).name} [--ros-args -r __ns:=/NS -p name:=value --params-file FILE]\n\n{doc}")
+        return 0
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init(args=argv)
     node: Node | None = None
     code = 0
     try:
