@@ -4,4 +4,4 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 bash "$root/scripts/setup.sh" >&2
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
-exec "${VENV:-$root/.venv}/bin/uas-demo" "$@"
+exec "${VENV:-$root/.venv}/bin/uas-launch" "$@"

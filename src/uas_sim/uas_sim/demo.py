@@ -1,4 +1,5 @@
-"""Two-process demo of the workspace (until the launcher lands): a talker publishes AgentState on /uav0/state,
+"""Two-process smoke demo of the workspace (also the talker of the network-namespace tests): a talker publishes
+AgentState on /uav0/state,
 `uas-topic echo` in a second process prints five of them. Both processes run with LOCALHOST discovery."""
 
 from __future__ import annotations
