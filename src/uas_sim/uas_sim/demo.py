@@ -1,6 +1,5 @@
 """Two-process smoke demo of the workspace (also the talker of the network-namespace tests): a talker publishes
-AgentState on /uav0/state,
-`uas-topic echo` in a second process prints five of them. Both processes run with LOCALHOST discovery."""
+AgentState on /uav0/state, `uas-topic echo` in a second process prints five of them. LOCALHOST discovery."""
 
 from __future__ import annotations
 
