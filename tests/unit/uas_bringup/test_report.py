@@ -80,8 +80,8 @@ def scene_messages() -> list[tuple[str, int, object]]:
         out.append(("/reach/alerts", ns, _alert(ns, agent, sev)))
         out.append((f"/uav{agent}/alert", ns, _alert(ns, agent, sev)))   # the per-agent copy: not counted again
     for k in range(1, 101):
-        values = [KeyValue(key="compute_time_ms", value=str(float(k))), KeyValue(key="overruns_total", value=str(k // 40)),
-                  KeyValue(key="note", value="n/a")]
+        values = [KeyValue(key="compute_time_ms", value=str(float(k))),
+                  KeyValue(key="overruns_total", value=str(k // 40)), KeyValue(key="note", value="n/a")]
         out.append(("/diagnostics", T0_NS + k * 10**8, DiagnosticArray(status=[DiagnosticStatus(
             name="reach", values=values)])))
     box = Zonotope(dimensions=["x", "y", "z"], center=[20.0, 0.0, 10.0], num_generators=3,
