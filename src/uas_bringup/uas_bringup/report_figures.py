@@ -25,6 +25,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+import shapely
 
 from uas_bringup.report import (
     CoverageResult,
@@ -77,10 +78,12 @@ def map_figure(data: RunData, th: Thresholds, path: Path) -> Path:
             ax.plot([start[0], end[0]], [start[1], end[1]], color="tab:green", lw=max(0.5, min(width / 10.0, 3.0)),
                     alpha=0.35)
     for kind, _owner, polys in data.tubes:
-        for poly in polys:
-            closed = np.vstack([poly, poly[:1]])
-            color = "tab:red" if kind == "aircraft" else "tab:purple"
-            ax.fill(closed[:, 0], closed[:, 1], facecolor=color, edgecolor=color, alpha=0.15, lw=0.5)
+        # one outline per tube (the union of its time-interval sets): stacked translucent sets would hide the map
+        swept = shapely.union_all([shapely.Polygon(p) for p in polys if len(p) >= 3])
+        color = "tab:red" if kind == "aircraft" else "tab:purple"
+        for part in getattr(swept, "geoms", [swept]):
+            if isinstance(part, shapely.Polygon) and not part.is_empty:
+                ax.fill(*part.exterior.xy, facecolor=color, edgecolor=color, alpha=0.12, lw=0.8)
     for a, tr in sorted(data.agents.items()):
         (line,) = ax.plot(tr.p[:, 0], tr.p[:, 1], lw=0.9, label=f"uav{a}")
         ax.plot(*tr.p[-1, :2], "o", ms=4, color=line.get_color())   # where it ended
