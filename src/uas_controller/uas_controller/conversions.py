@@ -23,6 +23,8 @@ from uas_msgs.msg import AgentState, Assignment, CorridorMap, ModeCommand, Traff
 from uas_sim.vehicle import VehicleState
 
 FRAME = "world"
+FRAMES = (FRAME, "")   # accepted header frames of inputs ('' = unspecified, world by convention)
+MAX_ABS = 1e6          # [m], [m/s] larger magnitudes are not positions/velocities in a local ENU frame
 
 
 class BadMessageError(ValueError):
@@ -42,7 +44,14 @@ def _vec(v: Point | Vector3 | Point32, what: str) -> np.ndarray:
     a = np.array([v.x, v.y, v.z], dtype=float)
     if not np.all(np.isfinite(a)):
         raise BadMessageError(f"non-finite {what}")
+    if np.max(np.abs(a)) > MAX_ABS:
+        raise BadMessageError(f"implausible {what}")
     return a
+
+
+def _frame(header: Header, what: str) -> None:
+    if header.frame_id not in FRAMES:
+        raise BadMessageError(f"{what} in frame other than {FRAME}")
 
 
 # ---- inputs --------------------------------------------------------------------------------------------------------
@@ -50,15 +59,20 @@ def neighbour_from_msg(msg: AgentState, expected_id: int) -> tuple[int, float, n
     """(id, stamp [s], pos, vel) of a neighbour's state published on /uav<expected_id>/state."""
     if msg.agent_id != expected_id:
         raise BadMessageError("agent id does not match topic")
+    _frame(msg.header, "state")
     return msg.agent_id, seconds(msg.header.stamp), _vec(msg.position, "position"), _vec(msg.velocity, "velocity")
 
 
 def tracks_from_msg(msg: TrafficTracks) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
     """(track id, stamp [s], pos, vel) per track; the whole picture is rejected if any track is malformed."""
+    _frame(msg.header, "tracks")
     header_t = seconds(msg.header.stamp)
     out = []
     for tr in msg.tracks:
         t = seconds(tr.last_update)
+        sigma = np.array([tr.position_sigma.x, tr.position_sigma.y, tr.position_sigma.z])
+        if not (np.all(np.isfinite(sigma)) and np.all(sigma >= 0.0)):
+            raise BadMessageError("invalid track sigma")
         out.append((tr.track_id, t if t > 0.0 else header_t, _vec(tr.position, "track position"),
                     _vec(tr.velocity, "track velocity")))
     if len({i for i, *_ in out}) != len(out):
@@ -73,6 +87,7 @@ def alert_from_msg(msg: TubeAlert, own_id: int) -> Alert:
         raise BadMessageError("unknown alert severity")
     if msg.other_kind not in (TubeAlert.OTHER_AGENT, TubeAlert.OTHER_AIRCRAFT):
         raise BadMessageError("unknown alert other kind")
+    _frame(msg.header, "alert")
     d = np.array([msg.escape_direction.x, msg.escape_direction.y, msg.escape_direction.z], dtype=float)
     if not np.all(np.isfinite(d)):
         d = np.zeros(3)  # the direction is only a suggestion: fall back to our own geometry
@@ -83,6 +98,7 @@ def alert_from_msg(msg: TubeAlert, own_id: int) -> Alert:
 def assignment_from_msg(msg: Assignment, own_id: int) -> tuple[np.ndarray, int]:
     if msg.agent_id != own_id:
         raise BadMessageError("assignment for another agent")
+    _frame(msg.header, "assignment")
     wps = np.array([_vec(w.position, "waypoint") for w in msg.waypoints]).reshape(-1, 3)
     return wps, int(msg.revision)
 

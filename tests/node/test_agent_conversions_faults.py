@@ -1,0 +1,52 @@
+"""Agent input conversions against the fault-test burst (issue #9): huge values and wrong frames are rejected like
+NaN (before this, a waypoint at 1e12 m or an assignment in 'base_link' was flown)."""
+
+from __future__ import annotations
+
+import pytest
+from geometry_msgs.msg import Point
+from std_msgs.msg import Header
+
+from uas_controller import conversions as cv
+from uas_msgs.msg import AgentState, Assignment, TrafficTrack, TrafficTracks, TubeAlert, Waypoint
+
+
+def _assignment(xyz, frame="world") -> Assignment:
+    return Assignment(header=Header(frame_id=frame), agent_id=0, revision=3,
+                      waypoints=[Waypoint(position=Point(x=xyz[0], y=xyz[1], z=xyz[2]))])
+
+
+@pytest.mark.parametrize(("msg", "cause"), [
+    (_assignment((1e12, 0.0, 8.0)), "implausible waypoint"),
+    (_assignment((10.0, 0.0, 8.0), "base_link"), "assignment in frame other than world"),
+])
+def test_bad_assignments_are_rejected(msg, cause):
+    with pytest.raises(cv.BadMessageError, match=cause):
+        cv.assignment_from_msg(msg, 0)
+
+
+def test_bad_states_tracks_and_alerts_are_rejected():
+    state = AgentState(header=Header(frame_id="world"), agent_id=1, position=Point(x=-1e9, y=0.0, z=0.0))
+    with pytest.raises(cv.BadMessageError, match="implausible position"):
+        cv.neighbour_from_msg(state, 1)
+    state = AgentState(header=Header(frame_id="map"), agent_id=1)
+    with pytest.raises(cv.BadMessageError, match="state in frame"):
+        cv.neighbour_from_msg(state, 1)
+    tracks = TrafficTracks(header=Header(frame_id="world"), tracks=[TrafficTrack(position=Point(x=0.0, y=2e6))])
+    with pytest.raises(cv.BadMessageError, match="implausible track position"):
+        cv.tracks_from_msg(tracks)
+    bad_sigma = TrafficTrack()
+    bad_sigma.position_sigma.x = -5.0
+    with pytest.raises(cv.BadMessageError, match="invalid track sigma"):
+        cv.tracks_from_msg(TrafficTracks(tracks=[bad_sigma]))
+    with pytest.raises(cv.BadMessageError, match="tracks in frame"):
+        cv.tracks_from_msg(TrafficTracks(header=Header(frame_id="base_link")))
+    with pytest.raises(cv.BadMessageError, match="alert in frame"):
+        cv.alert_from_msg(TubeAlert(header=Header(frame_id="base_link"), agent_id=0, severity=1), 0)
+
+
+def test_world_and_unspecified_frames_and_plausible_values_pass():
+    for frame in ("world", ""):
+        wps, rev = cv.assignment_from_msg(_assignment((1e5, -1e5, 30.0), frame), 0)
+        assert rev == 3 and wps.shape == (1, 3)
+        assert cv.tracks_from_msg(TrafficTracks(header=Header(frame_id=frame))) == []
