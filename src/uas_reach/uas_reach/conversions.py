@@ -18,6 +18,8 @@ from uas_reach.tube import ReachTube as CoreTube
 from uas_reach.zonotope import Zonotope
 
 SOURCE_RADAR = TrafficTrack.SOURCE_RADAR
+FRAMES = ("world", "")  # accepted header frames of inputs ('' = unspecified, world by convention)
+MAX_ABS = 1e6           # [m], [m/s]: larger magnitudes are not positions/velocities in a local ENU frame
 
 
 def to_seconds(t: TimeMsg) -> float:
@@ -29,8 +31,35 @@ def to_time(s: float) -> TimeMsg:
     return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def _xyz(v) -> np.ndarray:
-    return np.array([v.x, v.y, v.z], dtype=float)
+def _xyz(v, name: str) -> np.ndarray:
+    """(x, y, z); ValueError naming the field when a finite component is implausibly large (non-finite values are
+    refused by the core types, with the same naming)."""
+    a = np.array([v.x, v.y, v.z], dtype=float)
+    if np.any(np.abs(a[np.isfinite(a)]) > MAX_ABS):
+        raise ValueError(f"{name}: magnitude above {MAX_ABS:g}, got {a.tolist()}")
+    return a
+
+
+def _sigma(v, name: str) -> np.ndarray:
+    a = _xyz(v, name)
+    if not (np.isfinite(a).all() and (a >= 0).all()):
+        raise ValueError(f"{name}: must be finite and >= 0, got {a.tolist()}")
+    return a
+
+
+def check_tracks(msg) -> None:
+    """A TrafficTracks picture is refused whole when it is in another frame or names one track twice (which of the
+    two would be the aircraft?)."""
+    check_frame(msg.header, "traffic_tracks")
+    ids = [t.track_id for t in msg.tracks]
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"traffic_tracks.tracks: duplicate track id in {sorted(ids)}")
+
+
+def check_frame(header: Header, name: str) -> None:
+    """ValueError unless the input is in the world frame (a message in another frame would be misread)."""
+    if header.frame_id not in FRAMES:
+        raise ValueError(f"{name}.header.frame_id: must be 'world', got {header.frame_id!r}")
 
 
 def agent_snapshot(msg: AgentState, sigma_to_bound: float) -> AgentSnapshot:
@@ -39,10 +68,11 @@ def agent_snapshot(msg: AgentState, sigma_to_bound: float) -> AgentSnapshot:
     for name, v in (("position_sigma", ps), ("velocity_sigma", vs)):
         if not (math.isfinite(v) and v >= 0):
             raise ValueError(f"agent_state.{name}: must be finite and >= 0, got {v}")
+    check_frame(msg.header, "agent_state")
     return AgentSnapshot(
         int(msg.agent_id),
-        _xyz(msg.position),
-        _xyz(msg.velocity),
+        _xyz(msg.position, "agent_state.position"),
+        _xyz(msg.velocity, "agent_state.velocity"),
         np.full(3, sigma_to_bound * ps),
         np.full(3, sigma_to_bound * vs),
         to_seconds(msg.header.stamp),
@@ -53,10 +83,12 @@ def aircraft_track(msg: TrafficTrack, sigma_to_bound: float) -> AircraftTrack:
     """Declared hard bounds, but never less than k x the published sigma (the tracker may leave bounds at 0)."""
     return AircraftTrack(
         int(msg.track_id),
-        _xyz(msg.position),
-        _xyz(msg.velocity),
-        np.maximum(_xyz(msg.position_bound), sigma_to_bound * _xyz(msg.position_sigma)),
-        np.maximum(_xyz(msg.velocity_bound), sigma_to_bound * _xyz(msg.velocity_sigma)),
+        _xyz(msg.position, "track.position"),
+        _xyz(msg.velocity, "track.velocity"),
+        np.maximum(_xyz(msg.position_bound, "track.position_bound"),
+                   sigma_to_bound * _sigma(msg.position_sigma, "track.position_sigma")),
+        np.maximum(_xyz(msg.velocity_bound, "track.velocity_bound"),
+                   sigma_to_bound * _sigma(msg.velocity_sigma, "track.velocity_sigma")),
         category=int(msg.emitter_category),
         radar_only=int(msg.source) == SOURCE_RADAR,
         stamp=to_seconds(msg.last_update),

@@ -92,6 +92,10 @@ class ReachNode(Node):
             self._reject("agent_state.header.stamp: older than the last state")
 
     def _on_tracks(self, msg: TrafficTracks) -> None:
+        try:
+            conv.check_tracks(msg)
+        except ValueError as e:
+            return self._reject(str(e).split(":")[0])
         good = []
         for t in msg.tracks:
             try:
