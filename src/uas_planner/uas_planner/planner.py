@@ -33,6 +33,7 @@ from .keepout import Track, keepout_region
 from .routing import Router
 
 STATE_VERSION = 1
+MAX_ABS = 1e6  # [m], [m/s]: larger magnitudes are not positions/velocities in a local ENU frame
 
 
 class CorridorStatus(Enum):
@@ -171,6 +172,8 @@ class Planner:
         vals = (*obs.position, *obs.velocity, obs.stamp)
         if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
             return "non-finite position/velocity/stamp"
+        if max(abs(v) for v in vals[:6]) > MAX_ABS:
+            return "implausible position/velocity"
         prev = self.agents.get(obs.agent_id)
         if prev is not None and obs.stamp < prev.obs.stamp:
             return "out-of-order stamp"

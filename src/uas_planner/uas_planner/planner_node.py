@@ -31,6 +31,7 @@ from .planner import Planner
 
 STATE_TOPIC = re.compile(r"^/uav(\d+)/state$")
 FUTURE_TOLERANCE_S = 1.0
+FRAMES = ("world", "")  # accepted header frames of inputs ('' = unspecified, world by convention)
 
 
 class PlannerNode(Node):
@@ -105,6 +106,8 @@ class PlannerNode(Node):
             return None
         if msg.agent_id != aid:
             return self._reject("agent_id does not match topic")
+        if msg.header.frame_id not in FRAMES:
+            return self._reject("agent state in a frame other than world")
         if conv.to_sec(msg.header.stamp) > self._now() + FUTURE_TOLERANCE_S:
             return self._reject("agent state stamped in the future")
         reason = self.planner.observe(conv.observation(msg))
@@ -115,6 +118,8 @@ class PlannerNode(Node):
         if self.planner is None:
             return None
         stamp = conv.to_sec(msg.header.stamp)
+        if msg.header.frame_id not in FRAMES:
+            return self._reject("traffic tracks in a frame other than world")
         if stamp > self._now() + FUTURE_TOLERANCE_S:
             return self._reject("traffic tracks stamped in the future")
         self.planner.set_tracks(conv.tracks(msg), stamp)

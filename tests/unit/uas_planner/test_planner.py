@@ -101,6 +101,7 @@ def test_bad_observations_rejected_and_state_kept():
     p = _planner()
     assert p.observe(_obs(0, 10.0, 10.0, 5.0)) is None
     assert p.observe(_obs(0, math.nan, 10.0, 6.0)) == "non-finite position/velocity/stamp"
+    assert p.observe(_obs(0, 1e12, 10.0, 6.0)) == "implausible position/velocity"
     assert p.observe(_obs(0, 50.0, 10.0, 4.0)) == "out-of-order stamp"
     assert p.agents[0].obs.position[0] == 10.0
 
