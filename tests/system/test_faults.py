@@ -30,8 +30,12 @@ from uas_sim.ros_env import ros_environment
 
 pytestmark = pytest.mark.system
 RTF = 2.5
-DOMAIN = int(os.environ.get("UAS_FAULT_DOMAIN", "63"))
+DOMAIN = int(os.environ.get("UAS_FAULT_DOMAIN") or 60 + os.getpid() % 20)  # 60-79; concurrent runs must not share
 STARTUP_TIMEOUT_S = 90.0
+# a departure far east, flying away: a real track that never comes near the agents (well clear is 610 m)
+FAR_RUNWAY = {"name": "09", "threshold": [2500, 600, 0], "course_deg": 90.0, "length": 2000.0}
+FAR_DEPARTURE = [{"kind": "departure", "runway": "09", "start_time": 0.0, "category": "small", "icao": 0x4CA2D1,
+                  "callsign": "EXS41K"}]
 
 
 def scenario_data(name: str, *, duration: float = 40.0, flights: list | None = None, faults: list | None = None,
@@ -43,8 +47,7 @@ def scenario_data(name: str, *, duration: float = 40.0, flights: list | None = N
         "area": {"polygon": [[-75, -20], [75, -20], [75, 20], [-75, 20]], "sensor_range": 25.0,
                  "orientation_deg": 90.0, "decay_time": 60.0, "patrol_altitude": 8.0},
         "agents": {"count": 3, "start_line": [[-62, -24], [62, -24]]},
-        "traffic": {"runways": [{"name": "27", "threshold": [1500, 0, 0], "course_deg": 270.0, "length": 2000.0}],
-                    "flights": flights or []},
+        "traffic": {"runways": [FAR_RUNWAY], "flights": flights or []},
         "faults": faults or [], "nodes": nodes or {},
     }
 
@@ -100,6 +103,12 @@ class FaultRun:
             assert not self.procs.dead_unexpectedly(), "a process died:\n" + self.logs()
             assert time.monotonic() < deadline, f"sim time {self.monitor.sim_time:.1f} < {sim_t} after " \
                 f"{wall_timeout} s wall"
+
+    def spin_for(self, seconds: float) -> None:
+        """Process callbacks for `seconds` of wall time (spin_once returns at the first callback)."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.monitor.spin(min(0.05, max(0.0, end - time.monotonic())))
 
     def mark(self, what: str) -> None:
         self.events[what], self.wall[what] = self.monitor.sim_time, time.monotonic()
@@ -217,11 +226,6 @@ def test_agent_killed_corridors_redistributed_and_reach_drops_it_after_its_state
     assert max(t_of(m.header.stamp) for m in tubes if m.owner_id == 0) > t_kill + 20.0
 
 
-FAR_DEPARTURE = [{"kind": "departure", "runway": "09", "start_time": 0.0, "category": "small", "icao": 0x4CA2D1,
-                  "callsign": "EXS41K"}]
-FAR_RUNWAY = {"name": "09", "threshold": [2500, 600, 0], "course_deg": 90.0, "length": 2000.0}
-
-
 def half_width(zonotope) -> float:
     """Largest half-width of a zonotope's interval hull [m] (sum of |generators| per row)."""
     n, m = len(zonotope.center), zonotope.num_generators
@@ -229,9 +233,7 @@ def half_width(zonotope) -> float:
 
 
 def test_traffic_feed_stops_tracks_coast_with_growing_tubes_then_agents_hold(fault_run):
-    data = scenario_data("fault_traffic", duration=60.0, flights=FAR_DEPARTURE)
-    data["traffic"]["runways"] = [FAR_RUNWAY]
-    run = fault_run(data)
+    run = fault_run(scenario_data("fault_traffic", duration=60.0, flights=FAR_DEPARTURE))
     run.run_until(16.0)
     run.kill("traffic")
     run.run_until(run.events["kill traffic"] + 14.0)
@@ -333,3 +335,169 @@ def test_planner_killed_and_restarted_agents_keep_flying_and_the_map_is_recovere
     # and the run continues: assignments from the new planner, corridors assigned to the live agents
     assert {c.assigned_agent for _t, m in after[-3:] for c in m.corridors} - {-1} <= {0, 1, 2}
     assert any(c.assigned_agent >= 0 for c in after[-1][1].corridors)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+NAN, HUGE = float("nan"), 1e12
+BAD_REVISION = 9999  # carried by every bad assignment: it must never become an agent's plan revision
+FAKE_STATE_REVISION = 7777  # marks the bad AgentStates of the burst in the recording (they are not the agents')
+
+
+def bad_inputs(now_stamp) -> list[tuple[str, object]]:
+    """(topic, message) of the burst: NaN, huge values, unknown ids and wrong frames on every input topic."""
+    from geometry_msgs.msg import Point
+    from std_msgs.msg import Header
+
+    from uas_msgs.msg import Assignment, ModeCommand, TrafficTrack, TrafficTracks, TubeAlert, Waypoint
+
+    def header(frame: str = "world") -> Header:
+        return Header(stamp=now_stamp, frame_id=frame)
+
+    def state(agent_id: int, xyz, frame: str = "world") -> AgentState:
+        return AgentState(header=header(frame), agent_id=agent_id, mode=AgentState.MODE_PATROL,
+                          position=Point(x=xyz[0], y=xyz[1], z=xyz[2]), plan_revision=FAKE_STATE_REVISION)
+
+    def track(track_id: int, xyz, sigma: float = 1.0) -> TrafficTrack:
+        t = TrafficTrack(track_id=track_id, position=Point(x=xyz[0], y=xyz[1], z=xyz[2]), last_update=now_stamp)
+        t.position_sigma.x = t.position_sigma.y = t.position_sigma.z = sigma
+        return t
+
+    def assignment(agent_id: int, xyz, frame: str = "world") -> Assignment:
+        return Assignment(header=header(frame), agent_id=agent_id, revision=BAD_REVISION,
+                          waypoints=[Waypoint(position=Point(x=xyz[0], y=xyz[1], z=xyz[2]), speed=4.0)])
+
+    out: list[tuple[str, object]] = []
+    for i in (0, 1):
+        out += [(f"/uav{i}/state", state(i, (NAN, 0.0, 8.0))), (f"/uav{i}/state", state(i, (HUGE, -HUGE, 8.0))),
+                (f"/uav{i}/state", state(77, (0.0, 0.0, 8.0))), (f"/uav{i}/state", state(i, (900.0, 900.0, 8.0),
+                                                                                         "base_link"))]
+        out += [(f"/uav{i}/assignment", assignment(i, (NAN, 0.0, 8.0))),
+                (f"/uav{i}/assignment", assignment(i, (HUGE, 0.0, 8.0))),
+                (f"/uav{i}/assignment", assignment(42, (0.0, 0.0, 8.0))),
+                (f"/uav{i}/assignment", assignment(i, (500.0, 500.0, 8.0), "base_link"))]
+        out += [(f"/uav{i}/alert", TubeAlert(header=header(), agent_id=42, severity=3)),
+                (f"/uav{i}/alert", TubeAlert(header=header(), agent_id=i, severity=200)),
+                (f"/uav{i}/alert", TubeAlert(header=header(), agent_id=i, severity=3, other_kind=9)),
+                (f"/uav{i}/alert", TubeAlert(header=header("base_link"), agent_id=i, severity=3))]
+        out += [(f"/uav{i}/mode_cmd", ModeCommand(header=header(), command=c)) for c in (0, 99, 255)]
+    out += [("/traffic/tracks", TrafficTracks(header=header(), tracks=[track(500, (NAN, 0.0, 100.0))])),
+            ("/traffic/tracks", TrafficTracks(header=header(), tracks=[track(501, (HUGE, HUGE, HUGE))])),
+            ("/traffic/tracks", TrafficTracks(header=header(), tracks=[track(502, (0.0, 0.0, 50.0), sigma=-5.0)])),
+            ("/traffic/tracks", TrafficTracks(header=header(), tracks=[track(503, (10.0, 0.0, 50.0)),
+                                                                       track(503, (20.0, 0.0, 50.0))])),
+            ("/traffic/tracks", TrafficTracks(header=header("base_link"), tracks=[track(504, (0.0, 0.0, 8.0))]))]
+    return out
+
+
+def bad_areas():
+    from geometry_msgs.msg import Point32, Polygon
+
+    from uas_msgs.srv import SetCoverageArea
+
+    def req(ring, sensor_range=25.0, decay=60.0, alt=8.0):
+        return SetCoverageArea.Request(area=Polygon(points=[Point32(x=x, y=y) for x, y in ring]),
+                                       sensor_range=sensor_range, decay_time=decay, patrol_altitude=alt)
+    square = [(-50.0, -50.0), (50.0, -50.0), (50.0, 50.0), (-50.0, 50.0)]
+    return [req([(NAN, 0.0), (10.0, 0.0), (0.0, 10.0)]), req([(0, 0), (10, 10), (10, 0), (0, 10)]),  # bow tie
+            req(square, sensor_range=-1.0), req(square, sensor_range=NAN), req(square, decay=0.0),
+            req([(-HUGE, -HUGE), (HUGE, -HUGE), (HUGE, HUGE), (-HUGE, HUGE)]), req([(0.0, 0.0), (1.0, 1.0)])]
+
+
+def call(run: FaultRun, client, request, timeout: float = 20.0):
+    deadline = time.monotonic() + timeout
+    assert client.wait_for_service(timeout_sec=timeout)
+    future = client.call_async(request)
+    while not future.done():
+        run.monitor.spin(0.05)
+        assert time.monotonic() < deadline, f"no response from {client.srv_name}"
+    return future.result()
+
+
+def test_bad_message_burst_nothing_crashes_last_good_state_holds_rejections_counted(fault_run):
+    from rclpy.qos import QoSProfile
+
+    from uas_msgs.srv import SetAgentMode, SetCoverageArea
+
+    run = fault_run(scenario_data("fault_burst", duration=60.0, flights=FAR_DEPARTURE))
+    run.run_until(14.0)
+    node = run.monitor.node
+    profiles = {"state": qos.periodic(), "assignment": qos.latched(), "alert": qos.events(),
+                "mode_cmd": qos.events(), "tracks": qos.periodic()}
+    burst = bad_inputs(builtin_now(run))
+    pubs = {}
+    for topic, msg in burst:
+        if topic not in pubs:
+            pubs[topic] = node.create_publisher(type(msg), topic, profiles.get(topic.rsplit("/", 1)[-1],
+                                                                                QoSProfile(depth=10)))
+
+    def unmatched() -> list[str]:   # every subscriber of the topic (recorder, nodes) matched our publisher
+        return [t for t, p in pubs.items()
+                if p.get_subscription_count() < max(2, len(node.get_subscriptions_info_by_topic(t)))]
+    deadline = time.monotonic() + 15.0
+    while unmatched():
+        run.monitor.spin(0.05)
+        assert time.monotonic() < deadline, unmatched()
+    map_before = run.monitor.coverage
+    run.mark("burst")
+    for _repeat in range(5):
+        for topic, msg in bad_inputs(builtin_now(run)):
+            if not topic.endswith("/assignment"):
+                pubs[topic].publish(msg)
+        run.spin_for(0.05)
+    for topic, msg in bad_inputs(builtin_now(run)):  # latched, depth 1 at the subscriber: one at a time
+        if topic.endswith("/assignment"):
+            pubs[topic].publish(msg)
+            run.spin_for(0.3)
+    area = node.create_client(SetCoverageArea, "/planner/set_coverage_area")
+    answers = [call(run, area, r) for r in bad_areas()]
+    mode = node.create_client(SetAgentMode, "/uav0/set_mode")
+    mode_answers = [call(run, mode, SetAgentMode.Request(command=c)) for c in (0, 77, 255)]
+    run.mark("burst done")
+    run.run_until(run.events["burst done"] + 6.0)
+    alive = run.alive()
+    run.stop()
+    # nothing crashed
+    assert set(alive) >= {"traffic", "planner", "reach", "agent0", "agent1", "agent2", "clock", "recorder"}
+    assert not [a for a in answers if a.accepted], [a.reason for a in answers]
+    assert all(a.reason for a in answers)
+    assert not [a for a in mode_answers if a.accepted]
+    # the last good state holds: agents on their planner assignments, inside the area, in the air
+    t0 = run.events["burst"]
+    by_agent = states_by_agent(run)
+    for i in (0, 1, 2):
+        states = [(t, s) for t, s in by_agent[i] if s.plan_revision != FAKE_STATE_REVISION]
+        after = [s for t, s in states if t > t0]
+        assert after and all(s.plan_revision != BAD_REVISION for _t, s in states), f"agent {i} took a bad plan"
+        assert all(s.mode in (AgentState.MODE_PATROL, AgentState.MODE_EMERGENCY_AVOID) for s in after), \
+            {s.mode_cause for s in after}
+        assert all(abs(s.position.x) < 100 and abs(s.position.y) < 60 and s.position.z > 4.0 for s in after)
+    maps = [m for t, _tp, m in run.messages("/planner/corridors") if t > t0]
+    assert maps and all(len(m.corridors) == 6 and len(m.area.points) == 4 for m in maps)
+    assert run.monitor.coverage >= map_before
+    tubes = [m for t, _tp, m in run.messages("/reach/tubes") if t > t0]
+    assert tubes and all(m.owner_id in (0, 1, 2) for m in tubes if m.owner_kind == m.OWNER_AGENT)
+    assert all(abs(c) < 1e5 for m in tubes for z in m.sets for c in z.center)
+    assert not [m.owner_id for m in tubes if m.owner_kind == m.OWNER_AIRCRAFT and m.owner_id >= 500]
+    # the rejections are counted in /diagnostics
+    for name, needle in (("planner", ""), ("reach", "rejected["), ("agent0", "rejected: "),
+                         ("agent1", "rejected: ")):
+        last = [d for t, d in diagnostics(run, name) if t > run.events["burst done"]][-1]
+        counters = {k: v for k, v in last.items() if needle in k and k not in (
+            "recovered_from", "map_revision", "corridors", "agents", "cycle_ms")}
+        print(f"{name}: {counters}")
+        assert counters, f"{name} shows no rejection counters: {last}"
+        if name.startswith("agent"):
+            causes = {k.split(": ", 1)[1].split(":")[0] for k in counters}
+            assert causes >= {"assignment", "alert", "mode command", "neighbour state", "tracks"}, causes
+            assert {k for k in counters if k.startswith("rejected: assignment")} >= {
+                f"rejected: assignment: {c}" for c in ("non-finite waypoint", "implausible waypoint",
+                                                       "assignment for another agent",
+                                                       "assignment in frame other than world")}
+
+
+def builtin_now(run: FaultRun):
+    """The current sim time as a stamp (the bad messages are current: rejected for what they say, not their age)."""
+    from builtin_interfaces.msg import Time
+
+    sec = math.floor(run.monitor.sim_time)
+    return Time(sec=sec, nanosec=int((run.monitor.sim_time - sec) * 1e9))
