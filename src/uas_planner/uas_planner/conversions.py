@@ -17,7 +17,7 @@ from uas_msgs.msg import AgentState, Assignment, Corridor, CorridorMap, Obstacle
 
 from .config import CoverageArea, Mission, ObstacleLabel
 from .keepout import Track
-from .planner import AgentObservation, CorridorStatus
+from .planner import MAX_ABS, AgentObservation, CorridorStatus
 from .planner import Assignment as CoreAssignment
 from .planner import CorridorMap as CoreMap
 
@@ -52,7 +52,19 @@ def observation(msg: AgentState) -> AgentObservation:
 
 
 def tracks(msg: TrafficTracks) -> list[Track]:
-    """TrafficTracks -> core tracks; the horizontal sigma is the larger of the E/N sigmas."""
+    """TrafficTracks -> core tracks; the horizontal sigma is the larger of the E/N sigmas. ValueError (the picture
+    is refused whole, the last good one kept) for a duplicate track id or a non-finite, implausibly large
+    (> MAX_ABS) or negative-sigma track: a keep-out from such a track would re-cut the corridors for nothing."""
+    ids = [t.track_id for t in msg.tracks]
+    if len(set(ids)) != len(ids):
+        raise ValueError("traffic tracks: duplicate track id")
+    for t in msg.tracks:
+        p, v, s = t.position, t.velocity, t.position_sigma
+        vals = (p.x, p.y, p.z, v.x, v.y, v.z)
+        if not all(math.isfinite(x) and abs(x) <= MAX_ABS for x in vals):
+            raise ValueError("traffic tracks: non-finite or implausible position/velocity")
+        if not all(math.isfinite(x) and x >= 0.0 for x in (s.x, s.y, s.z)):
+            raise ValueError("traffic tracks: negative or non-finite sigma")
     out = []
     for t in msg.tracks:
         if t.on_ground:

@@ -122,7 +122,10 @@ class PlannerNode(Node):
             return self._reject("traffic tracks in a frame other than world")
         if stamp > self._now() + FUTURE_TOLERANCE_S:
             return self._reject("traffic tracks stamped in the future")
-        self.planner.set_tracks(conv.tracks(msg), stamp)
+        try:
+            self.planner.set_tracks(conv.tracks(msg), stamp)
+        except ValueError as e:
+            self._reject(str(e))
 
     # ---- service -----------------------------------------------------------------------------------------------
     def _on_set_area(self, req, resp):
