@@ -222,7 +222,7 @@ def test_cut_host_link_agent_holds_others_replan_then_it_rejoins(namespaces_avai
     fig = run_demo(tmp_path, domain)
     print(json.dumps(fig, indent=1))
     assert fig["agent2_corridors_before"], "agent 2 patrolled before the cut"
-    assert fig["planner_dropped_agent2_after_s"] < 2.0          # liveliness lease 1 s (+ a planner period)
+    assert fig["planner_dropped_agent2_after_s"] < 2.5          # liveliness lease 1 s + a planner period (1 s)
     assert fig["agent2_corridors_given_to"], "its corridors go to the agents on host 1"
     assert fig["agent2_last_state_at_host0_after_cut_s"] < 1.0   # the link really was cut
     causes = " | ".join(fig["agent2_fail_safe_log"])
