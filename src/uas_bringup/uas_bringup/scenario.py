@@ -31,6 +31,7 @@ Schema (version 1; units SI, positions ENU [m], angles in degrees):
     safety:
       agent_separation: m (default 5)
       well_clear: {horizontal: 610, vertical: 76}     NMAC: {horizontal: 152, vertical: 30}
+      reach_horizon: s (default 8)                    reach_time_step: s (default 0.2)
     faults: [{at: s, kill: agent|planner|reach|traffic, id: N}]   (optional fault injection)
     nodes: {traffic|planner|reach|agent|clock: {param: value}}   (optional ROS parameter overrides, verbatim)
 """
@@ -202,6 +203,11 @@ class Safety:
     well_clear_vertical: float = 76.0
     nmac_horizontal: float = 152.0
     nmac_vertical: float = 30.0
+    # Prediction horizon of the reach layer's tubes and the length of their time-interval sets. 8 s, not the
+    # 3 s a tracking loop needs: a quadrotor escaping at 5 m/s needs that much warning before an aircraft's NMAC
+    # volume (safety campaign: 3 s -> 8 s took the worst analysed runs from 6-11 NMAC encounters to 0).
+    reach_horizon: float = 8.0
+    reach_time_step: float = 0.2
 
 
 @dataclass(frozen=True)
@@ -331,7 +337,10 @@ def _safety(f: _Fields) -> Safety:
 
     safety = Safety(positive(f, "agent_separation", 5.0),
                     positive(wc, "horizontal", 610.0), positive(wc, "vertical", 76.0),
-                    positive(nmac, "horizontal", 152.0), positive(nmac, "vertical", 30.0))
+                    positive(nmac, "horizontal", 152.0), positive(nmac, "vertical", 30.0),
+                    positive(f, "reach_horizon", 8.0), positive(f, "reach_time_step", 0.2))
+    if safety.reach_time_step > safety.reach_horizon:
+        raise ValueError(f"{f.path}.reach_time_step: must be <= reach_horizon ({safety.reach_horizon})")
     if safety.nmac_horizontal > safety.well_clear_horizontal or safety.nmac_vertical > safety.well_clear_vertical:
         raise ValueError(f"{f.path}.nmac: the NMAC volume must lie inside the well-clear volume")
     return safety
@@ -376,7 +385,8 @@ def parse_scenario(data: Any, source: str = "<memory>") -> Scenario:
                                         "patrol_altitude"))),
         agents=agents,
         traffic=_traffic(top.section("traffic", ("runways", "flights", "replay", "mavlink"))),
-        safety=_safety(top.section("safety", ("agent_separation", "well_clear", "nmac"))),
+        safety=_safety(top.section("safety", ("agent_separation", "well_clear", "nmac", "reach_horizon",
+                                              "reach_time_step"))),
         faults=faults,
         nodes={k: dict(v) for k, v in nodes.items()},
         source=source,

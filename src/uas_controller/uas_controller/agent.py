@@ -336,11 +336,17 @@ class Agent:
 
     def _escape_direction(self, x: np.ndarray, aircraft: Movers, intruders: np.ndarray) -> np.ndarray | None:
         for alert in self._alerts_by_priority():
+            # Against an aircraft whose track we hold, escape away from its predicted path (perpendicular, climbing
+            # when above it): the reach layer's suggestion is the widest gap between the two *current* sets, which
+            # ignores the aircraft's motion and can send the agent ahead of it (safety campaign, docs/campaign.md).
+            table = self._tracks if alert.other_is_aircraft else self._neighbours
+            if alert.other_is_aircraft and alert.other_id in table:
+                m = table[alert.other_id]
+                return away_from_path(x, m.pos, m.vel, self.config.modes.prediction_horizon)
             d = np.asarray(alert.escape_direction, dtype=float)
             n = float(np.linalg.norm(d))
             if np.all(np.isfinite(d)) and n > 1e-6:
                 return d / n
-            table = self._tracks if alert.other_is_aircraft else self._neighbours
             if alert.other_id in table:
                 m = table[alert.other_id]
                 return away_from_path(x, m.pos, m.vel, self.config.modes.prediction_horizon)
