@@ -23,6 +23,7 @@ setup(
     entry_points={
         "console_scripts": [
             "uas-launch = uas_bringup.launcher:main",
+            "uas-compose = uas_bringup.compose:main",
             "uas-campaign = uas_bringup.campaign:main",
             "uas-report = uas_bringup.report_figures:main",
         ],

@@ -22,6 +22,7 @@ EXECUTABLES = {
     "agent": "uas-agent",
     "clock": "uas-clock",
     "recorder": "uas-record",
+    "compose": "uas-compose",  # all nodes in one process (uas_bringup.compose)
 }
 
 

@@ -66,9 +66,12 @@ class ProcessSet:
         self.env, self.log_dir, self.params_file = env, log_dir, params_file
         self.running: list[Running] = []
 
-    def start(self, spec: ProcessSpec, argv_prefix: list[str] | None = None) -> Running:
+    def start(self, spec: ProcessSpec, argv_prefix: list[str] | None = None, argv: list[str] | None = None
+              ) -> Running:
+        """Start `spec` as its executable (or `argv_prefix` + its ROS args, or exactly `argv`)."""
         log = self.log_dir / f"{spec.label}.log"
-        argv = [*(argv_prefix or [_executable(spec.kind)]), *spec.ros_args(str(self.params_file))]
+        if argv is None:
+            argv = [*(argv_prefix or [_executable(spec.kind)]), *spec.ros_args(str(self.params_file))]
         with log.open("wb") as out:
             popen = subprocess.Popen(argv, env=self.env, stdout=out, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, start_new_session=True)
@@ -132,7 +135,8 @@ def _progress_line(mon, duration: float) -> str:
 
 def run(scenario: Scenario, out: Path | None = None, domain_id: int | None = None,
         discovery: str = "LOCALHOST", record: bool = True, report: bool = True,
-        duration: float | None = None, quiet: bool = False, without: frozenset[str] = frozenset()) -> RunResult:
+        duration: float | None = None, quiet: bool = False, without: frozenset[str] = frozenset(),
+        single_process: bool = False) -> RunResult:
     """Execute a scenario; returns the run folder and the exit code (see module docstring)."""
     from uas_bringup.monitor import RunMonitor  # rclpy only here, so `--help` and validation stay light
 
@@ -150,8 +154,14 @@ def run(scenario: Scenario, out: Path | None = None, domain_id: int | None = Non
     monitor = RunMonitor(scenario)
     interrupted = False
     try:
-        for spec in specs[:-1]:
-            procs.start(spec)
+        if single_process:  # composition: all nodes but the clock in one process, the clock once they are up
+            nodes = json.dumps([[spec.kind, spec.namespace] for spec in specs[:-1]])
+            procs.start(ProcessSpec("compose", "/", "compose"),
+                        argv=[_executable("compose"), "--nodes", nodes, "--ros-args", "--params-file",
+                              str(params_file)])
+        else:
+            for spec in specs[:-1]:
+                procs.start(spec)
         expected = {spec.fqn for spec in specs[:-1]}
         deadline = time.monotonic() + STARTUP_TIMEOUT_S
         while not expected <= monitor.node_fqns():
@@ -226,6 +236,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-record", action="store_true", help="no recording (and no report)")
     parser.add_argument("--without", action="append", default=[], choices=["traffic", "planner", "reach"],
                         help="leave a node out, e.g. --without reach (potential field only); repeatable")
+    parser.add_argument("--single-process", action="store_true",
+                        help="run every node in one process (composition), for large scales")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     try:
@@ -234,12 +246,14 @@ def main(argv: list[str] | None = None) -> int:
             if not args.rtf > 0:
                 raise ValueError(f"--rtf: must be > 0, got {args.rtf}")
             scenario = _with(scenario, real_time_factor=args.rtf)
+        if args.single_process and scenario.faults:
+            raise ValueError("--single-process: the scenario's faults kill processes; run it without composition")
     except ValueError as exc:
         print(f"uas-launch: {exc}", file=sys.stderr)
         return 2
     result = run(scenario, out=args.out, domain_id=args.domain_id, discovery=args.discovery,
                  record=not args.no_record, duration=args.duration, quiet=args.quiet,
-                 without=frozenset(args.without))
+                 without=frozenset(args.without), single_process=args.single_process)
     return result.exit_code
 
 

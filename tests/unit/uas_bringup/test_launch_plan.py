@@ -14,7 +14,7 @@ def test_processes_recorder_first_clock_last_one_agent_each():
     assert specs[0].kind == "recorder" and specs[-1].kind == "clock"
     agents = [s for s in specs if s.kind == "agent"]
     assert [s.namespace for s in agents] == [f"/uav{a.agent_id}" for a in scenario.agents]
-    assert {s.kind for s in specs} == set(EXECUTABLES)
+    assert {s.kind for s in specs} == set(EXECUTABLES) - {"compose"}  # compose: --single-process only
     assert len({s.fqn for s in specs}) == len(specs)
     assert [s.kind for s in plan_processes(scenario, record=False)].count("recorder") == 0
 
