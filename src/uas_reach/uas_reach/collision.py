@@ -80,6 +80,7 @@ class CollisionConfig:
     well_clear: Cylinder = WELL_CLEAR
     nmac: Cylinder = NMAC
     polygon_half_sides: int = 6
+    agent_steps: int | None = None  # agent-agent pairs: only the first N sets (None: all); see ReachConfig
 
     def __post_init__(self) -> None:
         if self.polygon_half_sides < 2:
@@ -184,8 +185,10 @@ def check_all(
 
     sep = cfg.agent_separation
     sep_z = sep.zonotope(s)
-    for i, j in sweep_candidates(lo_a - sep.half_widths, hi_a + sep.half_widths, lo_a, hi_a, same=True):
-        steps = _exact_steps(a_tubes[i], a_tubes[j], sep_z, sep.half_widths, all_steps, step_a[i], step_a[j])
+    k = len(all_steps) if cfg.agent_steps is None else max(1, min(cfg.agent_steps, len(all_steps)))
+    lo_k, hi_k = np.array([b[0][:k].min(axis=0) for b in step_a]), np.array([b[1][:k].max(axis=0) for b in step_a])
+    for i, j in sweep_candidates(lo_k - sep.half_widths, hi_k + sep.half_widths, lo_k, hi_k, same=True):
+        steps = _exact_steps(a_tubes[i], a_tubes[j], sep_z, sep.half_widths, all_steps[:k], step_a[i], step_a[j])
         if steps:
             ai, aj = a_ids[i], a_ids[j]
             conflicts.append(_conflict(ai, aj, OtherKind.AGENT, Severity.SEPARATION, a_tubes[i], a_tubes[j], steps))

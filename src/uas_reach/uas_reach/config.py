@@ -13,6 +13,8 @@ from dataclasses import dataclass, fields
 class ReachConfig:
     period: float = 0.1  # s, one reach cycle (all tubes, all pair checks)
     horizon: float = 3.0  # s, prediction horizon of every tube
+    agent_horizon: float = 3.0  # s, agent-agent pairs are checked over this first part of the horizon only: agents
+    #                             are slow and replan every period, while aircraft encounters need the long horizon
     time_step: float = 0.1  # s, length of each time-interval set
     budget_fraction: float = 0.8  # share of the period the computation may use before falling back to cached tubes
     agent_separation: float = 5.0  # m, agent-agent horizontal separation (cylinder radius)

@@ -12,6 +12,7 @@ state, which includes the motion from the current one.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -80,6 +81,7 @@ class ReachMonitor:
             Cylinder(c.well_clear_horizontal, c.well_clear_vertical),
             Cylinder(c.nmac_horizontal, c.nmac_vertical),
             int(c.polygon_half_sides),
+            math.ceil(min(c.agent_horizon, c.horizon) / c.time_step - 1e-9),
         )
 
     def update_agent(self, snap: AgentSnapshot) -> bool:

@@ -141,6 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # as run_node: never multicast by default
     rclpy.init()
+    node: Node | None = None
     try:
         node = Node("uas_topic", start_parameter_services=False)
         code = args.run(node, args)
@@ -150,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"uas-topic: {exc}", file=sys.stderr)
         code = 1
     finally:
+        if node is not None:
+            node.destroy_node()  # before the context goes: a node outliving it can crash the interpreter at exit
         rclpy.try_shutdown()
     return code
 

@@ -48,6 +48,16 @@ def test_head_on_agents_conflict_at_the_right_time_and_escape_apart():
     assert c12.separation_lower_bound == 0.0  # the sets themselves overlap later on
 
 
+def test_agent_pairs_are_checked_over_the_agent_horizon_only_aircraft_over_all():
+    a = straight_tube([0, 0, 50], [10, 0, 0])
+    b = straight_tube([40, 0, 50], [-10, 0, 0])  # conflict from the interval [1.6, 1.7] s on (step 16)
+    assert check_all({1: a, 2: b}, {}, CollisionConfig(agent_steps=17))
+    assert check_all({1: a, 2: b}, {}, CollisionConfig(agent_steps=16)) == []
+    ac = straight_tube([600, 0, 60], [-200, 0, 0])  # aircraft: every step, whatever agent_steps says
+    conflicts = check_all({1: a}, {9: ac}, CollisionConfig(agent_steps=1))
+    assert [c.other_kind for c in conflicts] == [OtherKind.AIRCRAFT]
+
+
 def test_parallel_agents_beyond_separation_do_not_conflict():
     a = straight_tube([0, 0, 50], [10, 0, 0])
     b = straight_tube([0, 7.1, 50], [10, 0, 0])  # 7.1 - 2 * 1 = 5.1 m > 5 m separation radius
