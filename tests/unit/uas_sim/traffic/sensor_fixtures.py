@@ -25,3 +25,12 @@ def ring_of_aircraft(n, radius=8000.0, height=600.0, speed=50.0, cooperative=Tru
         vel = [speed * np.cos(a), -speed * np.sin(a), 0.0]
         out.append(straight_aircraft(0x100000 + k, start, vel, cooperative=cooperative, callsign=f"R{k}"))
     return out
+
+
+def run_sensor(sensor, t_end, dt=0.5):
+    """All reports of `sensor` over [0, t_end), stepped in windows of dt."""
+    out, t = [], 0.0
+    while t < t_end:
+        out += sensor.step(t, t + dt)
+        t += dt
+    return out

@@ -5,17 +5,10 @@ import itertools
 import numpy as np
 import pytest
 from unit.uas_sim.traffic.sensor_fixtures import ring_of_aircraft, straight_aircraft
+from unit.uas_sim.traffic.sensor_fixtures import run_sensor as _run
 
 from uas_sim.traffic.adsb_model import AdsbConfig, AdsbQuality, AdsbSensor
 from uas_sim.traffic.track import Source
-
-
-def _run(sensor, t_end, dt=0.5):
-    out, t = [], 0.0
-    while t < t_end:
-        out += sensor.step(t, t + dt)
-        t += dt
-    return out
 
 
 def _errors(reports, aircraft):

@@ -5,16 +5,9 @@ import math
 import numpy as np
 import pytest
 from unit.uas_sim.traffic.sensor_fixtures import ring_of_aircraft, straight_aircraft
+from unit.uas_sim.traffic.sensor_fixtures import run_sensor as _run
 
 from uas_sim.traffic.radar_model import RadarConfig, RadarSensor, enu_to_polar, polar_jacobian, polar_to_enu
-
-
-def _run(sensor, t_end, dt=0.5):
-    out, t = [], 0.0
-    while t < t_end:
-        out += sensor.step(t, t + dt)
-        t += dt
-    return out
 
 
 def _nearest_truth(report, aircraft):
