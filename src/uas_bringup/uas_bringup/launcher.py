@@ -20,7 +20,7 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import yaml
@@ -118,8 +118,8 @@ def prepare_run_dir(scenario: Scenario, out: Path | None, specs: list[ProcessSpe
     params_file = run_dir / "params.yaml"
     doc = params_document(scenario, specs, recording=str((run_dir / "recording.mcap").resolve()))
     params_file.write_text(yaml.safe_dump(doc, sort_keys=False))
-    (run_dir / "scenario.yaml").write_text(Path(scenario.source).read_text() if Path(scenario.source).exists()
-                                           else "")
+    if Path(scenario.source).is_file():  # the report reads its thresholds from it (a scenario built in memory has none)
+        (run_dir / "scenario.yaml").write_text(Path(scenario.source).read_text())
     return run_dir, params_file
 
 
@@ -245,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.rtf is not None:
             if not args.rtf > 0:
                 raise ValueError(f"--rtf: must be > 0, got {args.rtf}")
-            scenario = _with(scenario, real_time_factor=args.rtf)
+            scenario = replace(scenario, real_time_factor=args.rtf)
         if args.single_process and scenario.faults:
             raise ValueError("--single-process: the scenario's faults kill processes; run it without composition")
     except ValueError as exc:
@@ -256,11 +256,6 @@ def main(argv: list[str] | None = None) -> int:
                  without=frozenset(args.without), single_process=args.single_process)
     return result.exit_code
 
-
-def _with(scenario: Scenario, **changes) -> Scenario:
-    from dataclasses import replace
-
-    return replace(scenario, **changes)
 
 
 if __name__ == "__main__":
