@@ -257,6 +257,5 @@ def main(argv: list[str] | None = None) -> int:
     return result.exit_code
 
 
-
 if __name__ == "__main__":
     sys.exit(main())
