@@ -44,7 +44,9 @@ def test_recorder_records_every_topic_with_matching_qos(ros, tmp_path):
         if k == 10:
             alert.publish(TubeAlert(agent_id=0, severity=TubeAlert.SEVERITY_NMAC))
         ros.step(0.05)
-    ros.spin_until(lambda: rec.recorder.message_count >= 22, timeout=5.0, what="messages recorded")
+    counts = rec.recorder.topic_counts  # /clock is recorded too: wait for each topic, not for a total
+    ros.spin_until(lambda: counts["/uav0/state"] >= 20 and counts["/reach/alerts"] >= 1
+                   and counts["/planner/corridors"] >= 1, timeout=5.0, what="messages recorded")
     rec.destroy_node()
     ros.nodes.remove(rec)
     ros.executor.remove_node(rec)

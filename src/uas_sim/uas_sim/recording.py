@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import re
 import sys
+from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -242,6 +243,7 @@ class McapRecorder:
         self._channels: dict[str, int] = {}
         self.missing_definitions: set[str] = set()
         self.message_count = 0
+        self.topic_counts: Counter[str] = Counter()  # messages written per topic
         self._closed = False
 
     def add_channel(self, topic: str, type_name: str, offers: Iterable[OfferedQos] = ()) -> int:
@@ -266,6 +268,7 @@ class McapRecorder:
         self._writer.add_message(self._channels[topic], int(log_time_ns), bytes(data),
                                  int(log_time_ns if publish_time_ns is None else publish_time_ns), sequence)
         self.message_count += 1
+        self.topic_counts[topic] += 1
 
     def flush(self) -> None:
         """Close the current chunk and push it to the file (bounds what a SIGKILL can lose)."""
