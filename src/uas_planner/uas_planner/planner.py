@@ -115,6 +115,7 @@ class Planner:
         self.tracks: list[Track] = []
         self.tracks_stamp = -math.inf
         self.map_revision = 0
+        self.layout_errors = 0  # keep-out layouts GEOS could not decompose (previous layout kept)
         self.recovered_from = "none"      # "file" | "agents" | "none" (fresh start)
         self.adopted = 0                  # agents whose current corridor was taken over from their motion
         # per agent: the task structure last published and how many of those tasks were completed since
@@ -146,7 +147,19 @@ class Planner:
     def _layout(self, remap: bool) -> None:
         m = self.mission
         free = self.static_free.difference(self.keepout) if not self.keepout.is_empty else self.static_free
-        cs = decompose(free, m.sensor_range, m.orientation_deg, anchor=self.anchor)
+        try:
+            cs = decompose(free, m.sensor_range, m.orientation_deg, anchor=self.anchor)
+        except shapely.errors.GEOSException:
+            # GEOS robustness failure on nearly coincident edges of a keep-out cut (safety campaign: ~25 % of runs):
+            # retry snapped to 1 cm; failing that, keep the previous layout rather than die
+            try:
+                cs = decompose(shapely.set_precision(free, 0.01), m.sensor_range, m.orientation_deg,
+                               anchor=self.anchor)
+            except shapely.errors.GEOSException:
+                if getattr(self, "layout", None) is None:
+                    raise
+                self.layout_errors += 1
+                return
         r = 0.5 * m.sensor_range
         self.layout = _Layout({c.id: c for c in cs},
                               {c.id: self.grid.cells_of(c.polygon, c.start, c.end, r) for c in cs})

@@ -205,3 +205,33 @@ def test_dropped_tasks_publish_a_hold():
     p.set_tracks([], 2.0)
     p.observe(_obs(0, 5.0, 10.0, 2.0))
     assert p.step(2.0).assignments[0].waypoints
+
+
+def test_geos_failure_on_a_keepout_layout_retries_snapped_then_keeps_the_previous_layout(monkeypatch):
+    import shapely
+
+    import uas_planner.planner as planner_module
+
+    p = _planner()
+    before = dict(p.corridors)
+    real = planner_module.decompose
+    calls = []
+
+    def flaky(free, *args, **kwargs):
+        calls.append(free)
+        if len(calls) == 1:
+            raise shapely.errors.GEOSException("TopologyException: side location conflict")
+        return real(free, *args, **kwargs)
+
+    monkeypatch.setattr(planner_module, "decompose", flaky)
+    p._layout(remap=True)  # first attempt fails, the 1 cm snapped retry succeeds
+    assert len(calls) == 2 and p.layout_errors == 0 and p.corridors
+
+    def broken(free, *args, **kwargs):
+        raise shapely.errors.GEOSException("TopologyException")
+
+    monkeypatch.setattr(planner_module, "decompose", broken)
+    revision = p.map_revision
+    p._layout(remap=True)  # both fail: the previous layout stays, counted, no exception
+    assert p.layout_errors == 1 and p.map_revision == revision
+    assert set(p.corridors) == set(before)
