@@ -169,6 +169,8 @@ def run(scenario: Scenario, out: Path | None = None, domain_id: int | None = Non
             if procs.dead_unexpectedly() or time.monotonic() > deadline:
                 missing = sorted(expected - monitor.node_fqns())
                 say(f"[launch] start-up failed; not up: {missing}")
+                for proc in procs.dead_unexpectedly():
+                    say(f"[launch] {proc.spec.label} died (exit {proc.popen.returncode}); last lines:\n{proc.tail()}")
                 result.exit_code = 1
                 return result
         say(f"[launch] {len(expected)} nodes up; starting the clock (real-time factor {scenario.real_time_factor})")
