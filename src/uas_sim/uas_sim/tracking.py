@@ -42,7 +42,7 @@ from uas_sim.actuators import saturate, saturate_batch
 from uas_sim.frames import wrap_angle
 from uas_sim.math_namespace import NUMPY, SCALAR, MathNamespace
 from uas_sim.quadrotor import components, dynamics
-from uas_sim.vehicle_params import VehicleParams
+from uas_sim.vehicle_params import VehicleParams, read_section
 
 REF_SIZE = 11
 FZ_FLOOR = 0.1  # smallest vertical desired force, as a fraction of m g, when the tilt limit is on [-]
@@ -126,15 +126,7 @@ class TrackingGains:
     @classmethod
     def from_yaml(cls, source: str | Path | dict) -> TrackingGains:
         """From a YAML path or mapping ({"tracking": {...}} or the inner mapping); unknown/missing keys are named."""
-        if isinstance(source, dict):
-            data = source
-        else:
-            with open(source, encoding="utf-8") as fh:
-                data = yaml.safe_load(fh)
-        if isinstance(data, dict) and "tracking" in data:
-            data = data["tracking"]
-        if not isinstance(data, dict):
-            raise ValueError(f"tracking: must be a mapping of gains, got {type(data).__name__}")
+        data = read_section(source, "tracking", "gains")
         names = [f.name for f in fields(cls)]
         for key in sorted(set(data) - set(names)):
             raise ValueError(f"tracking.{key}: unknown key (known: {', '.join(names)})")

@@ -189,15 +189,7 @@ class VehicleParams:
     @classmethod
     def from_yaml(cls, source: str | Path | dict) -> VehicleParams:
         """Build from a YAML path or an already-parsed mapping ({"vehicle": {...}} or the inner mapping)."""
-        if isinstance(source, dict):
-            data = source
-        else:
-            with open(source, encoding="utf-8") as fh:
-                data = yaml.safe_load(fh)
-        if isinstance(data, dict) and SECTION in data:
-            data = data[SECTION]
-        if not isinstance(data, dict):
-            raise ValueError(f"{SECTION}: must be a mapping of parameters, got {type(data).__name__}")
+        data = read_section(source, SECTION, "parameters")
         names = [f.name for f in fields(cls) if f.init]
         unknown = sorted(set(data) - set(names))
         if unknown:
@@ -210,6 +202,20 @@ class VehicleParams:
         if isinstance(kwargs.get("rotor_directions"), list):
             kwargs["rotor_directions"] = tuple(kwargs["rotor_directions"])
         return cls(**kwargs)
+
+
+def read_section(source: str | Path | dict, section: str, what: str) -> dict:
+    """The mapping of a YAML path or parsed mapping, unwrapped from its `section` key when present."""
+    if isinstance(source, dict):
+        data = source
+    else:
+        with open(source, encoding="utf-8") as fh:
+            data = yaml.safe_load(fh)
+    if isinstance(data, dict) and section in data:
+        data = data[section]
+    if not isinstance(data, dict):
+        raise ValueError(f"{section}: must be a mapping of {what}, got {type(data).__name__}")
+    return data
 
 
 def load_vehicle(name_or_path: str | Path = "hummingbird") -> VehicleParams:
