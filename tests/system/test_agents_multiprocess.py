@@ -1,11 +1,12 @@
 """Agents as separate OS processes (`uas-agent`, wall clock) exchanging states: an agent sent onto a hovering
-neighbour stops short of it, flies on once that neighbour's process is killed (its state goes stale and is
+neighbour keeps its separation from it, flies on once that neighbour's process is killed (its state goes stale and is
 dropped), and every agent exits cleanly on SIGINT."""
 
 from __future__ import annotations
 
 import signal
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -64,15 +65,18 @@ def test_agents_exchange_states_across_processes(ros, processes, tmp_path):
     def airborne() -> bool:
         return all(s[-1].mode == AgentState.MODE_PATROL for s in states.values())
     ros.spin_until(airborne, timeout=30, what="both agents in PATROL")
-    gaps = []
+    gaps: list[float] = []
+    until: list[float] = []
 
-    def settled() -> bool:
+    def watched() -> bool:
         gaps.append(float(np.linalg.norm(pos(0) - pos(1))))
-        recent = [np.linalg.norm([s.velocity.x, s.velocity.y]) for s in states[1][-10:]]
-        return len(gaps) > 50 and max(recent) < 0.3
-    ros.spin_until(settled, timeout=60, what="agent 1 to stop short of agent 0")
+        if not until and gaps[-1] < 25.0 - 5.0:   # agent 1 did move towards agent 0: watch 10 s more
+            until.append(time.monotonic() + 10.0)
+        return bool(until) and time.monotonic() > until[0]
+    # Both want the same point, so agent 1 may settle short of agent 0 or circle it (its local-minimum escape,
+    # timing-dependent): either way the separation must hold throughout.
+    ros.spin_until(watched, timeout=60, what="agent 1 to approach agent 0")
     assert min(gaps) >= sep               # the repulsion came from agent 0's states, across processes
-    assert gaps[-1] < 25.0 - 5.0          # and agent 1 did move towards it
     assert processes.stop(procs[0]) == 0  # SIGINT: clean exit; agent 0's state stream stops
     goal = np.array([0.0, 0.0, ALT])
     ros.spin_until(lambda: np.linalg.norm(pos(1) - goal) < 1.5, timeout=60,

@@ -34,7 +34,7 @@ from uas_sim.vehicle import make_vehicle
 from uas_sim.vehicle_params import load_vehicle
 
 STATE_TOPIC = re.compile(r"/uav(\d+)/state")
-MAX_DYNAMICS_STEP = 0.5  # [s] a clock jump larger than this is not integrated in one go
+MAX_STEP = 0.5  # [s] a clock jump (or a stalled process) larger than this is not integrated in one go
 
 
 class AgentNode(Node):
@@ -198,6 +198,7 @@ class AgentNode(Node):
         dt = 1.0 / self.cfg.control_rate if self._last_control is None else t - self._last_control
         if dt <= 0.0:
             return
+        dt = min(dt, MAX_STEP)  # the vehicle advanced at most this much: the reference must not run ahead of it
         self._last_control = t
         battery = self._battery()
         wall = time.perf_counter()
@@ -228,7 +229,7 @@ class AgentNode(Node):
         if self._last_dynamics is None or elapsed > 0.0:
             self._last_dynamics = t
         if elapsed > 0.0:
-            self.vehicle.step(min(elapsed, MAX_DYNAMICS_STEP))
+            self.vehicle.step(min(elapsed, MAX_STEP))
 
     def _publish_state(self) -> None:
         t, vs, modes = self._now(), self.vehicle.state(), self.core.modes
