@@ -27,7 +27,7 @@ WORKDIR /ws
 # What Ubuntu does not package, at the versions pinned in requirements/python.txt (the ROS wheels of
 # requirements/ros-jazzy.txt are not needed: the image is a real ROS install).
 COPY requirements/python.txt requirements/python.txt
-RUN grep -E '^(mcap|mcap-ros2-support|pymavlink)==' requirements/python.txt > /tmp/pip.txt \
+RUN grep -E '^(foxglove-sdk|mcap|mcap-ros2-support|pymavlink)==' requirements/python.txt > /tmp/pip.txt \
     && pip3 install --no-cache-dir --break-system-packages -r /tmp/pip.txt \
     && rm /tmp/pip.txt
 

@@ -8,9 +8,10 @@ import time
 from pathlib import Path
 
 import pytest
+from foxglove_client import FoxgloveClient
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
 from uas_msgs.msg import AgentState, CorridorMap, TubeAlert
 from uas_sim import qos
@@ -65,6 +66,39 @@ def test_recorder_records_every_topic_with_matching_qos(ros, tmp_path):
     assert ch["/planner/corridors"].offers[0].durability == "transient_local"
     assert ch["/reach/alerts"].offers[0].reliability == "best_effort"
     assert ch["/uav0/state"].offers[0].deadline_ns == 1_000_000_000
+
+
+def test_recorder_serves_the_same_stream_live_to_foxglove(ros, tmp_path):
+    probe = ros.helper_node()
+    state, corridors, _ = _publishers(probe)
+    corridors.publish(CorridorMap(revision=4))
+    rec = ros.add(RecorderNode(**ros.node_kwargs(output=str(tmp_path / "run.mcap"), poll_period=0.1,
+                                                 foxglove_port=0)))
+    assert rec.live is not None and rec.live.url.startswith("ws://127.0.0.1:")
+    with FoxgloveClient(rec.live.url) as client:
+        ros.spin_until(lambda: {"/uav0/state", "/planner/corridors"} <= set(client.channels), timeout=10.0,
+                       what="the live view to advertise the topics")
+        assert client.channels["/uav0/state"]["schemaName"] == "uas_msgs/msg/AgentState"
+        client.subscribe("/uav0/state", 1)
+        ros.spin_until(lambda: state.get_subscription_count() >= 1, timeout=10.0, what="recorder subscription")
+        ros.step(0.3)   # let the subscribe request reach the server
+        k = 0
+
+        def streamed() -> bool:
+            nonlocal k
+            k += 1
+            state.publish(AgentState(agent_id=2, plan_revision=k))
+            ros.step(0.05)
+            return len(client.frames_of("/uav0/state")) >= 5
+        ros.spin_until(streamed, timeout=10.0, what="live AgentState frames")
+        frames = client.frames_of("/uav0/state")
+        msgs = [deserialize_message(f.payload, AgentState) for f in frames]
+        assert all(m.agent_id == 2 for m in msgs) and [m.plan_revision for m in msgs] == sorted(
+            m.plan_revision for m in msgs)
+        assert all(f.log_time_ns >= 1000 * 10**9 for f in frames)   # log time = the node clock (sim time)
+        ros.spin_until(lambda: any(t >= 1000 * 10**9 for t in client.times), timeout=5.0,
+                       what="a sim-time broadcast")
+        assert rec.recorder.topic_counts["/uav0/state"] >= len(frames)   # the file got them too
 
 
 PERIODIC_OFFER = OfferedQos(depth=5, deadline_ns=1_000_000_000, liveliness_lease_ns=1_000_000_000)

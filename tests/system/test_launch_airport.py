@@ -1,33 +1,74 @@
 """The main job, end to end: `uas-launch` runs a shortened, accelerated default (airport) scenario as real
 processes; every node comes up, the agents take off and patrol, the helicopter crossing raises tube alerts, no NMAC
-happens, the report is written from the recording, and no process is left behind. Then the recording is replayed
-through the report again and gives the same metrics."""
+happens, the report is written from the recording, and no process is left behind; a Foxglove client connected to
+the run's live view (`--foxglove PORT`) receives decodable agent states and traffic tracks in sim time. Then the
+recording is replayed through the report again and gives the same metrics."""
 
 from __future__ import annotations
 
 import json
 import os
+import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
+from foxglove_client import FoxgloveClient
+from rclpy.serialization import deserialize_message
+
+from uas_msgs.msg import AgentState, TrafficTracks
 
 pytestmark = pytest.mark.system
 BIN = Path(sys.executable).parent
 DURATION_S = float(os.environ.get("UAS_TEST_LAUNCH_DURATION", "60"))
 RTF = float(os.environ.get("UAS_TEST_LAUNCH_RTF", "1.0"))
+LIVE_TOPICS = ("/uav0/state", "/traffic/tracks")
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def watch_live(port: int, proc: subprocess.Popen, topics: tuple[str, ...]) -> dict:
+    """Connect to the run's live Foxglove view as soon as it is up; what a viewer got from it."""
+    deadline = time.monotonic() + 120.0
+    while proc.poll() is None and time.monotonic() < deadline:
+        try:
+            with FoxgloveClient(f"ws://127.0.0.1:{port}") as client:
+                client.wait(lambda: set(topics) <= set(client.channels), timeout=60.0, what="live topics")
+                for i, topic in enumerate(topics):
+                    client.subscribe(topic, i + 1)
+                client.wait(lambda: all(client.frames_of(t) for t in topics) and client.times, timeout=60.0,
+                            what="live frames")
+                return {t: client.frames_of(t) for t in topics} | {"times": list(client.times),
+                                                                    "channels": dict(client.channels)}
+        except OSError:   # not listening yet
+            time.sleep(0.5)
+    return {}
 
 
 @pytest.fixture(scope="module")
 def airport_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("airport") / "run"
     domain = 150 + os.getpid() % 80
-    proc = subprocess.run(
-        [str(BIN / "uas-launch"), "airport", "--duration", str(DURATION_S), "--rtf", str(RTF), "--out", str(out),
-         "--domain-id", str(domain)],
-        capture_output=True, text=True, timeout=DURATION_S / RTF + 240)
-    return out, proc
+    port = free_port()
+    logs = out.parent / "stdout.txt", out.parent / "stderr.txt"   # files: a full pipe would stall the launcher
+    with logs[0].open("w") as stdout, logs[1].open("w") as stderr:
+        proc = subprocess.Popen(
+            [str(BIN / "uas-launch"), "airport", "--duration", str(DURATION_S), "--rtf", str(RTF), "--out",
+             str(out), "--domain-id", str(domain), "--foxglove", str(port)], stdout=stdout, stderr=stderr, text=True)
+        try:
+            live = watch_live(port, proc, LIVE_TOPICS)
+            proc.wait(timeout=DURATION_S / RTF + 240)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    return out, subprocess.CompletedProcess(proc.args, proc.returncode, *(p.read_text() for p in logs)), live
 
 
 def _alive(pid: int) -> bool:
@@ -39,7 +80,7 @@ def _alive(pid: int) -> bool:
 
 
 def test_run_succeeds_and_leaves_no_process(airport_run):
-    out, proc = airport_run
+    out, proc, _ = airport_run
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
     pids = json.loads((out / "pids.json").read_text())
     assert {"traffic", "planner", "reach", "clock", "recorder", "agent0"} <= set(pids)
@@ -48,7 +89,7 @@ def test_run_succeeds_and_leaves_no_process(airport_run):
 
 
 def test_agents_patrol_alerts_happen_and_no_nmac(airport_run):
-    out, _ = airport_run
+    out, _, _ = airport_run
     metrics = json.loads((out / "report" / "metrics.json").read_text())
     assert metrics["counts"]["agents"] == 5 and metrics["counts"]["aircraft"] >= 2
     assert metrics["violations"]["nmac"]["count"] == 0
@@ -63,10 +104,20 @@ def test_agents_patrol_alerts_happen_and_no_nmac(airport_run):
 
 
 def test_report_from_the_recording_is_reproducible(airport_run, tmp_path):
-    out, _ = airport_run
+    out, _, _ = airport_run
     again = subprocess.run([str(BIN / "uas-report"), str(out / "recording.mcap"), "--out", str(tmp_path)],
                            capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr[-2000:]
     first = json.loads((out / "report" / "metrics.json").read_text())
     second = json.loads((tmp_path / "metrics.json").read_text())
     assert first == second
+
+
+def test_a_foxglove_client_watches_the_run_live(airport_run):
+    _, _, live = airport_run
+    assert live, "could not watch the live view"
+    assert live["channels"]["/traffic/tracks"]["schemaName"] == "uas_msgs/msg/TrafficTracks"
+    states = [deserialize_message(f.payload, AgentState) for f in live["/uav0/state"]]
+    tracks = [deserialize_message(f.payload, TrafficTracks) for f in live["/traffic/tracks"]]
+    assert all(s.agent_id == 0 for s in states) and tracks
+    assert all(f.log_time_ns > 0 for f in live["/uav0/state"]) and max(live["times"]) > 0  # sim time

@@ -27,6 +27,7 @@ import yaml
 
 from uas_bringup.launch_plan import EXECUTABLES, ProcessSpec, params_document, plan_processes
 from uas_bringup.scenario import Scenario, load_scenario
+from uas_sim.foxglove_live import DEFAULT_PORT
 from uas_sim.ros_env import ros_environment
 
 STARTUP_TIMEOUT_S = 90.0
@@ -240,6 +241,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="leave a node out, e.g. --without reach (potential field only); repeatable")
     parser.add_argument("--single-process", action="store_true",
                         help="run every node in one process (composition), for large scales")
+    parser.add_argument("--foxglove", type=int, nargs="?", const=DEFAULT_PORT, metavar="PORT",
+                        help=f"live Foxglove WebSocket view on 127.0.0.1:PORT (default {DEFAULT_PORT}) beside "
+                        "the recording")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     try:
@@ -248,6 +252,12 @@ def main(argv: list[str] | None = None) -> int:
             if not args.rtf > 0:
                 raise ValueError(f"--rtf: must be > 0, got {args.rtf}")
             scenario = replace(scenario, real_time_factor=args.rtf)
+        if args.foxglove is not None:
+            if args.no_record:
+                raise ValueError("--foxglove: the live view is served by the recorder; drop --no-record")
+            nodes = {**scenario.nodes, "recorder": {**scenario.nodes.get("recorder", {}),
+                                                    "foxglove_port": args.foxglove}}
+            scenario = replace(scenario, nodes=nodes)
         if args.single_process and scenario.faults:
             raise ValueError("--single-process: the scenario's faults kill processes; run it without composition")
     except ValueError as exc:

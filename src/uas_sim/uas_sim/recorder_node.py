@@ -7,6 +7,7 @@ latched maps are received by this late joiner; when the publisher set changes po
 Log time is the node clock (sim time under `use_sim_time`); messages that arrive before the first /clock are held
 and written at the first valid time. The file is closed (summary + index written) in destroy_node, which run_node
 calls on SIGINT/SIGTERM; a chunk is flushed every `flush_period` so a SIGKILL loses at most that much.
+With `foxglove_port` >= 0 every recorded message also goes to a live Foxglove WebSocket view (foxglove_live.py).
 
 This module is also the ROS edge of recordings: `decode` turns recorded CDR back into the generated classes.
 """
@@ -26,10 +27,12 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.utilities import remove_ros_args
 
+from .foxglove_live import DEFAULT_PORT, FoxgloveLive
 from .node_main import run_node
 from .recording import McapRecorder, OfferedQos, RecordedMessage, RecorderConfig, read_messages, topic_list
 from .topic_tool import message_class
 
+LIVE_TIME_PERIOD = 0.1     # [s, wall] how often the live view is told the node clock
 MAX_PENDING = 100_000      # messages held before the first /clock (then the oldest are dropped, counted)
 INFINITE_NS = 1 << 62      # DDS reports "infinite" durations as huge values; store them as unspecified (0)
 
@@ -88,8 +91,14 @@ class RecorderNode(Node):
             poll_period=self.declare_parameter("poll_period", defaults.poll_period).value,
             flush_period=self.declare_parameter("flush_period", defaults.flush_period).value,
             chunk_size=self.declare_parameter("chunk_size", defaults.chunk_size).value,
+            foxglove_port=self.declare_parameter("foxglove_port", defaults.foxglove_port).value,
+            foxglove_host=self.declare_parameter("foxglove_host", defaults.foxglove_host).value,
         )
         self.recorder = McapRecorder(self.config.output, chunk_size=self.config.chunk_size)
+        self.live: FoxgloveLive | None = None
+        if self.config.foxglove_port >= 0:
+            self.live = FoxgloveLive(self.config.foxglove_host, self.config.foxglove_port)
+            self.get_logger().info(f"Foxglove live view on {self.live.url}")
         self._subs: dict[str, tuple[Any, tuple[int, int]]] = {}   # topic -> (subscription, (reliability, durability))
         self._skipped: set[str] = set()
         self._pending: list[tuple[str, bytes]] = []
@@ -98,6 +107,9 @@ class RecorderNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.config.poll_period, self.discover, clock=steady)
         self.create_timer(self.config.flush_period, self.recorder.flush, clock=steady)
+        if self.live is not None:
+            self.create_timer(LIVE_TIME_PERIOD, lambda: self.live.broadcast_time(self.get_clock().now().nanoseconds),
+                              clock=steady)
         self.get_logger().info(f"recording to {self.config.output}")
         self.discover()
 
@@ -127,6 +139,8 @@ class RecorderNode(Node):
             if topic in self._subs:
                 self.destroy_subscription(self._subs[topic][0])
             self.recorder.add_channel(topic, types[0], offers)
+            if self.live is not None:
+                self.live.add_channel(topic, types[0])
             sub = self.create_subscription(cls, topic, lambda data, t=topic: self._on_message(t, data), qos,
                                            raw=True)
             self._subs[topic] = (sub, key)
@@ -148,9 +162,13 @@ class RecorderNode(Node):
         seq = self._sequence.get(topic, 0) + 1
         self._sequence[topic] = seq
         self.recorder.write(topic, data, now, sequence=seq)
+        if self.live is not None:
+            self.live.write(topic, data, now)
 
     def destroy_node(self) -> None:
         self.recorder.close()
+        if self.live is not None:
+            self.live.close()
         missing = sorted(self.recorder.missing_definitions)
         # after SIGINT the context is already shut down: /rosout is gone, so say it on stderr
         say = self.get_logger().info if self.context.ok() else (lambda text: print(text, file=sys.stderr))
@@ -166,9 +184,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="uas-record", description="Record topics of the graph into MCAP.")
     parser.add_argument("-o", "--output", help="MCAP file (default: parameter 'output', run.mcap)")
     parser.add_argument("topics", nargs="*", help="topics to record (default: all)")
+    parser.add_argument("--foxglove", type=int, nargs="?", const=DEFAULT_PORT, metavar="PORT",
+                        help=f"also serve a live Foxglove WebSocket view on 127.0.0.1:PORT (default {DEFAULT_PORT})")
     args = parser.parse_args(remove_ros_args(argv)[1:])
     overrides = ([Parameter("output", value=args.output)] if args.output else []) + (
-        [Parameter("topics", value=" ".join(args.topics))] if args.topics else [])
+        [Parameter("topics", value=" ".join(args.topics))] if args.topics else []) + (
+        [Parameter("foxglove_port", value=args.foxglove)] if args.foxglove is not None else [])
     return run_node(lambda: RecorderNode(parameter_overrides=overrides), argv)
 
 

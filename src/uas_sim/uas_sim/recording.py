@@ -184,10 +184,17 @@ class RecorderConfig:
     poll_period: float = 1.0        # graph discovery period [s, wall clock]
     flush_period: float = 1.0       # close a chunk at least this often [s, wall clock]; bounds loss on SIGKILL
     chunk_size: int = 1 << 20       # chunk size before compression [bytes]
+    foxglove_port: int = -1         # live Foxglove WebSocket view (foxglove_live.py): -1 off, 0 any free port
+    foxglove_host: str = "127.0.0.1"  # interface the live view binds; loopback unless the user says otherwise
 
     def __post_init__(self) -> None:
         if not self.output:
             raise ValueError("recorder.output: must be a file path, got ''")
+        if isinstance(self.foxglove_port, bool) or not isinstance(self.foxglove_port, int) or \
+                not -1 <= self.foxglove_port <= 65535:
+            raise ValueError(f"recorder.foxglove_port: must be -1 (off) or 0..65535, got {self.foxglove_port!r}")
+        if not self.foxglove_host:
+            raise ValueError("recorder.foxglove_host: must be a host name or address, got ''")
         for name in ("poll_period", "flush_period"):
             v = getattr(self, name)
             if not (v > 0.0):

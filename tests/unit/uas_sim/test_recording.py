@@ -203,7 +203,8 @@ def test_playback_loop_restarts_after_one_period():
 @pytest.mark.parametrize("kwargs, field", [
     ({"output": ""}, "recorder.output"), ({"poll_period": 0.0}, "recorder.poll_period"),
     ({"flush_period": -1.0}, "recorder.flush_period"), ({"chunk_size": 10}, "recorder.chunk_size"),
-    ({"topics": ("rel",)}, "recorder.topics")])
+    ({"topics": ("rel",)}, "recorder.topics"), ({"foxglove_port": 70000}, "recorder.foxglove_port"),
+    ({"foxglove_port": -2}, "recorder.foxglove_port"), ({"foxglove_host": ""}, "recorder.foxglove_host")])
 def test_recorder_config_errors_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=re.escape(field)):
         RecorderConfig(**kwargs)
