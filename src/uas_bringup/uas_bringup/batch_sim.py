@@ -134,6 +134,9 @@ class RunResult:
         nmac = violations(ac, in_cylinder(s.nmac_horizontal, s.nmac_vertical), "aircraft")
         sep = violations(aa, in_sphere(s.agent_separation), "other_agent")
         col = violations(aa, in_sphere(cfg.collision_distance), "other_agent")
+        for pair in nmac["by_pair"]:  # warning: from the aircraft's first airborne sample to the first NMAC entry
+            seen = np.isfinite(self.aircraft_pos[pair["aircraft"]][:, 0])
+            pair["warning_s"] = pair["first_s"] - float(self.t[int(np.argmax(seen))])
         return {
             "scenario": self.scenario.name, "mode": self.mode, "duration": float(self.t[-1]) if self.t.size else 0.0,
             "agents": len(self.agent_pos), "aircraft": len(self.aircraft_pos),

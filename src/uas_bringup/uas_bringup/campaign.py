@@ -32,6 +32,9 @@ from uas_bringup.batch_sim import MODES, BatchRun
 from uas_bringup.randomize import RandomizeConfig, random_scenario
 
 MAX_JOBS = 2
+# An NMAC that begins less than this after the aircraft first appeared airborne left no time to escape: a quadrotor
+# level with it needs 30 m / 2 m/s = 15 s to climb out of the NMAC volume, plus detection and reaction (~5 s).
+LATE_WARNING_S = 20.0
 
 
 def mode_available(mode: str) -> str | None:
@@ -91,6 +94,8 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "runs": len(rs), "failed_runs": failed.get(mode, 0),
             "agents": int(col("agents").sum()), "aircraft": int(col("aircraft").sum()),
             "nmac": int(col("nmac").sum()), "runs_with_nmac": int((col("nmac") > 0).sum()),
+            "nmac_late": sum(p["count"] for r in rs for p in r.get("nmac_pairs", ())
+                             if p.get("warning_s", np.inf) < LATE_WARNING_S),
             "well_clear": int(col("well_clear").sum()), "separation": int(col("separation").sum()),
             "collisions": int(col("collisions").sum()), "runs_with_collision": int((col("collisions") > 0).sum()),
             "closest_agent_aircraft_min": min(ca) if ca else None,
@@ -114,6 +119,7 @@ def summary_markdown(summary: dict[str, dict[str, Any]], header: str = "") -> st
     rows = [
         ("runs (failed)", lambda s: f"{s['runs']} ({s['failed_runs']})"),
         ("NMAC encounters (152 m / 30 m)", lambda s: f"{s['nmac']} in {s['runs_with_nmac']} runs"),
+        (f"... of them < {LATE_WARNING_S:.0f} s after the aircraft appeared", lambda s: str(s["nmac_late"])),
         ("well-clear encounters (610 m / 76 m)", lambda s: str(s["well_clear"])),
         ("agent–agent separation violations", lambda s: str(s["separation"])),
         ("agent collisions (< 0.5 m)", lambda s: f"{s['collisions']} in {s['runs_with_collision']} runs"),

@@ -65,12 +65,15 @@ def in_sphere(radius: float) -> Callable[[PairSeries], np.ndarray]:
 
 def violations(pairs: Sequence[PairSeries], inside_of: Callable[[PairSeries], np.ndarray],
                b_name: str = "other") -> dict:
-    """Encounters with a volume: {"count": entries over all pairs, "time_s", "by_pair": [...]} (JSON-ready)."""
+    """Encounters with a volume: {"count": entries over all pairs, "time_s", "by_pair": [...]} (JSON-ready); each
+    pair's entry has its count, time inside and the time of its first entry (`first_s`)."""
     by_pair, count, time_in = [], 0, 0.0
     for s in pairs:
-        n, dur = episodes(inside_of(s), s.t)
+        inside = inside_of(s)
+        n, dur = episodes(inside, s.t)
         if n:
-            by_pair.append({"agent": s.a, b_name: s.b, "count": n, "time_s": dur})
+            by_pair.append({"agent": s.a, b_name: s.b, "count": n, "time_s": dur,
+                            "first_s": float(s.t[int(np.argmax(inside))])})
             count, time_in = count + n, time_in + dur
     return {"count": count, "time_s": time_in, "by_pair": by_pair}
 

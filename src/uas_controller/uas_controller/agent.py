@@ -24,6 +24,7 @@ import numpy as np
 
 from uas_controller.carrot import Carrot, CarrotStatus
 from uas_controller.config import ControllerConfig
+from uas_controller.conflict import conflict_entry, vertical_escape_sign
 from uas_controller.descent import Envelope, ReferenceGenerator
 from uas_controller.minima import MinimaEscape
 from uas_controller.modes import Command, Mode, ModeInputs, ModeMachine, Transition
@@ -189,12 +190,17 @@ class Agent:
         vel = np.array([m.vel for m in movers])
         return Movers(np.array([m.pos for m in movers]) + age[:, None] * vel, vel)
 
-    def _well_clear_intruders(self, x: np.ndarray, aircraft: Movers) -> np.ndarray:
+    def _aircraft_threats(self, x: np.ndarray, v: np.ndarray, aircraft: Movers) -> np.ndarray:
+        """Per aircraft: 0 if inside the well-clear volume now, else the time it is predicted to enter the conflict
+        cylinder (``modes.conflict_*``, conflict.py) within ``modes.conflict_lookahead``; +inf: no threat."""
         m = self.config.modes
         if len(aircraft) == 0:
-            return np.zeros(0, dtype=bool)
+            return np.zeros(0)
         d = aircraft.pos - x
-        return (np.hypot(d[:, 0], d[:, 1]) < m.well_clear_horizontal) & (np.abs(d[:, 2]) < m.well_clear_vertical)
+        inside = (np.hypot(d[:, 0], d[:, 1]) < m.well_clear_horizontal) & (np.abs(d[:, 2]) < m.well_clear_vertical)
+        entry = conflict_entry(x, v, aircraft.pos, aircraft.vel, m.conflict_horizontal, m.conflict_vertical,
+                               m.conflict_lookahead)
+        return np.where(inside, 0.0, entry)
 
     def step(self, t: float, dt: float, own: OwnState, battery: float = 1.0, healthy: bool = True) -> AgentOutput:
         """One control period: update the picture, run the mode machine, produce the reference."""
@@ -202,12 +208,13 @@ class Agent:
         x, v = np.asarray(own.pos, dtype=float), np.asarray(own.vel, dtype=float)
         self._prune(t)
         agents, aircraft = self._movers(self._neighbours, t), self._movers(self._tracks, t)
-        intruders = self._well_clear_intruders(x, aircraft)
+        threats = self._aircraft_threats(x, v, aircraft)
         link_ok = self._last_ground is None or t - self._last_ground <= mc.link_timeout
         traffic_ok = self._last_traffic is None or t - self._last_traffic <= mc.traffic_timeout
         height = float(x[2] - self.home[2])
         inputs = ModeInputs(t=t, height=height, has_assignment=self._path_pending and self.waypoints.shape[0] > 0,
-                            tube_alert=bool(self.emergency_alerts()), aircraft_well_clear=bool(intruders.any()),
+                            tube_alert=bool(self.emergency_alerts()),
+                            aircraft_well_clear=bool(np.isfinite(threats).any()),
                             healthy=healthy, battery=battery, link_ok=link_ok, traffic_ok=traffic_ok,
                             at_home=bool(np.hypot(*(x[:2] - self.home[:2])) <= mc.home_tolerance),
                             command=self._command)
@@ -215,7 +222,7 @@ class Agent:
         transition = self.modes.step(inputs)
         if transition is not None:
             self._enter(transition, own)
-            self.cause_detail = self._threat_detail(x, aircraft, intruders) if \
+            self.cause_detail = self._threat_detail(threats) if \
                 transition.target is Mode.EMERGENCY_AVOID else ""
         degraded = self.degraded(t)
         scale = mc.degraded_speed_scale if degraded else 1.0
@@ -227,7 +234,7 @@ class Agent:
         else:
             if mode is Mode.EMERGENCY_AVOID:
                 self.carrot.update(x, dt, frozen=True)
-                v_des, _ = self._emergency_velocity(x, v, agents, aircraft, intruders)
+                v_des, _ = self._emergency_velocity(x, v, agents, aircraft, threats)
                 urgent = True
             else:
                 v_des, _ = self._descent_velocity(t, dt, x, v, agents, aircraft, mode)
@@ -310,51 +317,77 @@ class Agent:
         return v_des, ev
 
     def _emergency_velocity(self, x: np.ndarray, v: np.ndarray, agents: Movers, aircraft: Movers,
-                            intruders: np.ndarray) -> tuple[np.ndarray, Evaluation]:
+                            threats: np.ndarray) -> tuple[np.ndarray, Evaluation]:
         """Maximum escape away from the threat's predicted path (seed: "use maximum power to move clear of the
-        paths of piloted aircraft"), bent by the obstacle term so the escape never enters O."""
+        paths of piloted aircraft"), bent by the obstacle term so the escape never enters O. Against an aircraft
+        the escape also climbs or descends at the full rate, whichever clears its altitude sooner: the protected
+        volume is 152 m wide but only 30 m high, so the vertical part is the fastest way out (docs/controller.md)."""
         ev = self.potential.evaluate(x, v, None, agents, aircraft)
-        away = self._escape_direction(x, aircraft, intruders)
+        away, aircraft_z = self._escape_direction(x, aircraft, threats)
         if away is None:
             return np.zeros(3), ev  # no usable threat geometry: brake as hard as possible
-        v_des = away * self.envelope.max_speed - self.config.descent.gain * ev.grad_obstacles
+        env = self.envelope
+        v_des = away * env.max_speed
+        if aircraft_z is not None:
+            horizontal = np.array([away[0], away[1], 0.0])
+            n = float(np.linalg.norm(horizontal))
+            v_des = horizontal / n * env.max_speed if n > 1e-6 else np.zeros(3)
+            up = vertical_escape_sign(float(x[2]), aircraft_z, self.config.modes.conflict_vertical,
+                                      float(self.home[2]) + self.config.descent.min_altitude, env.max_climb_rate,
+                                      env.max_descent_rate)
+            v_des[2] = env.max_climb_rate if up > 0 else -env.max_descent_rate
+        v_des = v_des - self.config.descent.gain * ev.grad_obstacles
         return v_des, ev
 
     def _alerts_by_priority(self) -> list[Alert]:
         """Aircraft before agents (piloted aircraft always have priority), then by severity."""
         return sorted(self._alerts.values(), key=lambda a: (-int(a.other_is_aircraft), -a.severity))
 
-    def _threat_detail(self, x: np.ndarray, aircraft: Movers, intruders: np.ndarray) -> str:
+    def _threat_detail(self, threats: np.ndarray) -> str:
         alerts = self._alerts_by_priority()
         if alerts:
             a = alerts[0]
             return f"{'aircraft' if a.other_is_aircraft else 'agent'} {a.other_id} (severity {a.severity})"
-        ids = list(self._tracks)
-        idx = np.flatnonzero(intruders)
-        k = idx[int(np.argmin(np.linalg.norm(aircraft.pos[idx] - x, axis=1)))]
-        return f"aircraft {ids[k]}"
+        k = int(np.argmin(threats))
+        when = "inside well clear" if threats[k] == 0.0 else f"predicted conflict in {threats[k]:.0f} s"
+        return f"aircraft {list(self._tracks)[k]}: {when}"
 
-    def _escape_direction(self, x: np.ndarray, aircraft: Movers, intruders: np.ndarray) -> np.ndarray | None:
-        for alert in self._alerts_by_priority():
-            # Against an aircraft whose track we hold, escape away from its predicted path (perpendicular, climbing
-            # when above it): the reach layer's suggestion is the widest gap between the two *current* sets, which
-            # ignores the aircraft's motion and can send the agent ahead of it (safety campaign, docs/campaign.md).
+    def _escape_direction(self, x: np.ndarray, aircraft: Movers, threats: np.ndarray
+                          ) -> tuple[np.ndarray | None, float | None]:
+        """Unit escape direction, and the altitude of the aircraft it flees (None against an agent).
+
+        Against aircraft, away from every threatening one at once — each alerting (tube alert) or predicted-conflict
+        aircraft, weighted 1 / (1 + t_entry) with its predicted entry time into the conflict cylinder (an alert
+        without a predicted conflict counts as entering at the look-ahead): fleeing one alert at a time sent agents
+        into the next aircraft's path (safety campaign, docs/campaign.md). Away from a path = away from the
+        aircraft's predicted straight path (the reach layer's suggestion is the widest gap between the *current*
+        sets, which ignores the aircraft's motion). Against an agent: the reach layer's escape direction."""
+        horizon, mc = self.config.modes.prediction_horizon, self.config.modes
+        ids = list(self._tracks)
+        urgency = threats.copy()
+        alerts = self._alerts_by_priority()
+        for alert in alerts:
+            if alert.other_is_aircraft and alert.other_id in self._tracks:
+                k = ids.index(alert.other_id)
+                urgency[k] = min(urgency[k], mc.conflict_lookahead)
+        idx = np.flatnonzero(np.isfinite(urgency))
+        if idx.size:
+            weights = 1.0 / (1.0 + urgency[idx])
+            aways = np.array([away_from_path(x, aircraft.pos[k], aircraft.vel[k], horizon) for k in idx])
+            first = int(np.argmin(urgency[idx]))
+            combined = weights @ aways
+            n = float(np.linalg.norm(combined))
+            return (combined / n if n > 1e-6 else aways[first]), float(aircraft.pos[idx[first], 2])
+        for alert in alerts:
             table = self._tracks if alert.other_is_aircraft else self._neighbours
-            if alert.other_is_aircraft and alert.other_id in table:
-                m = table[alert.other_id]
-                return away_from_path(x, m.pos, m.vel, self.config.modes.prediction_horizon)
             d = np.asarray(alert.escape_direction, dtype=float)
             n = float(np.linalg.norm(d))
             if np.all(np.isfinite(d)) and n > 1e-6:
-                return d / n
+                return d / n, None
             if alert.other_id in table:
                 m = table[alert.other_id]
-                return away_from_path(x, m.pos, m.vel, self.config.modes.prediction_horizon)
-        if intruders.any():
-            idx = np.flatnonzero(intruders)
-            k = idx[int(np.argmin(np.linalg.norm(aircraft.pos[idx] - x, axis=1)))]
-            return away_from_path(x, aircraft.pos[k], aircraft.vel[k], self.config.modes.prediction_horizon)
-        return None
+                return away_from_path(x, m.pos, m.vel, horizon), None
+        return None, None
 
 
 def away_from_path(x: np.ndarray, pos: np.ndarray, vel: np.ndarray, horizon: float) -> np.ndarray:

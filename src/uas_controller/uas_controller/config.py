@@ -138,6 +138,9 @@ class ModesConfig:
     well_clear_horizontal: float = 610.0  # [m] 2000 ft (ASTM F3442)
     well_clear_vertical: float = 76.0     # [m] 250 ft
     prediction_horizon: float = 30.0      # [s] aircraft predicted path = straight line over this horizon
+    conflict_lookahead: float = 40.0      # [s] predicted-conflict probe (conflict.py) → EMERGENCY_AVOID; 0 = off
+    conflict_horizontal: float = 250.0    # [m] probe cylinder radius: NMAC 152 m + room for track errors
+    conflict_vertical: float = 50.0       # [m] probe cylinder half-height: NMAC 30 m + room
     home_tolerance: float = 2.0     # [m] RETURN → LAND when horizontally this close to home
     land_speed: float = 1.0         # [m/s] descent speed in LAND and when DISABLED lands
     landed_altitude: float = 0.3    # [m] LAND → IDLE below this height above the start point
@@ -158,9 +161,10 @@ class ModesConfig:
         if not isinstance(self.auto_takeoff, bool):
             raise ValueError(f"{s}.auto_takeoff: must be a bool, got {self.auto_takeoff!r}")
         _positive(s, self, "takeoff_altitude", "takeoff_tolerance", "takeoff_timeout", "well_clear_horizontal",
-                  "well_clear_vertical", "prediction_horizon", "home_tolerance", "land_speed", "landed_altitude",
+                  "well_clear_vertical", "prediction_horizon", "conflict_horizontal", "conflict_vertical",
+                  "home_tolerance", "land_speed", "landed_altitude",
                   "link_timeout", "traffic_timeout", "reach_timeout")
-        _non_negative(s, self, "alert_hold_time")
+        _non_negative(s, self, "alert_hold_time", "conflict_lookahead")
         if isinstance(self.emergency_aircraft_severity, bool) or self.emergency_aircraft_severity not in (1, 2, 3):
             raise ValueError(f"{s}.emergency_aircraft_severity: must be 1, 2 or 3 (TubeAlert SEVERITY_*), "
                              f"got {self.emergency_aircraft_severity!r}")

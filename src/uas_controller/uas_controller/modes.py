@@ -44,7 +44,7 @@ class Cause(Enum):
     TAKEOFF_COMPLETE = 3    # TAKEOFF → PATROL
     TAKEOFF_TIMEOUT = 4     # TAKEOFF → DISABLED
     TUBE_ALERT = 5          # → EMERGENCY_AVOID: reach node reports a tube collision
-    WELL_CLEAR = 6          # → EMERGENCY_AVOID: piloted aircraft inside the well-clear volume
+    WELL_CLEAR = 6          # → EMERGENCY_AVOID: aircraft inside well clear, or a predicted conflict (conflict.py)
     THREAT_CLEARED = 7      # EMERGENCY_AVOID → previous mode after alert_hold_time
     BATTERY_LOW = 8         # PATROL → RETURN
     BATTERY_CRITICAL = 9    # → DISABLED
@@ -82,7 +82,8 @@ class ModeInputs:
     height: float                  # [m] height above the start point
     has_assignment: bool = False
     tube_alert: bool = False
-    aircraft_well_clear: bool = False  # a piloted aircraft inside the well-clear volume
+    aircraft_well_clear: bool = False  # an aircraft inside the well-clear volume, or predicted into the conflict
+    #                                    cylinder within modes.conflict_lookahead (conflict.py)
     healthy: bool = True
     battery: float = 1.0           # [1] remaining fraction
     link_ok: bool = True

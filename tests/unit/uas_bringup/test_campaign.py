@@ -16,7 +16,9 @@ def row(mode: str, index: int, nmac: int = 0, collisions: int = 0, closest: floa
             "wall_time_s": 4.0, "cpu_time_s": 3.0,
             "duration": 90.0, "errors": {"planner: X": 1} if index == 0 else {},
             "closest_agent_aircraft": None if closest is None else {"distance": closest},
-            "closest_agent_agent": {"distance": 12.0 + index}}
+            "closest_agent_agent": {"distance": 12.0 + index},
+            "nmac_pairs": [{"agent": 0, "aircraft": 1, "count": nmac, "warning_s": 10.0 if index == 0 else 30.0}]
+            if nmac else []}
 
 
 def test_summary_totals_per_mode():
@@ -28,6 +30,7 @@ def test_summary_totals_per_mode():
     assert s["full"]["failed_runs"] == 1 and s["no_reach"]["failed_runs"] == 0 and s["no_reach"]["runs"] == 3
     assert s["full"]["nmac"] == 0 and s["full"]["runs"] == 2 and s["full"]["closest_agent_aircraft_min"] == 300.0
     assert s["no_reach"]["nmac"] == 3 and s["no_reach"]["runs_with_nmac"] == 2   # index 3 left out
+    assert s["no_reach"]["nmac_late"] == 2   # index 0's two began 10 s after the aircraft appeared (< 20 s)
     assert s["no_reach"]["collisions"] == 1 and s["no_reach"]["runs_with_collision"] == 1
     assert s["no_reach"]["closest_agent_aircraft_median"] == pytest.approx(120.0)
     assert s["full"]["planner_errors"] == 1 and s["full"]["alerts"] == 6

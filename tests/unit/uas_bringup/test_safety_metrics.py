@@ -44,6 +44,8 @@ def test_violations_sum_over_pairs_and_list_them():
     v = violations(pairs, NMAC, "aircraft")
     assert v["count"] == 2
     assert [(p["agent"], p["aircraft"]) for p in v["by_pair"]] == [(0, 1), (3, 7)]
+    # first entry: x = 50 t reaches the 152 m circle at 50 m miss when t = -sqrt(152² - 50²) / 50 (0.1 s samples)
+    assert v["by_pair"][0]["first_s"] == pytest.approx(-np.sqrt(152.0**2 - 50.0**2) / 50.0, abs=0.1)
     wc = violations(pairs, in_cylinder(610.0, 76.0), "aircraft")
     assert wc["count"] == 3
 

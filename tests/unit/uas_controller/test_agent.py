@@ -122,11 +122,11 @@ def test_agent_yields_to_a_fast_aircraft_and_resumes_its_path(dz):
     def watch(f: Fleet) -> None:
         dist.append(float(np.linalg.norm(f.pos[0] - tracks(f.t)[0][2])))
         waited.append(f.outputs[0].carrot_status in (CarrotStatus.WAITING, CarrotStatus.FROZEN))
-    fleet.run(170.0, tracks=tracks, each=watch)
+    fleet.run(220.0, tracks=tracks, each=watch)
     baseline = Fleet([(0.0, -100.0)])
     baseline.assign(0, [(0.0, -100.0, ALT), (0.0, 200.0, ALT)])
     base_dist = []
-    baseline.run(170.0, each=lambda f: base_dist.append(float(np.linalg.norm(f.pos[0] - tracks(f.t)[0][2]))))
+    baseline.run(220.0, each=lambda f: base_dist.append(float(np.linalg.norm(f.pos[0] - tracks(f.t)[0][2]))))
     assert min(dist) >= max(1.5 * min(base_dist), 100.0)  # yielded: much farther than when ignoring it
     assert any(waited)                                      # the carrot waited (or was frozen) meanwhile
     assert fleet.at(0, (0.0, 200.0, ALT), tol=2.0)          # and the path was resumed and completed

@@ -45,6 +45,9 @@ modes:
   well_clear_horizontal: 610.0  # m (2000 ft)
   well_clear_vertical: 76.0     # m (250 ft)
   prediction_horizon: 30.0      # s
+  conflict_lookahead: 40.0      # s: aircraft predicted (constant velocity) to enter the conflict cylinder -> escape; 0 off
+  conflict_horizontal: 250.0    # m: cylinder radius (NMAC 152 m + room for track errors)
+  conflict_vertical: 50.0       # m: cylinder half-height (NMAC 30 m + room)
   home_tolerance: 2.0      # m
   land_speed: 1.0          # m/s
   landed_altitude: 0.3     # m
