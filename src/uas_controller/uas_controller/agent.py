@@ -24,7 +24,7 @@ import numpy as np
 
 from uas_controller.carrot import Carrot, CarrotStatus
 from uas_controller.config import ControllerConfig
-from uas_controller.conflict import conflict_entry, vertical_escape_sign
+from uas_controller.conflict import best_escape, conflict_entry, escape_candidates
 from uas_controller.descent import Envelope, ReferenceGenerator
 from uas_controller.minima import MinimaEscape
 from uas_controller.modes import Command, Mode, ModeInputs, ModeMachine, Transition
@@ -93,6 +93,8 @@ class Agent:
         self.agent_id = int(agent_id)
         self.config = config
         self.envelope = envelope
+        self._escapes = escape_candidates(envelope.max_speed, envelope.max_climb_rate, envelope.max_descent_rate)
+        self._last_escape: np.ndarray | None = None
         self.home = np.asarray(home, dtype=float).copy()
         self.potential = Potential(config.potential, config.separation, obstacles)
         self.carrot = Carrot(config.carrot)
@@ -225,8 +227,9 @@ class Agent:
             self.cause_detail = self._threat_detail(threats) if \
                 transition.target is Mode.EMERGENCY_AVOID else ""
         degraded = self.degraded(t)
-        scale = mc.degraded_speed_scale if degraded else 1.0
         mode = self.modes.mode
+        # conservative speed while degraded, but never in an escape: halving it there doubles the time in danger
+        scale = mc.degraded_speed_scale if degraded and mode is not Mode.EMERGENCY_AVOID else 1.0
         urgent = False
         if mode is Mode.IDLE or (mode is Mode.DISABLED and height <= mc.landed_altitude):
             self.generator.reset(x, np.zeros(3), own.yaw)
@@ -318,26 +321,26 @@ class Agent:
 
     def _emergency_velocity(self, x: np.ndarray, v: np.ndarray, agents: Movers, aircraft: Movers,
                             threats: np.ndarray) -> tuple[np.ndarray, Evaluation]:
-        """Maximum escape away from the threat's predicted path (seed: "use maximum power to move clear of the
-        paths of piloted aircraft"), bent by the obstacle term so the escape never enters O. Against an aircraft
-        the escape also climbs or descends at the full rate, whichever clears its altitude sooner: the protected
-        volume is 152 m wide but only 30 m high, so the vertical part is the fastest way out (docs/controller.md)."""
+        """Maximum escape (seed: "use maximum power to move clear of the paths of piloted aircraft"), bent by the
+        obstacle term so the escape never enters O. Against aircraft: the envelope-limit velocity (16 headings ×
+        level / climb / descent) with the largest worst-case separation from every threatening aircraft over the
+        look-ahead (conflict.best_escape) — fleeing one alert at a time sent agents into the next aircraft's path,
+        and the protected volume is 152 m wide but only 30 m high, so the vertical part often decides
+        (docs/controller.md). Against an agent: the reach layer's escape direction."""
         ev = self.potential.evaluate(x, v, None, agents, aircraft)
-        away, aircraft_z = self._escape_direction(x, aircraft, threats)
-        if away is None:
-            return np.zeros(3), ev  # no usable threat geometry: brake as hard as possible
-        env = self.envelope
-        v_des = away * env.max_speed
-        if aircraft_z is not None:
-            horizontal = np.array([away[0], away[1], 0.0])
-            n = float(np.linalg.norm(horizontal))
-            v_des = horizontal / n * env.max_speed if n > 1e-6 else np.zeros(3)
-            up = vertical_escape_sign(float(x[2]), aircraft_z, self.config.modes.conflict_vertical,
-                                      float(self.home[2]) + self.config.descent.min_altitude, env.max_climb_rate,
-                                      env.max_descent_rate)
-            v_des[2] = env.max_climb_rate if up > 0 else -env.max_descent_rate
-        v_des = v_des - self.config.descent.gain * ev.grad_obstacles
-        return v_des, ev
+        fled = self._fled_aircraft(threats)
+        mc = self.config.modes
+        if fled.size:
+            v_des = best_escape(x, self._escapes, aircraft.pos[fled], aircraft.vel[fled], mc.conflict_horizontal,
+                                mc.conflict_vertical, mc.conflict_lookahead,
+                                float(self.home[2]) + self.config.descent.min_altitude, self._last_escape)
+            self._last_escape = v_des
+        else:
+            away = self._escape_direction(x)
+            if away is None:
+                return np.zeros(3), ev  # no usable threat geometry: brake as hard as possible
+            v_des = away * self.envelope.max_speed
+        return v_des - self.config.descent.gain * ev.grad_obstacles, ev
 
     def _alerts_by_priority(self) -> list[Alert]:
         """Aircraft before agents (piloted aircraft always have priority), then by severity."""
@@ -352,42 +355,29 @@ class Agent:
         when = "inside well clear" if threats[k] == 0.0 else f"predicted conflict in {threats[k]:.0f} s"
         return f"aircraft {list(self._tracks)[k]}: {when}"
 
-    def _escape_direction(self, x: np.ndarray, aircraft: Movers, threats: np.ndarray
-                          ) -> tuple[np.ndarray | None, float | None]:
-        """Unit escape direction, and the altitude of the aircraft it flees (None against an agent).
-
-        Against aircraft, away from every threatening one at once — each alerting (tube alert) or predicted-conflict
-        aircraft, weighted 1 / (1 + t_entry) with its predicted entry time into the conflict cylinder (an alert
-        without a predicted conflict counts as entering at the look-ahead): fleeing one alert at a time sent agents
-        into the next aircraft's path (safety campaign, docs/campaign.md). Away from a path = away from the
-        aircraft's predicted straight path (the reach layer's suggestion is the widest gap between the *current*
-        sets, which ignores the aircraft's motion). Against an agent: the reach layer's escape direction."""
-        horizon, mc = self.config.modes.prediction_horizon, self.config.modes
+    def _fled_aircraft(self, threats: np.ndarray) -> np.ndarray:
+        """Indices of the aircraft to flee: predicted conflicts or inside well clear (finite `threats`), and every
+        aircraft with an emergency-level tube alert whose track we hold."""
         ids = list(self._tracks)
-        urgency = threats.copy()
-        alerts = self._alerts_by_priority()
-        for alert in alerts:
+        fled = np.isfinite(threats)
+        for alert in self.emergency_alerts():
             if alert.other_is_aircraft and alert.other_id in self._tracks:
-                k = ids.index(alert.other_id)
-                urgency[k] = min(urgency[k], mc.conflict_lookahead)
-        idx = np.flatnonzero(np.isfinite(urgency))
-        if idx.size:
-            weights = 1.0 / (1.0 + urgency[idx])
-            aways = np.array([away_from_path(x, aircraft.pos[k], aircraft.vel[k], horizon) for k in idx])
-            first = int(np.argmin(urgency[idx]))
-            combined = weights @ aways
-            n = float(np.linalg.norm(combined))
-            return (combined / n if n > 1e-6 else aways[first]), float(aircraft.pos[idx[first], 2])
-        for alert in alerts:
-            table = self._tracks if alert.other_is_aircraft else self._neighbours
+                fled[ids.index(alert.other_id)] = True
+        return np.flatnonzero(fled)
+
+    def _escape_direction(self, x: np.ndarray) -> np.ndarray | None:
+        """Unit escape direction from the highest-priority alert without a held track: the reach layer's suggestion,
+        else away from the other's predicted path."""
+        for alert in self._alerts_by_priority():
             d = np.asarray(alert.escape_direction, dtype=float)
             n = float(np.linalg.norm(d))
             if np.all(np.isfinite(d)) and n > 1e-6:
-                return d / n, None
+                return d / n
+            table = self._tracks if alert.other_is_aircraft else self._neighbours
             if alert.other_id in table:
                 m = table[alert.other_id]
-                return away_from_path(x, m.pos, m.vel, horizon), None
-        return None, None
+                return away_from_path(x, m.pos, m.vel, self.config.modes.prediction_horizon)
+        return None
 
 
 def away_from_path(x: np.ndarray, pos: np.ndarray, vel: np.ndarray, horizon: float) -> np.ndarray:

@@ -60,14 +60,39 @@ def conflict_entry(x: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarra
     return np.where(start < end, start, np.inf)
 
 
-def vertical_escape_sign(z: float, aircraft_z: float, clearance: float, floor: float, climb_rate: float,
-                         descent_rate: float) -> float:
-    """+1 (climb) or −1 (descend): the sense that puts `clearance` between the agent and the aircraft's altitude
-    sooner. A descent that the altitude floor stops short of the clearance is not an option (an agent level with a
-    30 m-high aircraft cannot get 30 m below it when the floor is at 2 m: it must climb)."""
-    t_up = max(aircraft_z + clearance - z, 0.0) / climb_rate
-    target_down = aircraft_z - clearance
-    if target_down < floor:
-        return 1.0
-    t_down = max(z - target_down, 0.0) / descent_rate
-    return 1.0 if t_up <= t_down else -1.0
+def escape_candidates(max_speed: float, climb_rate: float, descent_rate: float, headings: int = 16) -> np.ndarray:
+    """Escape velocities (M, 3) at the envelope's limits: `headings` horizontal directions, each level, climbing and
+    descending at the full vertical rate (horizontal speed reduced so that ‖v‖ ≤ max_speed, as the reference
+    generator limits it), plus a straight climb and a straight descent."""
+    out = []
+    for vz in (0.0, climb_rate, -descent_rate):
+        h = float(np.sqrt(max(max_speed ** 2 - vz ** 2, 0.0)))
+        for a in np.linspace(0.0, 2.0 * np.pi, headings, endpoint=False):
+            out.append((h * np.cos(a), h * np.sin(a), vz))
+    out += [(0.0, 0.0, climb_rate), (0.0, 0.0, -descent_rate)]
+    return np.array(out)
+
+
+def separation_scores(x: np.ndarray, candidates: np.ndarray, pos: np.ndarray, vel: np.ndarray, horizontal: float,
+                      vertical: float, lookahead: float, floor: float, dt: float = 0.5) -> np.ndarray:
+    """Per candidate velocity (M,): the smallest normalized separation max(d_h / horizontal, |d_z| / vertical) from
+    any aircraft (rows of pos, vel) over [0, lookahead], all flying straight; > 1 keeps every aircraft outside the
+    cylinder. A descent stops at `floor`."""
+    t = np.arange(0.0, lookahead + 0.5 * dt, dt)
+    agent = np.asarray(x, float)[None, None, :] + candidates[:, None, :] * t[None, :, None]     # (M, T, 3)
+    agent[..., 2] = np.maximum(agent[..., 2], floor)
+    planes = np.asarray(pos, float)[:, None, :] + np.asarray(vel, float)[:, None, :] * t[None, :, None]  # (N, T, 3)
+    d = planes[None, :, :, :] - agent[:, None, :, :]                                            # (M, N, T, 3)
+    sep = np.maximum(np.hypot(d[..., 0], d[..., 1]) / horizontal, np.abs(d[..., 2]) / vertical)
+    return sep.min(axis=(1, 2))
+
+
+def best_escape(x: np.ndarray, candidates: np.ndarray, pos: np.ndarray, vel: np.ndarray, horizontal: float,
+                vertical: float, lookahead: float, floor: float, previous: np.ndarray | None = None) -> np.ndarray:
+    """The candidate velocity with the largest worst-case separation from all the given aircraft; among (nearly)
+    equal ones the one closest to `previous`, so the escape does not flip between periods."""
+    scores = separation_scores(x, candidates, pos, vel, horizontal, vertical, lookahead, floor)
+    if previous is not None and float(np.linalg.norm(previous)) > 1e-9:
+        scores = scores + 1e-3 * (candidates @ previous) / (np.linalg.norm(candidates, axis=1)
+                                                           * np.linalg.norm(previous) + 1e-12)
+    return candidates[int(np.argmax(scores))].copy()

@@ -1,12 +1,12 @@
-"""The predicted-conflict probe (conflict.py) on known geometry and against brute-force sampling, and the choice
-of the vertical escape sense."""
+"""The predicted-conflict probe (conflict.py) on known geometry and against brute-force sampling, and the escape
+search: envelope-limit candidates scored by their worst-case separation from every aircraft."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from uas_controller.conflict import conflict_entry, vertical_escape_sign
+from uas_controller.conflict import best_escape, conflict_entry, escape_candidates, separation_scores
 
 R, H, T = 250.0, 50.0, 40.0
 ORIGIN, STILL = np.zeros(3), np.zeros(3)
@@ -43,12 +43,48 @@ def test_matches_brute_force_sampling():
             assert e == np.inf or e > T - 0.011   # at most a graze between the last samples
 
 
-def test_vertical_sense_clears_sooner_and_respects_the_floor():
-    # level with the aircraft, floor far below: both senses equal time / descent 1.5 m/s slower -> climb
-    assert vertical_escape_sign(60.0, 60.0, 30.0, floor=2.0, climb_rate=2.0, descent_rate=1.5) == 1.0
-    # well above it: climbing clears at once
-    assert vertical_escape_sign(100.0, 60.0, 30.0, floor=2.0, climb_rate=2.0, descent_rate=1.5) == 1.0
-    # 20 m below a 100 m aircraft: 10 m more down (7 s) beats 50 m up (25 s)
-    assert vertical_escape_sign(80.0, 100.0, 30.0, floor=2.0, climb_rate=2.0, descent_rate=1.5) == -1.0
-    # below a low aircraft whose clearance band reaches under the floor: descending cannot clear, climb
-    assert vertical_escape_sign(20.0, 25.0, 30.0, floor=2.0, climb_rate=2.0, descent_rate=1.5) == 1.0
+CANDIDATES = escape_candidates(5.0, 2.0, 1.5)
+
+
+def test_candidates_sit_on_the_envelope_limits():
+    assert CANDIDATES.shape == (16 * 3 + 2, 3)
+    assert np.all(np.linalg.norm(CANDIDATES, axis=1) <= 5.0 + 1e-9)
+    assert set(np.round(CANDIDATES[:, 2], 9)) == {0.0, 2.0, -1.5}
+
+
+def test_head_on_at_the_same_altitude_the_escape_leaves_the_cylinder():
+    x = np.array([0.0, 0.0, 40.0])
+    pos, vel = np.array([[1500.0, 0.0, 40.0]]), np.array([[-50.0, 0.0, 0.0]])   # 30 s to go
+    best = best_escape(x, CANDIDATES, pos, vel, R, H, T, floor=2.0)
+    scores = separation_scores(x, np.array([best, np.zeros(3), [5.0, 0, 0]]), pos, vel, R, H, T, floor=2.0)
+    assert scores[0] > 1.0 > max(scores[1], scores[2])   # it gets out; hovering or flying at it does not
+    assert best[2] == 2.0                            # climbing 60 m in 30 s beats 150 m sideways
+
+
+def test_two_aircraft_the_escape_serves_both():
+    x = np.array([0.0, 0.0, 40.0])
+    # a low crosser from the east (10 m) and a descending approach from the north arriving at 60 m
+    pos = np.array([[1000.0, 0.0, 10.0], [0.0, 1200.0, 100.0]])
+    vel = np.array([[-40.0, 0.0, 0.0], [0.0, -40.0, -1.33]])
+    best = best_escape(x, CANDIDATES, pos, vel, R, H, T, floor=2.0)
+    each = [separation_scores(x, best[None, :], pos[i:i + 1], vel[i:i + 1], R, H, T, 2.0)[0] for i in (0, 1)]
+    alone = [separation_scores(x, CANDIDATES, pos[i:i + 1], vel[i:i + 1], R, H, T, 2.0).max() for i in (0, 1)]
+    worst = separation_scores(x, best[None, :], pos, vel, R, H, T, 2.0)[0]
+    assert worst == pytest.approx(min(each)) and worst >= separation_scores(x, CANDIDATES, pos, vel, R, H, T,
+                                                                            2.0).max() - 1e-3
+    assert min(each) <= min(alone)   # serving both costs at most what each alone would allow
+
+
+def test_a_descent_stops_at_the_floor():
+    x = np.array([0.0, 0.0, 10.0])
+    pos, vel = np.array([[0.0, 0.0, 200.0]]), np.zeros((1, 3))    # far above: only the floor limits the descent
+    down = separation_scores(x, np.array([[0.0, 0.0, -1.5]]), pos, vel, R, H, T, floor=2.0)[0]
+    assert down == pytest.approx((200.0 - 10.0) / H)   # the worst moment is now, at 10 m; never below 2 m
+
+
+def test_equal_candidates_keep_the_previous_escape():
+    x = np.array([0.0, 0.0, 40.0])
+    pos, vel = np.array([[0.0, 0.0, 5000.0]]), np.zeros((1, 3))   # far above: every candidate scores alike
+    prev = np.array([0.0, -5.0, 0.0])
+    best = best_escape(x, CANDIDATES, pos, vel, R, H, T, floor=2.0, previous=prev)
+    assert best @ prev / (np.linalg.norm(best) * 5.0) > 0.95
