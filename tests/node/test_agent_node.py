@@ -229,8 +229,8 @@ def test_head_on_swap_and_crossing_keep_separation(ros, controller_yaml):
 
 
 def test_agents_yield_to_a_fast_aircraft_and_resume(ros, controller_yaml):
-    """Three agents on parallel paths; a 50 m/s aircraft crosses all of them at their altitude (inside well clear):
-    each leaves its path (emergency avoidance, carrot frozen), lets it pass, and completes the path."""
+    """Three agents on parallel paths; a 50 m/s aircraft crosses all of them at their altitude: each leaves its path
+    (emergency avoidance on the predicted conflict, carrot frozen), lets it pass, and completes the path."""
     xs = (-30.0, 0.0, 30.0)
     world = World(ros, controller_yaml, [(x, -60.0) for x in xs])
     world.wait_discovery()
@@ -242,12 +242,13 @@ def test_agents_yield_to_a_fast_aircraft_and_resume(ros, controller_yaml):
     for i, x in enumerate(xs):
         world.assign(i, [(x, -60.0, ALT), (x, 120.0, ALT)])
     goals = [np.array([x, 120.0, ALT]) for x in xs]
-    world.run_until(lambda: all(a.core.carrot.complete(world.pos(i)) for i, a in enumerate(world.agents)), 150.0,
+    world.run_until(lambda: all(a.core.carrot.complete(world.pos(i)) for i, a in enumerate(world.agents)), 240.0,
                     "all paths complete")
     assert all(np.linalg.norm(world.pos(i) - g) < 2.0 for i, g in enumerate(goals))
     for i in range(len(xs)):
         assert AgentState.MODE_EMERGENCY_AVOID in {s.mode for s in world.states[i]}
-        assert "well clear: aircraft 7" in {s.mode_cause for s in world.states[i]}
+        # the predicted-conflict probe sees it coming 40 s ahead: "well clear: aircraft 7: predicted conflict in 38 s"
+        assert any(s.mode_cause.startswith("well clear: aircraft 7") for s in world.states[i])
     # without yielding the agents would be at y ≈ 40 when the aircraft passes: within metres of it
     assert world.min_aircraft > 80.0
     assert world.min_pair >= world.agents[0].core.config.separation

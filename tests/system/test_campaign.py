@@ -54,7 +54,7 @@ def test_campaign_slice_runs_every_mode_on_the_same_seeds_without_collisions(cam
 
 
 @pytest.mark.timeout(180)
-@pytest.mark.xfail(strict=True, reason="full system NMACs: reach escape direction (docs/campaign.md, Findings)")
+@pytest.mark.xfail(strict=True, reason="run 1 has an NMAC with a departure seen 10 s before it (docs/campaign.md)")
 def test_full_system_has_no_nmac_on_the_slice(campaign):
     modes, proc, rows, _ = campaign
     if "full" not in modes:

@@ -12,10 +12,14 @@ launcher gives the nodes (`launch_plan.node_parameters`), and replaces only the 
   agent node's `AgentNodeConfig` (separation, take-off altitude, obstacles, the seeded wind of
   `nodes.agent.wind_yaml`), control at 10 Hz, physics at 200 Hz, the neighbours' states every control step;
 * reach (mode ``full``): a `ReachLayer` — the reach node's core — gives tube checks and alerts to the agents.
-  Mode ``no_reach``: every agent is told its tube check is fine (`note_tube_check`) and never alerted. Mode
-  ``orca``: as ``no_reach``, and the agents' avoidance velocity comes from the ORCA-3D baseline
-  (uas_controller.orca_baseline.OrcaAvoidance) instead of −η ∇J_a; mode logic, carrot and reference shaping stay
-  the Agent's.
+  Mode ``daa``: no reach layer (every agent is told its tube check is fine, `note_tube_check`, and never alerted);
+  the agents' own predicted-conflict probe and escape search (uas_controller/conflict.py) still run — the
+  contribution of the reach layer is ``full`` against ``daa``. Mode ``no_reach``: the potential field alone — no
+  reach layer, no probe (`modes.conflict_lookahead = 0`), the simple escape (`modes.escape = away`):
+  EMERGENCY_AVOID only for an aircraft actually inside well clear, away from its predicted path. Mode ``orca``: as
+  ``no_reach``, and the agents' avoidance velocity comes from the ORCA-3D baseline
+  (uas_controller.orca_baseline.OrcaAvoidance) instead of −η ∇J_a, in EMERGENCY_AVOID too; mode logic, carrot and
+  reference shaping stay the Agent's.
 
 Every run records the simulated TRUTH (vehicle true states, aircraft truth trajectories) at every control step;
 `RunResult.metrics` computes the safety metrics with uas_bringup.safety_metrics and coverage/idleness with
@@ -28,7 +32,7 @@ from __future__ import annotations
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -52,7 +56,8 @@ from uas_sim.traffic.track import Track
 from uas_sim.vehicle import SimVehicle, VehicleState
 from uas_sim.vehicle_params import load_vehicle
 
-MODES = ("full", "no_reach", "orca")
+MODES = ("full", "daa", "no_reach", "orca")
+PROBE_MODES = ("full", "daa")   # modes whose agents run the predicted-conflict probe (uas_controller/conflict.py)
 # The planner node's reading of AgentState modes (uas_planner/conversions.py: _ASSIGNABLE, _SENSING).
 ASSIGNABLE = frozenset({Mode.IDLE, Mode.TAKEOFF, Mode.PATROL, Mode.EMERGENCY_AVOID})
 SENSING = frozenset({Mode.PATROL, Mode.EMERGENCY_AVOID})
@@ -176,6 +181,12 @@ class OrcaAgent(Agent):
             v_des[2] = v_pf[2]
         return v_des, ev
 
+    def _emergency_velocity(self, x: np.ndarray, v: np.ndarray, agents: Movers, aircraft: Movers,
+                            threats: np.ndarray) -> tuple[np.ndarray, Evaluation]:
+        """ORCA avoids in EMERGENCY_AVOID too (preferred velocity: hold here), so the baseline is ORCA's."""
+        _, ev = super()._emergency_velocity(x, v, agents, aircraft, threats)
+        return self.avoidance.velocity(x, v, x, agents, aircraft), ev
+
 
 def _derived_seed(*parts: int) -> int:
     return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0] % 2**31)
@@ -238,6 +249,9 @@ class BatchRun:
             node = agent_node_config(scenario, spec.agent_id)
             params = load_vehicle(node.vehicle)
             controller, start = node.controller(base), np.asarray(node.start, float)
+            if mode not in PROBE_MODES:  # the potential-field / ORCA baselines: no probe, the simple escape
+                controller = replace(controller, modes=replace(controller.modes, conflict_lookahead=0.0,
+                                                               escape="away"))
             if mode == "orca":
                 if orca_factory is None:
                     from uas_controller.orca_baseline import OrcaAvoidance, OrcaConfig

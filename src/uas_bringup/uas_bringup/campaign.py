@@ -1,6 +1,6 @@
 """`uas-campaign`: the randomized safety campaign — N random scenarios, each run in several modes (docs/campaign.md).
 
-    uas-campaign --runs 200 --seed 1 --modes full,no_reach,orca --jobs 2 --out runs/campaign-200
+    uas-campaign --runs 200 --seed 1 --modes full,daa,no_reach,orca --jobs 2 --out runs/campaign-200
 
 Every run is reproducible from (seed, run index, mode): the scenario is `randomize.random_scenario(seed, index)`,
 the batch simulation (`batch_sim.BatchRun`) is deterministic given the scenario. Runs are spread over at most two

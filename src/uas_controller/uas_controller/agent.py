@@ -326,15 +326,19 @@ class Agent:
         level / climb / descent) with the largest worst-case separation from every threatening aircraft over the
         look-ahead (conflict.best_escape) — fleeing one alert at a time sent agents into the next aircraft's path,
         and the protected volume is 152 m wide but only 30 m high, so the vertical part often decides
-        (docs/controller.md). Against an agent: the reach layer's escape direction."""
+        (docs/controller.md); with ``modes.escape: away``, away from the nearest one's predicted path (the simple
+        rule, kept as the potential-field baseline). Against an agent: the reach layer's escape direction."""
         ev = self.potential.evaluate(x, v, None, agents, aircraft)
         fled = self._fled_aircraft(threats)
         mc = self.config.modes
-        if fled.size:
+        if fled.size and mc.escape == "search":
             v_des = best_escape(x, self._escapes, aircraft.pos[fled], aircraft.vel[fled], mc.conflict_horizontal,
                                 mc.conflict_vertical, mc.conflict_lookahead,
                                 float(self.home[2]) + self.config.descent.min_altitude, self._last_escape)
             self._last_escape = v_des
+        elif fled.size:  # escape "away": from the nearest fled aircraft's predicted path (the simple baseline)
+            k = fled[int(np.argmin(np.linalg.norm(aircraft.pos[fled] - x, axis=1)))]
+            v_des = away_from_path(x, aircraft.pos[k], aircraft.vel[k], mc.prediction_horizon) * self.envelope.max_speed
         else:
             away = self._escape_direction(x)
             if away is None:

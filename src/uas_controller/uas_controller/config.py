@@ -141,6 +141,7 @@ class ModesConfig:
     conflict_lookahead: float = 40.0      # [s] predicted-conflict probe (conflict.py) → EMERGENCY_AVOID; 0 = off
     conflict_horizontal: float = 250.0    # [m] probe cylinder radius: NMAC 152 m + room for track errors
     conflict_vertical: float = 50.0       # [m] probe cylinder half-height: NMAC 30 m + room
+    escape: str = "search"                # against aircraft: "search" (conflict.best_escape) | "away" (from path)
     home_tolerance: float = 2.0     # [m] RETURN → LAND when horizontally this close to home
     land_speed: float = 1.0         # [m/s] descent speed in LAND and when DISABLED lands
     landed_altitude: float = 0.3    # [m] LAND → IDLE below this height above the start point
@@ -174,6 +175,8 @@ class ModesConfig:
             raise ValueError(f"{s}.battery_critical: must be <= modes.battery_return ({self.battery_return}), "
                              f"got {self.battery_critical}")
         _check(s, "degraded_speed_scale", self.degraded_speed_scale, low=0.0, high=1.0)
+        if self.escape not in ("search", "away"):
+            raise ValueError(f"{s}.escape: must be 'search' or 'away', got {self.escape!r}")
         for name in ("disabled_action_fault", "disabled_action_battery", "disabled_action_link",
                      "disabled_action_traffic", "disabled_action_command"):
             if getattr(self, name) not in ("hold", "land"):

@@ -60,6 +60,9 @@ def conflict_entry(x: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarra
     return np.where(start < end, start, np.inf)
 
 
+SEPARATION_CAP = 1.5   # separations beyond 1.5 x the cylinder add nothing to an escape's score
+
+
 def escape_candidates(max_speed: float, climb_rate: float, descent_rate: float, headings: int = 16) -> np.ndarray:
     """Escape velocities (M, 3) at the envelope's limits: `headings` horizontal directions, each level, climbing and
     descending at the full vertical rate (horizontal speed reduced so that ‖v‖ ≤ max_speed, as the reference
@@ -75,24 +78,28 @@ def escape_candidates(max_speed: float, climb_rate: float, descent_rate: float, 
 
 def separation_scores(x: np.ndarray, candidates: np.ndarray, pos: np.ndarray, vel: np.ndarray, horizontal: float,
                       vertical: float, lookahead: float, floor: float, dt: float = 0.5) -> np.ndarray:
-    """Per candidate velocity (M,): the smallest normalized separation max(d_h / horizontal, |d_z| / vertical) from
-    any aircraft (rows of pos, vel) over [0, lookahead], all flying straight; > 1 keeps every aircraft outside the
-    cylinder. A descent stops at `floor`."""
+    """Per candidate velocity and aircraft (M, N): the smallest normalized separation max(d_h / horizontal,
+    |d_z| / vertical) over [0, lookahead], all flying straight; > 1 keeps that aircraft outside the cylinder.
+    A descent stops at `floor`."""
     t = np.arange(0.0, lookahead + 0.5 * dt, dt)
     agent = np.asarray(x, float)[None, None, :] + candidates[:, None, :] * t[None, :, None]     # (M, T, 3)
     agent[..., 2] = np.maximum(agent[..., 2], floor)
     planes = np.asarray(pos, float)[:, None, :] + np.asarray(vel, float)[:, None, :] * t[None, :, None]  # (N, T, 3)
     d = planes[None, :, :, :] - agent[:, None, :, :]                                            # (M, N, T, 3)
     sep = np.maximum(np.hypot(d[..., 0], d[..., 1]) / horizontal, np.abs(d[..., 2]) / vertical)
-    return sep.min(axis=(1, 2))
+    return sep.min(axis=2)                                                                      # (M, N)
 
 
 def best_escape(x: np.ndarray, candidates: np.ndarray, pos: np.ndarray, vel: np.ndarray, horizontal: float,
                 vertical: float, lookahead: float, floor: float, previous: np.ndarray | None = None) -> np.ndarray:
-    """The candidate velocity with the largest worst-case separation from all the given aircraft; among (nearly)
-    equal ones the one closest to `previous`, so the escape does not flip between periods."""
-    scores = separation_scores(x, candidates, pos, vel, horizontal, vertical, lookahead, floor)
+    """The candidate velocity that keeps the most aircraft out of the cylinder: the score is the sum over aircraft
+    of the separation capped at SEPARATION_CAP, so a conflict that no candidate can solve (a departure climbing
+    through every altitude) does not decide the escape from the others; then the larger margin; among equal ones
+    the one closest to `previous`, so the escape does not flip between periods."""
+    sep = separation_scores(x, candidates, pos, vel, horizontal, vertical, lookahead, floor)
+    # ties on the capped sum (every conflict solved, or none solvable) go to the larger margin, up to 10 cylinders
+    scores = np.minimum(sep, SEPARATION_CAP).sum(axis=1) + 1e-3 * np.minimum(sep, 10.0).sum(axis=1)
     if previous is not None and float(np.linalg.norm(previous)) > 1e-9:
-        scores = scores + 1e-3 * (candidates @ previous) / (np.linalg.norm(candidates, axis=1)
+        scores = scores + 1e-5 * (candidates @ previous) / (np.linalg.norm(candidates, axis=1)
                                                            * np.linalg.norm(previous) + 1e-12)
     return candidates[int(np.argmax(scores))].copy()

@@ -134,6 +134,36 @@ def test_agent_yields_to_a_fast_aircraft_and_resumes_its_path(dz):
     assert (Cause.WELL_CLEAR in causes) == (dz == 0.0)
 
 
+def test_a_predicted_conflict_starts_the_escape_long_before_well_clear_and_avoids_the_nmac():
+    # a 60 m/s aircraft at patrol altitude heading straight for a hovering agent, first seen 2.4 km away
+    fleet = Fleet([(0.0, 0.0)])
+    fleet.assign(0, [(0.0, 0.0, ALT)])
+    fleet.run(20.0)
+    t0 = fleet.t
+
+    def tracks(t: float) -> list:
+        return [(9, t, np.array([2400.0 - 60.0 * (t - t0), 0.0, ALT]), np.array([-60.0, 0.0, 0.0]))]
+    gaps, entered = [], []
+
+    def watch(f: Fleet) -> None:
+        d = tracks(f.t)[0][2] - f.pos[0]
+        gaps.append((float(np.hypot(d[0], d[1])), abs(float(d[2]))))
+        if f.outputs[0].mode is Mode.EMERGENCY_AVOID and not entered:
+            entered.append((gaps[-1][0], f.agents[0].cause_detail))
+    fleet.run(60.0, tracks=tracks, each=watch)
+    assert entered and entered[0][0] > 1500.0             # escaping with > 25 s to go, not at 610 m
+    assert "predicted conflict" in entered[0][1]
+    assert not any(h < 152.4 and v < 30.5 for h, v in gaps)   # never inside the NMAC cylinder
+    no_probe = Fleet([(0.0, 0.0)], config=dataclasses.replace(
+        ControllerConfig(), modes=dataclasses.replace(ControllerConfig().modes, conflict_lookahead=0.0)))
+    no_probe.assign(0, [(0.0, 0.0, ALT)])
+    no_probe.run(20.0)
+    late = []
+    no_probe.run(60.0, tracks=tracks, each=lambda f: late.append(
+        (float(np.hypot(*(tracks(f.t)[0][2] - f.pos[0])[:2])), abs(float(tracks(f.t)[0][2][2] - f.pos[0][2])))))
+    assert any(h < 152.4 and v < 30.5 for h, v in late)    # reacting only at well clear is too late here
+
+
 def test_tube_alert_freezes_the_carrot_escapes_at_max_accel_and_resumes_after_hold():
     fleet = Fleet([(0.0, 0.0)])
     fleet.assign(0, [(0.0, 0.0, ALT), (300.0, 0.0, ALT)])

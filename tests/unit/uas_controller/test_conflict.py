@@ -56,35 +56,33 @@ def test_head_on_at_the_same_altitude_the_escape_leaves_the_cylinder():
     x = np.array([0.0, 0.0, 40.0])
     pos, vel = np.array([[1500.0, 0.0, 40.0]]), np.array([[-50.0, 0.0, 0.0]])   # 30 s to go
     best = best_escape(x, CANDIDATES, pos, vel, R, H, T, floor=2.0)
-    scores = separation_scores(x, np.array([best, np.zeros(3), [5.0, 0, 0]]), pos, vel, R, H, T, floor=2.0)
+    scores = separation_scores(x, np.array([best, np.zeros(3), [5.0, 0, 0]]), pos, vel, R, H, T, floor=2.0)[:, 0]
     assert scores[0] > 1.0 > max(scores[1], scores[2])   # it gets out; hovering or flying at it does not
-    assert best[2] == 2.0                            # climbing 60 m in 30 s beats 150 m sideways
+    assert best[2] == 2.0                                # climbing 60 m in 30 s beats 150 m sideways
 
 
-def test_two_aircraft_the_escape_serves_both():
+def test_an_unsolvable_conflict_does_not_decide_the_escape_from_a_solvable_one():
     x = np.array([0.0, 0.0, 40.0])
-    # a low crosser from the east (10 m) and a descending approach from the north arriving at 60 m
-    pos = np.array([[1000.0, 0.0, 10.0], [0.0, 1200.0, 100.0]])
-    vel = np.array([[-40.0, 0.0, 0.0], [0.0, -40.0, -1.33]])
+    # a departure climbing at 11 m/s right over the agent in 8 s (no escape clears it), and a helicopter at 60 m
+    # arriving from the north in 25 s: the escape must still get away from the helicopter
+    pos = np.array([[-600.0, 0.0, -50.0], [0.0, 1000.0, 60.0]])
+    vel = np.array([[75.0, 0.0, 11.0], [0.0, -40.0, 0.0]])
     best = best_escape(x, CANDIDATES, pos, vel, R, H, T, floor=2.0)
-    each = [separation_scores(x, best[None, :], pos[i:i + 1], vel[i:i + 1], R, H, T, 2.0)[0] for i in (0, 1)]
-    alone = [separation_scores(x, CANDIDATES, pos[i:i + 1], vel[i:i + 1], R, H, T, 2.0).max() for i in (0, 1)]
-    worst = separation_scores(x, best[None, :], pos, vel, R, H, T, 2.0)[0]
-    assert worst == pytest.approx(min(each)) and worst >= separation_scores(x, CANDIDATES, pos, vel, R, H, T,
-                                                                            2.0).max() - 1e-3
-    assert min(each) <= min(alone)   # serving both costs at most what each alone would allow
+    per = separation_scores(x, best[None, :], pos, vel, R, H, T, floor=2.0)[0]
+    assert separation_scores(x, CANDIDATES, pos[:1], vel[:1], R, H, T, floor=2.0).max() < 1.0   # unsolvable
+    assert per[1] > 1.0                                                                          # solved
 
 
 def test_a_descent_stops_at_the_floor():
     x = np.array([0.0, 0.0, 10.0])
     pos, vel = np.array([[0.0, 0.0, 200.0]]), np.zeros((1, 3))    # far above: only the floor limits the descent
-    down = separation_scores(x, np.array([[0.0, 0.0, -1.5]]), pos, vel, R, H, T, floor=2.0)[0]
+    down = separation_scores(x, np.array([[0.0, 0.0, -1.5]]), pos, vel, R, H, T, floor=2.0)[0, 0]
     assert down == pytest.approx((200.0 - 10.0) / H)   # the worst moment is now, at 10 m; never below 2 m
 
 
 def test_equal_candidates_keep_the_previous_escape():
     x = np.array([0.0, 0.0, 40.0])
-    pos, vel = np.array([[0.0, 0.0, 5000.0]]), np.zeros((1, 3))   # far above: every candidate scores alike
+    pos, vel = np.array([[0.0, 0.0, 5000.0]]), np.zeros((1, 3))   # far above: the capped scores all tie
     prev = np.array([0.0, -5.0, 0.0])
     best = best_escape(x, CANDIDATES, pos, vel, R, H, T, floor=2.0, previous=prev)
     assert best @ prev / (np.linalg.norm(best) * 5.0) > 0.95
