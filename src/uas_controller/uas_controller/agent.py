@@ -322,7 +322,7 @@ class Agent:
     def _emergency_velocity(self, x: np.ndarray, v: np.ndarray, agents: Movers, aircraft: Movers,
                             threats: np.ndarray) -> tuple[np.ndarray, Evaluation]:
         """Maximum escape (seed: "use maximum power to move clear of the paths of piloted aircraft"), bent by the
-        obstacle term so the escape never enters O. Against aircraft: the envelope-limit velocity (16 headings ×
+        obstacle term so the escape never enters O and by the agents' term so escaping agents keep apart. Against aircraft: the envelope-limit velocity (16 headings ×
         level / climb / descent) with the largest worst-case separation from every threatening aircraft over the
         look-ahead (conflict.best_escape) — fleeing one alert at a time sent agents into the next aircraft's path,
         and the protected volume is 152 m wide but only 30 m high, so the vertical part often decides
@@ -344,7 +344,8 @@ class Agent:
             if away is None:
                 return np.zeros(3), ev  # no usable threat geometry: brake as hard as possible
             v_des = away * self.envelope.max_speed
-        return v_des - self.config.descent.gain * ev.grad_obstacles, ev
+        # bent by the obstacle term (never into O) and by the agents' term: fleeing agents must not meet each other
+        return v_des - self.config.descent.gain * (ev.grad_obstacles + ev.grad_agents), ev
 
     def _alerts_by_priority(self) -> list[Alert]:
         """Aircraft before agents (piloted aircraft always have priority), then by severity."""
