@@ -322,12 +322,13 @@ class Agent:
     def _emergency_velocity(self, x: np.ndarray, v: np.ndarray, agents: Movers, aircraft: Movers,
                             threats: np.ndarray) -> tuple[np.ndarray, Evaluation]:
         """Maximum escape (seed: "use maximum power to move clear of the paths of piloted aircraft"), bent by the
-        obstacle term so the escape never enters O and by the agents' term so escaping agents keep apart. Against aircraft: the envelope-limit velocity (16 headings ×
-        level / climb / descent) with the largest worst-case separation from every threatening aircraft over the
-        look-ahead (conflict.best_escape) — fleeing one alert at a time sent agents into the next aircraft's path,
-        and the protected volume is 152 m wide but only 30 m high, so the vertical part often decides
-        (docs/controller.md); with ``modes.escape: away``, away from the nearest one's predicted path (the simple
-        rule, kept as the potential-field baseline). Against an agent: the reach layer's escape direction."""
+        obstacle term so the escape never enters O and by the agents' term so escaping agents keep apart.
+        Against aircraft: the envelope-limit velocity (16 headings × level / climb / descent) that keeps most
+        threatening aircraft clear over the look-ahead (conflict.best_escape) — fleeing one alert at a time sent
+        agents into the next aircraft's path, and the protected volume is 152 m wide but only 30 m high, so the
+        vertical part often decides (docs/controller.md); with ``modes.escape: away``, away from the nearest one's
+        predicted path (the simple rule, kept as the potential-field baseline). Against an agent: the reach layer's
+        escape direction."""
         ev = self.potential.evaluate(x, v, None, agents, aircraft)
         fled = self._fled_aircraft(threats)
         mc = self.config.modes
