@@ -148,7 +148,8 @@ def test_record_and_replay_as_processes(processes, ros, tmp_path):
 
     got: list[int] = []
     probe.create_subscription(AgentState, "/uav0/state", lambda m: got.append(m.plan_revision), qos.periodic())
-    replay = processes.start("replay", [exe_replay, str(out), "--rate", "4", "--delay", "3"])  # time to match
+    replay = processes.start("replay", [exe_replay, str(out), "--rate", "4", "--delay", "0.5",
+                                        "--wait-for", "/uav0/state"])   # a loaded host can take > 3 s to match
     ros.spin_until(lambda: len(got) == 10, timeout=15.0, what="states from the replay process")
     assert got == list(range(10))
     deadline = time.monotonic() + 10.0

@@ -219,6 +219,8 @@ class ReplayConfig:
     topics: tuple[str, ...] = ()    # replay only these; empty = all
     exit_when_done: bool = True     # shut the process down after the last message (no loop)
     delay: float = 1.0              # wait before the first message [s, wall]: lets subscribers discover us
+    wait_for: tuple[str, ...] = ()  # ... and then until each of these topics has a subscriber (a loaded host
+    #                                 can take longer than any fixed delay to match)
 
 
     def __post_init__(self) -> None:
@@ -230,6 +232,9 @@ class ReplayConfig:
             raise ValueError(f"replay.rate: must be > 0 and finite, got {self.rate}")
         if not (self.delay >= 0.0):
             raise ValueError(f"replay.delay: must be >= 0, got {self.delay}")
+        for t in self.wait_for:
+            if not t.startswith("/") or (self.topics and t not in self.topics):
+                raise ValueError(f"replay.wait_for: {t!r} must be an absolute name of a replayed topic")
 
 
 # ---------------------------------------------------------------------------------------------------- writing

@@ -1,4 +1,4 @@
-"""Replay node (`uas-replay <file.mcap> [--rate R] [--loop] [--topics ...]`, `replay_node`).
+"""Replay node (`uas-replay <file.mcap> [--rate R] [--loop] [--topics ...] [--wait-for ...]`, `replay_node`).
 
 Republishes a recording with the original types and relative timing (recording.Playback) on a wall-clock timer —
 also /clock when it was recorded, so sim-time nodes follow the replayed time (leave it out with --topics when
@@ -55,6 +55,7 @@ class ReplayNode(Node):
             topics=topic_list(self.declare_parameter("topics", "").value),
             exit_when_done=self.declare_parameter("exit_when_done", True).value,
             delay=self.declare_parameter("delay", 1.0).value,
+            wait_for=topic_list(self.declare_parameter("wait_for", "").value),
         )
         wanted = list(self.config.topics) or None
         self.playback = Playback(list(read_messages(self.config.input, wanted)), self.config.rate, self.config.loop)
@@ -69,8 +70,12 @@ class ReplayNode(Node):
             except (ModuleNotFoundError, AttributeError, ValueError) as exc:
                 self.skipped[topic] = str(exc)
                 self.get_logger().warning(f"not replaying {topic} [{info.type_name}]: {exc}")
+        missing = [t for t in self.config.wait_for if t not in self._pubs]
+        if missing:
+            raise ValueError(f"replay.wait_for: {missing} are not in the recording")
         self.published = 0
         self._start = time.monotonic() + self.config.delay
+        self._waiting = bool(self.config.wait_for)
         self.get_logger().info(f"replaying {len(self.playback.messages)} messages on {len(self._pubs)} topics "
                                f"from {self.config.input} at {self.config.rate}x")
         self.create_timer(TICK_S, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -79,6 +84,10 @@ class ReplayNode(Node):
         elapsed = time.monotonic() - self._start
         if elapsed < 0.0:
             return
+        if self._waiting:
+            if not all(self._pubs[t].get_subscription_count() > 0 for t in self.config.wait_for):
+                return
+            self._waiting, self._start, elapsed = False, time.monotonic(), 0.0   # timing starts now
         for rec in self.playback.due(elapsed):
             pub = self._pubs.get(rec.topic)
             if pub is not None:
@@ -97,9 +106,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--loop", action="store_true", default=None, help="restart at the end")
     parser.add_argument("--topics", nargs="+", help="replay only these topics")
     parser.add_argument("--delay", type=float, help="wait before the first message [s] (default 1)")
+    parser.add_argument("--wait-for", nargs="+", metavar="TOPIC",
+                        help="then wait until each of these topics has a subscriber")
     args = parser.parse_args(remove_ros_args(argv)[1:])
     given = {"input": args.file, "rate": args.rate, "loop": args.loop,
-             "topics": " ".join(args.topics) if args.topics else None, "delay": args.delay}
+             "topics": " ".join(args.topics) if args.topics else None, "delay": args.delay,
+             "wait_for": " ".join(args.wait_for) if args.wait_for else None}
     overrides = [Parameter(k, value=v) for k, v in given.items() if v is not None]
     return run_node(lambda: ReplayNode(parameter_overrides=overrides), argv)
 

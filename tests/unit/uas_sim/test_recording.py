@@ -216,6 +216,8 @@ def test_replay_config_errors_name_the_field(tmp_path):
     (tmp_path / "f.mcap").write_bytes(b"")
     with pytest.raises(ValueError, match=r"replay\.rate"):
         ReplayConfig(input=str(tmp_path / "f.mcap"), rate=0.0)
+    with pytest.raises(ValueError, match=r"replay\.wait_for"):
+        ReplayConfig(input=str(tmp_path / "f.mcap"), topics=("/a",), wait_for=("/b",))
 
 
 def test_topic_list():
