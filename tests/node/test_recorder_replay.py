@@ -203,12 +203,13 @@ def test_replaying_a_recording_reproduces_its_report(processes, ros, tmp_path):
     _scene(original)
     recorder = processes.start("recorder", [str(BIN / "uas-record"), "-o", str(again), "--ros-args",
                                             "-p", "poll_period:=0.2"])
-    replay = processes.start("replay", [str(BIN / "uas-replay"), str(original), "--rate", "4", "--delay", "3"])
-    deadline = time.monotonic() + 30.0
+    topics = sorted(channels(original))
+    replay = processes.start("replay", [str(BIN / "uas-replay"), str(original), "--rate", "4", "--delay", "0.5",
+                                        "--wait-for", *topics])   # until the recorder subscribed to every topic
+    deadline = time.monotonic() + 60.0
     while replay.popen.poll() is None and time.monotonic() < deadline:
         time.sleep(0.1)
     assert replay.popen.poll() == 0
-    topics = sorted(channels(original))
     expected = sum(1 for _ in read_messages(original))
     ros.spin_until(lambda: sum(1 for _ in read_messages(again, topics)) == expected,
                    timeout=10.0, what="every replayed message in the new recording")
