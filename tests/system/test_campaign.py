@@ -1,7 +1,8 @@
 """CI slice of the safety campaign: `uas-campaign` as a real command (worker processes) on a few seeds, every mode
 that can run here, compared on the same seeds. Issue #9's target for the full system is 0 NMAC and 0 agent
-collisions: collisions are asserted; NMAC is a known failure of the full system (docs/campaign.md, "Findings":
-the reach layer's escape direction), kept as a strict xfail so that the fix shows up as XPASS."""
+collisions: collisions are asserted; NMAC is not met on the slice (run 1: a departure lifts off 10 s before it
+reaches an agent, too late for any escape — docs/campaign.md), kept as a strict xfail so that a fix shows up as
+XPASS."""
 
 from __future__ import annotations
 
