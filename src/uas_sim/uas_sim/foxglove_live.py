@@ -11,10 +11,7 @@ Open it in Foxglove with "Open connection" -> Foxglove WebSocket -> ws://127.0.0
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from pathlib import Path
-
-from .recording import MESSAGE_ENCODING, SCHEMA_ENCODING, message_definition, share_prefixes
+from .recording import MESSAGE_ENCODING, SCHEMA_ENCODING
 
 DEFAULT_PORT = 8765  # Foxglove's default WebSocket port
 
@@ -22,8 +19,7 @@ DEFAULT_PORT = 8765  # Foxglove's default WebSocket port
 class FoxgloveLive:
     """One Foxglove WebSocket server with one channel per recorded topic. `port=0` picks a free port."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, name: str = "uas",
-                 prefixes: Sequence[Path] | None = None) -> None:
+    def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, name: str = "uas") -> None:
         import foxglove  # imported here: only a live view needs the SDK
 
         if not 0 <= port <= 65535:
@@ -33,7 +29,6 @@ class FoxgloveLive:
         self._server = foxglove.start_server(name=name, host=host, port=port, context=self._context,
                                              capabilities=[foxglove.Capability.Time])
         self.host = host
-        self._prefixes = share_prefixes() if prefixes is None else list(prefixes)
         self._channels: dict[str, object] = {}
         self.message_count = 0
         self._closed = False
@@ -46,12 +41,12 @@ class FoxgloveLive:
     def url(self) -> str:
         return f"ws://{self.host}:{self.port}"
 
-    def add_channel(self, topic: str, type_name: str) -> None:
-        """Advertise `topic` (once) with its type's ros2msg definition to every client."""
+    def add_channel(self, topic: str, type_name: str, definition: str) -> None:
+        """Advertise `topic` (once) with its type's ros2msg `definition` (the one the MCAP file registered,
+        McapRecorder.definitions) to every client."""
         if topic in self._channels or self._closed:
             return
-        schema = self._foxglove.Schema(name=type_name, encoding=SCHEMA_ENCODING,
-                                       data=message_definition(type_name, self._prefixes).text.encode())
+        schema = self._foxglove.Schema(name=type_name, encoding=SCHEMA_ENCODING, data=definition.encode())
         self._channels[topic] = self._foxglove.Channel(topic, schema=schema, message_encoding=MESSAGE_ENCODING,
                                                        context=self._context)
 

@@ -140,7 +140,7 @@ class RecorderNode(Node):
                 self.destroy_subscription(self._subs[topic][0])
             self.recorder.add_channel(topic, types[0], offers)
             if self.live is not None:
-                self.live.add_channel(topic, types[0])
+                self.live.add_channel(topic, types[0], self.recorder.definitions[types[0]])
             sub = self.create_subscription(cls, topic, lambda data, t=topic: self._on_message(t, data), qos,
                                            raw=True)
             self._subs[topic] = (sub, key)

@@ -252,6 +252,7 @@ class McapRecorder:
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._prefixes = share_prefixes() if prefixes is None else list(prefixes)
         self._schemas: dict[str, int] = {}
+        self.definitions: dict[str, str] = {}   # type name -> the ros2msg definition registered for it
         self._channels: dict[str, int] = {}
         self.missing_definitions: set[str] = set()
         self.message_count = 0
@@ -265,6 +266,7 @@ class McapRecorder:
         if type_name not in self._schemas:
             definition = message_definition(type_name, self._prefixes)
             self.missing_definitions.update(definition.missing)
+            self.definitions[type_name] = definition.text
             self._schemas[type_name] = self._writer.register_schema(
                 type_name, SCHEMA_ENCODING, definition.text.encode())
         self._channels[topic] = self._writer.register_channel(

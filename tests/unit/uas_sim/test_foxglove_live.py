@@ -39,7 +39,7 @@ def listening_addresses(port: int) -> set[str]:
 
 
 def test_a_client_sees_the_channel_schema_and_the_cdr_bytes(live):
-    live.add_channel("/uav0/state", STATE)
+    live.add_channel("/uav0/state", STATE, message_definition(STATE).text)
     with FoxgloveClient(live.url) as client:
         client.wait(lambda: "/uav0/state" in client.channels, what="advertise")
         assert "time" in client.server_info["capabilities"]
@@ -54,7 +54,8 @@ def test_a_client_sees_the_channel_schema_and_the_cdr_bytes(live):
         assert (frame.payload, frame.log_time_ns) == (payload, 1_234_000_000_000)
         live.broadcast_time(1_250_000_000_000)
         client.wait(lambda: 1_250_000_000_000 in client.times, what="a time frame")
-        live.add_channel("/uav1/state", STATE)   # topics appearing later are advertised to connected clients
+        # topics appearing later are advertised to connected clients
+        live.add_channel("/uav1/state", STATE, message_definition(STATE).text)
         client.wait(lambda: "/uav1/state" in client.channels, what="the second advertise")
 
 
