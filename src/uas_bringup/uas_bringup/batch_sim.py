@@ -184,8 +184,7 @@ class OrcaAgent(Agent):
     def _emergency_velocity(self, x: np.ndarray, v: np.ndarray, agents: Movers, aircraft: Movers,
                             threats: np.ndarray) -> tuple[np.ndarray, Evaluation]:
         """ORCA avoids in EMERGENCY_AVOID too (preferred velocity: hold here), so the baseline is ORCA's."""
-        _, ev = super()._emergency_velocity(x, v, agents, aircraft, threats)
-        return self.avoidance.velocity(x, v, x, agents, aircraft), ev
+        return self.avoidance.velocity(x, v, x, agents, aircraft), self.potential.evaluate(x, v, None, agents, aircraft)
 
 
 def _derived_seed(*parts: int) -> int:
