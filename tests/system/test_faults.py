@@ -331,12 +331,14 @@ def test_planner_killed_and_restarted_agents_keep_flying_and_the_map_is_recovere
     kept = {c.corridor_id: t_of(c.last_covered) for c in before.corridors if c.status == c.STATUS_COVERED}
     assert kept, "some corridor was covered before the planner was killed"
     # (the file is up to state_save_period old: coverage gained after the last save may be missing from the first
-    # map for a moment; by the end every corridor covered before the kill is covered, no later than it was)
+    # map for a moment; by the end every corridor covered before the kill is covered, at most one save period
+    # earlier than it was — CI saw 12.30 s restored for 12.50 s)
     final = after[-1][1]
     again = {c.corridor_id: (c.status, t_of(c.last_covered)) for c in final.corridors}
     print(f"covered before the kill {kept}; after the restart {again}")
-    assert all(again[k][0] == Corridor.STATUS_COVERED and again[k][1] >= v - 1e-6 for k, v in kept.items()), \
-        "coverage state survives the restart"
+    save_period = 2.0   # nodes.planner.state_save_period above: the file may miss the last save period's coverage
+    assert all(again[k][0] == Corridor.STATUS_COVERED and again[k][1] >= v - save_period - 1e-6
+               for k, v in kept.items()), "coverage state survives the restart"
     # and the run continues: assignments from the new planner, corridors assigned to the live agents
     assert {c.assigned_agent for _t, m in after[-3:] for c in m.corridors} - {-1} <= {0, 1, 2}
     assert any(c.assigned_agent >= 0 for c in after[-1][1].corridors)
