@@ -217,9 +217,9 @@ def agent_node_config(scenario: Scenario, agent_id: int) -> AgentNodeConfig:
     return AgentNodeConfig(**{k: v for k, v in params.items() if k in known})
 
 
-def _track_tuples(tracks: Sequence[Track]) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
-    """What the agent node hands Agent.update_tracks: (track id, last update, pos, vel)."""
-    return [(tr.track_id, tr.last_update, tr.pos, tr.vel) for tr in tracks]
+def _track_tuples(tracks: Sequence[Track]) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int]]:
+    """What the agent node hands Agent.update_tracks: (track id, last update, pos, vel, on_ground, category)."""
+    return [(tr.track_id, tr.last_update, tr.pos, tr.vel, tr.on_ground, int(tr.category)) for tr in tracks]
 
 
 def _planner_tracks(tracks: Sequence[Track]) -> list[PlannerTrack]:
@@ -257,10 +257,10 @@ class BatchRun:
 
                     def orca_factory(envelope, sep=controller.separation):
                         return OrcaAvoidance(OrcaConfig(separation=sep), envelope)
-                agent: Agent = OrcaAgent(node.agent_id, controller, params, start, node.obstacles,
+                agent: Agent = OrcaAgent(node.agent_id, controller, params, start, node.obstacles, node.runways,
                                          avoidance=orca_factory(params))
             else:
-                agent = Agent(node.agent_id, controller, params, start, node.obstacles)
+                agent = Agent(node.agent_id, controller, params, start, node.obstacles, node.runways)
             self.agents[spec.agent_id] = agent
             self.vehicles[spec.agent_id] = SimVehicle.from_config(
                 params, gains=node.gains or None, disturbances=node.disturbances, seed=node.seed,

@@ -75,6 +75,7 @@ def node_parameters(scenario: Scenario, spec: ProcessSpec, recording: str = "") 
         return {"agent_id": agent.agent_id, "start": list(agent.start), "vehicle": agent.vehicle,
                 "backend": agent.backend, "agent_separation": safety.agent_separation,
                 "obstacles_yaml": yaml.safe_dump(_obstacles(s)),
+                "runways_yaml": yaml.safe_dump(list(s.traffic.runways)),
                 "patrol_altitude": s.area.patrol_altitude}
     if spec.kind == "clock":
         return {"real_time_factor": s.real_time_factor}

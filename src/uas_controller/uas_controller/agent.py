@@ -24,13 +24,22 @@ import numpy as np
 
 from uas_controller.carrot import Carrot, CarrotStatus
 from uas_controller.config import ControllerConfig
-from uas_controller.conflict import best_escape, conflict_entry, escape_candidates
+from uas_controller.conflict import (
+    best_escape,
+    conflict_entry,
+    escape_candidates,
+    lookahead_times,
+    sampled_entry,
+    straight_paths,
+)
 from uas_controller.descent import Envelope, ReferenceGenerator
 from uas_controller.minima import MinimaEscape
 from uas_controller.modes import Command, Mode, ModeInputs, ModeMachine, Transition
 from uas_controller.obstacles import Prism
 from uas_controller.potential import Evaluation, Movers, Potential
+from uas_controller.runway_intent import DepartureIntent
 from uas_sim.tracking import Reference
+from uas_sim.traffic.flights import Runway
 
 _EZ = np.array([0.0, 0.0, 1.0])
 
@@ -80,13 +89,25 @@ class _Mover:
     stamp: float
     pos: np.ndarray
     vel: np.ndarray
+    on_ground: bool = False
+    category: int = 0      # ADS-B emitter category (TrafficTrack.EMITTER_*), 0: unknown
+
+
+@dataclass(frozen=True)
+class _Prediction:
+    """Where the held aircraft are predicted to be over the conflict look-ahead: paths (N, T, 3) at times t;
+    `departing`: index -> runway name of the ground tracks predicted to take off (runway_intent.py)."""
+
+    t: np.ndarray
+    paths: np.ndarray
+    departing: dict[int, str]
 
 
 class Agent:
     """The potential-field agent: mode machine + carrot + J_a descent + reference shaping."""
 
     def __init__(self, agent_id: int, config: ControllerConfig, envelope: Envelope, home: np.ndarray,
-                 obstacles: Sequence[Prism] = ()) -> None:
+                 obstacles: Sequence[Prism] = (), runways: Sequence[Runway] = ()) -> None:
         if config.carrot.speed > envelope.max_speed:
             raise ValueError(f"carrot.speed: must be <= vehicle max_speed ({envelope.max_speed}), "
                              f"got {config.carrot.speed}")
@@ -95,6 +116,7 @@ class Agent:
         self.envelope = envelope
         self._escapes = escape_candidates(envelope.max_speed, envelope.max_climb_rate, envelope.max_descent_rate)
         self._last_escape: np.ndarray | None = None
+        self.intent = DepartureIntent(tuple(runways))
         self.home = np.asarray(home, dtype=float).copy()
         self.potential = Potential(config.potential, config.separation, obstacles)
         self.carrot = Carrot(config.carrot)
@@ -129,9 +151,12 @@ class Agent:
             self._neighbours[agent_id] = _Mover(stamp, np.asarray(pos, float), np.asarray(vel, float))
         self._heard(now)
 
-    def update_tracks(self, tracks: Iterable[tuple[int, float, np.ndarray, np.ndarray]], now: float) -> None:
-        """A complete track picture (id, stamp, pos, vel): replaces the previous one."""
-        self._tracks = {int(i): _Mover(s, np.asarray(p, float), np.asarray(v, float)) for i, s, p, v in tracks}
+    def update_tracks(self, tracks: Iterable[tuple], now: float) -> None:
+        """A complete track picture (id, stamp, pos, vel[, on_ground, emitter category]): replaces the previous
+        one."""
+        self._tracks = {int(i): _Mover(s, np.asarray(p, float), np.asarray(v, float),
+                                       *(cast(x) for cast, x in zip((bool, int), rest, strict=False)))
+                        for i, s, p, v, *rest in tracks}
         self._last_traffic = now
         self._heard(now)
 
@@ -192,7 +217,17 @@ class Agent:
         vel = np.array([m.vel for m in movers])
         return Movers(np.array([m.pos for m in movers]) + age[:, None] * vel, vel)
 
-    def _aircraft_threats(self, x: np.ndarray, v: np.ndarray, aircraft: Movers) -> np.ndarray:
+    def _predict(self, aircraft: Movers) -> _Prediction:
+        """Constant velocity for every track, except a ground track on a runway: its take-off (runway_intent)."""
+        t = lookahead_times(self.config.modes.conflict_lookahead)
+        paths, departing = straight_paths(aircraft.pos, aircraft.vel, t), {}
+        for k, m in enumerate(self._tracks.values()):
+            if m.on_ground and (rwy := self.intent.runway_of(aircraft.pos[k], aircraft.vel[k])) is not None:
+                paths[k] = self.intent.path(rwy, aircraft.pos[k], aircraft.vel[k], m.category, t)
+                departing[k] = rwy.name
+        return _Prediction(t, paths, departing)
+
+    def _aircraft_threats(self, x: np.ndarray, v: np.ndarray, aircraft: Movers, pred: _Prediction) -> np.ndarray:
         """Per aircraft: 0 if inside the well-clear volume now, else the time it is predicted to enter the conflict
         cylinder (``modes.conflict_*``, conflict.py) within ``modes.conflict_lookahead``; +inf: no threat."""
         m = self.config.modes
@@ -202,6 +237,9 @@ class Agent:
         inside = (np.hypot(d[:, 0], d[:, 1]) < m.well_clear_horizontal) & (np.abs(d[:, 2]) < m.well_clear_vertical)
         entry = conflict_entry(x, v, aircraft.pos, aircraft.vel, m.conflict_horizontal, m.conflict_vertical,
                                m.conflict_lookahead)
+        if pred.departing and m.conflict_lookahead > 0.0:
+            k = np.fromiter(pred.departing, int)
+            entry[k] = sampled_entry(x, v, pred.paths[k], pred.t, m.conflict_horizontal, m.conflict_vertical)
         return np.where(inside, 0.0, entry)
 
     def step(self, t: float, dt: float, own: OwnState, battery: float = 1.0, healthy: bool = True) -> AgentOutput:
@@ -210,7 +248,8 @@ class Agent:
         x, v = np.asarray(own.pos, dtype=float), np.asarray(own.vel, dtype=float)
         self._prune(t)
         agents, aircraft = self._movers(self._neighbours, t), self._movers(self._tracks, t)
-        threats = self._aircraft_threats(x, v, aircraft)
+        pred = self._predict(aircraft)
+        threats = self._aircraft_threats(x, v, aircraft, pred)
         link_ok = self._last_ground is None or t - self._last_ground <= mc.link_timeout
         traffic_ok = self._last_traffic is None or t - self._last_traffic <= mc.traffic_timeout
         height = float(x[2] - self.home[2])
@@ -224,7 +263,7 @@ class Agent:
         transition = self.modes.step(inputs)
         if transition is not None:
             self._enter(transition, own)
-            self.cause_detail = self._threat_detail(threats) if \
+            self.cause_detail = self._threat_detail(threats, pred) if \
                 transition.target is Mode.EMERGENCY_AVOID else ""
         degraded = self.degraded(t)
         mode = self.modes.mode
@@ -237,7 +276,7 @@ class Agent:
         else:
             if mode is Mode.EMERGENCY_AVOID:
                 self.carrot.update(x, dt, frozen=True)
-                v_des, _ = self._emergency_velocity(x, v, agents, aircraft, threats)
+                v_des, _ = self._emergency_velocity(x, v, agents, aircraft, threats, pred)
                 urgent = True
             else:
                 v_des, _ = self._descent_velocity(t, dt, x, v, agents, aircraft, mode)
@@ -320,7 +359,7 @@ class Agent:
         return v_des, ev
 
     def _emergency_velocity(self, x: np.ndarray, v: np.ndarray, agents: Movers, aircraft: Movers,
-                            threats: np.ndarray) -> tuple[np.ndarray, Evaluation]:
+                            threats: np.ndarray, pred: _Prediction) -> tuple[np.ndarray, Evaluation]:
         """Maximum escape (seed: "use maximum power to move clear of the paths of piloted aircraft"), bent by the
         obstacle term so the escape never enters O and by the agents' term so escaping agents keep apart.
         Against aircraft: the envelope-limit velocity (16 headings × level / climb / descent) that keeps most
@@ -333,9 +372,12 @@ class Agent:
         fled = self._fled_aircraft(threats)
         mc = self.config.modes
         if fled.size and mc.escape == "search":
-            v_des = best_escape(x, self._escapes, aircraft.pos[fled], aircraft.vel[fled], mc.conflict_horizontal,
-                                mc.conflict_vertical, mc.conflict_lookahead,
-                                float(self.home[2]) + self.config.descent.min_altitude, self._last_escape)
+            # scored against every held aircraft, not only the fled ones: an escape that solves one conflict
+            # drops that aircraft from the fled set, and an escape chosen without it flew back into its path
+            # (campaign run 16); aircraft beyond SEPARATION_CAP for every candidate add the same to all scores
+            v_des = best_escape(x, self._escapes, pred.paths, pred.t, mc.conflict_horizontal,
+                                mc.conflict_vertical, float(self.home[2]) + self.config.descent.min_altitude,
+                                self._last_escape)
             self._last_escape = v_des
         elif fled.size:  # escape "away": from the nearest fled aircraft's predicted path (the simple baseline)
             k = fled[int(np.argmin(np.linalg.norm(aircraft.pos[fled] - x, axis=1)))]
@@ -352,13 +394,15 @@ class Agent:
         """Aircraft before agents (piloted aircraft always have priority), then by severity."""
         return sorted(self._alerts.values(), key=lambda a: (-int(a.other_is_aircraft), -a.severity))
 
-    def _threat_detail(self, threats: np.ndarray) -> str:
+    def _threat_detail(self, threats: np.ndarray, pred: _Prediction) -> str:
         alerts = self._alerts_by_priority()
         if alerts:
             a = alerts[0]
             return f"{'aircraft' if a.other_is_aircraft else 'agent'} {a.other_id} (severity {a.severity})"
         k = int(np.argmin(threats))
         when = "inside well clear" if threats[k] == 0.0 else f"predicted conflict in {threats[k]:.0f} s"
+        if k in pred.departing:
+            when += f" (departing runway {pred.departing[k]})"
         return f"aircraft {list(self._tracks)[k]}: {when}"
 
     def _fled_aircraft(self, threats: np.ndarray) -> np.ndarray:

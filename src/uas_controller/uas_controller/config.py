@@ -18,6 +18,8 @@ from typing import Any
 import yaml
 
 from uas_controller.obstacles import Prism, load_obstacles
+from uas_controller.runway_intent import load_runways
+from uas_sim.traffic.flights import Runway
 
 SCHEMA_VERSION = 1
 
@@ -295,6 +297,7 @@ class AgentNodeConfig:
     patrol_altitude: float = 0.0      # [m] above ground for take-off (0 = the controller YAML's takeoff_altitude)
     agent_separation: float = 0.0     # [m] agent-agent separation (0 = the controller YAML's separation)
     obstacles_yaml: str = "[]"        # YAML list [{name, kind, footprint: [[x, y], ...], height}] (prisms)
+    runways_yaml: str = "[]"          # YAML list [{name, threshold: [x, y, z], course_deg, length}] (departure intent)
     wind_yaml: str = ""               # YAML mapping of the sim's wind/noise disturbances ("" = none)
     vehicle: str = "hummingbird"      # packaged vehicle name or vehicle YAML path (uas_sim.vehicle_params)
     gains: str = ""                   # tracking-gains YAML path ("" = packaged default)
@@ -320,6 +323,7 @@ class AgentNodeConfig:
         _check(s, "start_yaw", self.start_yaw)
         _non_negative(s, self, "patrol_altitude", "agent_separation")
         self.obstacles  # noqa: B018 — parse now so a bad list fails at start, naming the obstacle
+        self.runways  # noqa: B018 — likewise, naming the runway
         if not isinstance(self.disturbances, (dict, type(None))):
             raise ValueError(f"{s}.wind_yaml: must be a YAML mapping or empty, got {self.wind_yaml!r}")
         if self.backend not in BACKEND_KINDS:
@@ -346,6 +350,19 @@ class AgentNodeConfig:
         if not isinstance(items, list):
             raise ValueError(f"agent.obstacles_yaml: must be a YAML list, got {self.obstacles_yaml!r}")
         return load_obstacles(items)
+
+    @property
+    def runways(self) -> tuple[Runway, ...]:
+        try:
+            items = yaml.safe_load(self.runways_yaml) or []
+        except yaml.YAMLError:
+            items = None
+        if not isinstance(items, list):
+            raise ValueError(f"agent.runways_yaml: must be a YAML list, got {self.runways_yaml!r}")
+        try:
+            return load_runways(items)
+        except ValueError as e:
+            raise ValueError(f"agent.runways_yaml: {e}") from None
 
     @property
     def disturbances(self) -> dict[str, Any] | None:

@@ -61,6 +61,7 @@ def conflict_entry(x: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarra
 
 
 SEPARATION_CAP = 1.5   # separations beyond 1.5 x the cylinder add nothing to an escape's score
+SWITCH_MARGIN = 0.05   # another escape must score this much better (in cylinder units) to replace the previous one
 
 
 def escape_candidates(max_speed: float, climb_rate: float, descent_rate: float, headings: int = 16) -> np.ndarray:
@@ -76,30 +77,55 @@ def escape_candidates(max_speed: float, climb_rate: float, descent_rate: float, 
     return np.array(out)
 
 
-def separation_scores(x: np.ndarray, candidates: np.ndarray, pos: np.ndarray, vel: np.ndarray, horizontal: float,
-                      vertical: float, lookahead: float, floor: float, dt: float = 0.5) -> np.ndarray:
+def lookahead_times(lookahead: float, dt: float = 0.5) -> np.ndarray:
+    """The sample times [s from now] of predicted paths over [0, lookahead]."""
+    return np.arange(0.0, lookahead + 0.5 * dt, dt)
+
+
+def straight_paths(pos: np.ndarray, vel: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Constant-velocity predictions (N, T, 3) of aircraft (rows of pos, vel) at times t."""
+    return np.asarray(pos, float)[:, None, :] + np.asarray(vel, float)[:, None, :] * np.asarray(t)[None, :, None]
+
+
+def sampled_entry(x: np.ndarray, v: np.ndarray, paths: np.ndarray, t: np.ndarray, horizontal: float,
+                  vertical: float) -> np.ndarray:
+    """conflict_entry for predicted paths that are not straight lines (N, T, 3) sampled at t (e.g. a departure's
+    roll and climb, runway_intent.py): the first sample time inside the cylinder around the agent flying (x, v),
+    +inf if none."""
+    paths = np.asarray(paths, float).reshape(-1, len(t), 3)
+    d = paths - (np.asarray(x, float)[None, :] + np.asarray(t)[:, None] * np.asarray(v, float)[None, :])[None]
+    inside = (np.hypot(d[..., 0], d[..., 1]) < horizontal) & (np.abs(d[..., 2]) < vertical)
+    first = np.argmax(inside, axis=1)
+    return np.where(inside.any(axis=1), np.asarray(t)[first], np.inf)
+
+
+def separation_scores(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, t: np.ndarray, horizontal: float,
+                      vertical: float, floor: float) -> np.ndarray:
     """Per candidate velocity and aircraft (M, N): the smallest normalized separation max(d_h / horizontal,
-    |d_z| / vertical) over [0, lookahead], all flying straight; > 1 keeps that aircraft outside the cylinder.
-    A descent stops at `floor`."""
-    t = np.arange(0.0, lookahead + 0.5 * dt, dt)
-    agent = np.asarray(x, float)[None, None, :] + candidates[:, None, :] * t[None, :, None]     # (M, T, 3)
+    |d_z| / vertical) over the times t, the agent flying straight, the aircraft along its predicted path
+    (N, T, 3); > 1 keeps that aircraft outside the cylinder. A descent stops at `floor`."""
+    agent = np.asarray(x, float)[None, None, :] + candidates[:, None, :] * np.asarray(t)[None, :, None]  # (M, T, 3)
     agent[..., 2] = np.maximum(agent[..., 2], floor)
-    planes = np.asarray(pos, float)[:, None, :] + np.asarray(vel, float)[:, None, :] * t[None, :, None]  # (N, T, 3)
-    d = planes[None, :, :, :] - agent[:, None, :, :]                                            # (M, N, T, 3)
+    d = np.asarray(paths, float)[None, :, :, :] - agent[:, None, :, :]                                # (M, N, T, 3)
     sep = np.maximum(np.hypot(d[..., 0], d[..., 1]) / horizontal, np.abs(d[..., 2]) / vertical)
     return sep.min(axis=2)                                                                      # (M, N)
 
 
-def best_escape(x: np.ndarray, candidates: np.ndarray, pos: np.ndarray, vel: np.ndarray, horizontal: float,
-                vertical: float, lookahead: float, floor: float, previous: np.ndarray | None = None) -> np.ndarray:
-    """The candidate velocity that keeps the most aircraft out of the cylinder: the score is the sum over aircraft
-    of the separation capped at SEPARATION_CAP, so a conflict that no candidate can solve (a departure climbing
-    through every altitude) does not decide the escape from the others; then the larger margin; among equal ones
-    the one closest to `previous`, so the escape does not flip between periods."""
-    sep = separation_scores(x, candidates, pos, vel, horizontal, vertical, lookahead, floor)
+def best_escape(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, t: np.ndarray, horizontal: float,
+                vertical: float, floor: float, previous: np.ndarray | None = None) -> np.ndarray:
+    """The candidate velocity that keeps the most aircraft (predicted paths (N, T, 3) at times t) out of the
+    cylinder: the score is the sum over aircraft of the separation capped at SEPARATION_CAP, so a conflict that no
+    candidate can solve (a departure climbing through every altitude) does not decide the escape from the others;
+    then the larger margin. The `previous` escape is kept unless another scores SWITCH_MARGIN better (hysteresis,
+    as resolution advisories have): scores move a little with every track update, and an escape that flips between
+    headings each period averages to hovering in the aircraft's path (campaign run 16: ~1 m/s net for 25 s)."""
+    keep = previous is not None and float(np.linalg.norm(previous)) > 1e-9
+    if keep:
+        candidates = np.vstack([candidates, np.asarray(previous, float)[None, :]])
+    sep = separation_scores(x, candidates, paths, t, horizontal, vertical, floor)
     # ties on the capped sum (every conflict solved, or none solvable) go to the larger margin, up to 10 cylinders
     scores = np.minimum(sep, SEPARATION_CAP).sum(axis=1) + 1e-3 * np.minimum(sep, 10.0).sum(axis=1)
-    if previous is not None and float(np.linalg.norm(previous)) > 1e-9:
-        scores = scores + 1e-5 * (candidates @ previous) / (np.linalg.norm(candidates, axis=1)
-                                                           * np.linalg.norm(previous) + 1e-12)
-    return candidates[int(np.argmax(scores))].copy()
+    best = int(np.argmax(scores))
+    if keep and scores[-1] >= scores[best] - SWITCH_MARGIN:
+        best = len(candidates) - 1
+    return candidates[best].copy()

@@ -6,10 +6,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uas_controller.conflict import best_escape, conflict_entry, escape_candidates, separation_scores
+from uas_controller.conflict import (
+    best_escape,
+    conflict_entry,
+    escape_candidates,
+    lookahead_times,
+    sampled_entry,
+    separation_scores,
+    straight_paths,
+)
 
 R, H, T = 250.0, 50.0, 40.0
 ORIGIN, STILL = np.zeros(3), np.zeros(3)
+TS = lookahead_times(T)
 
 
 def entry(pos, vel, x=ORIGIN, v=STILL) -> float:
@@ -43,6 +52,21 @@ def test_matches_brute_force_sampling():
             assert e == np.inf or e > T - 0.011   # at most a graze between the last samples
 
 
+def test_sampled_entry_agrees_with_the_closed_form_on_straight_paths():
+    rng = np.random.default_rng(5)
+    pos = rng.uniform([-700, -700, -80], [700, 700, 80], (400, 3))
+    vel = rng.uniform([-90, -90, -12], [90, 90, 12], (400, 3))
+    own_v = np.array([3.0, -2.0, 1.0])
+    exact = conflict_entry(ORIGIN, own_v, pos, vel, R, H, T)
+    sampled = sampled_entry(ORIGIN, own_v, straight_paths(pos, vel, TS), TS, R, H)
+    hit = np.isfinite(sampled)
+    assert hit.sum() > 50                                              # the sample has conflicts to compare
+    assert np.all(np.isfinite(exact[hit]))                             # sampling never invents a conflict
+    assert np.all((sampled[hit] >= exact[hit] - 1e-9) & (sampled[hit] - exact[hit] < 0.5 + 1e-9))  # next sample
+    missed = np.isfinite(exact) & ~hit                                 # at most a graze between two samples
+    assert missed.sum() <= 0.05 * np.isfinite(exact).sum()
+
+
 CANDIDATES = escape_candidates(5.0, 2.0, 1.5)
 
 
@@ -55,8 +79,9 @@ def test_candidates_sit_on_the_envelope_limits():
 def test_head_on_at_the_same_altitude_the_escape_leaves_the_cylinder():
     x = np.array([0.0, 0.0, 40.0])
     pos, vel = np.array([[1500.0, 0.0, 40.0]]), np.array([[-50.0, 0.0, 0.0]])   # 30 s to go
-    best = best_escape(x, CANDIDATES, pos, vel, R, H, T, floor=2.0)
-    scores = separation_scores(x, np.array([best, np.zeros(3), [5.0, 0, 0]]), pos, vel, R, H, T, floor=2.0)[:, 0]
+    best = best_escape(x, CANDIDATES, straight_paths(pos, vel, TS), TS, R, H, floor=2.0)
+    scores = separation_scores(x, np.array([best, np.zeros(3), [5.0, 0, 0]]), straight_paths(pos, vel, TS), TS, R, H,
+                               floor=2.0)[:, 0]
     assert scores[0] > 1.0 > max(scores[1], scores[2])   # it gets out; hovering or flying at it does not
     assert best[2] == 2.0                                # climbing 60 m in 30 s beats 150 m sideways
 
@@ -67,16 +92,17 @@ def test_an_unsolvable_conflict_does_not_decide_the_escape_from_a_solvable_one()
     # arriving from the north in 25 s: the escape must still get away from the helicopter
     pos = np.array([[-600.0, 0.0, -50.0], [0.0, 1000.0, 60.0]])
     vel = np.array([[75.0, 0.0, 11.0], [0.0, -40.0, 0.0]])
-    best = best_escape(x, CANDIDATES, pos, vel, R, H, T, floor=2.0)
-    per = separation_scores(x, best[None, :], pos, vel, R, H, T, floor=2.0)[0]
-    assert separation_scores(x, CANDIDATES, pos[:1], vel[:1], R, H, T, floor=2.0).max() < 1.0   # unsolvable
+    best = best_escape(x, CANDIDATES, straight_paths(pos, vel, TS), TS, R, H, floor=2.0)
+    paths = straight_paths(pos, vel, TS)
+    per = separation_scores(x, best[None, :], paths, TS, R, H, floor=2.0)[0]
+    assert separation_scores(x, CANDIDATES, paths[:1], TS, R, H, floor=2.0).max() < 1.0   # unsolvable
     assert per[1] > 1.0                                                                          # solved
 
 
 def test_a_descent_stops_at_the_floor():
     x = np.array([0.0, 0.0, 10.0])
     pos, vel = np.array([[0.0, 0.0, 200.0]]), np.zeros((1, 3))    # far above: only the floor limits the descent
-    down = separation_scores(x, np.array([[0.0, 0.0, -1.5]]), pos, vel, R, H, T, floor=2.0)[0, 0]
+    down = separation_scores(x, np.array([[0.0, 0.0, -1.5]]), straight_paths(pos, vel, TS), TS, R, H, floor=2.0)[0, 0]
     assert down == pytest.approx((200.0 - 10.0) / H)   # the worst moment is now, at 10 m; never below 2 m
 
 
@@ -84,5 +110,5 @@ def test_equal_candidates_keep_the_previous_escape():
     x = np.array([0.0, 0.0, 40.0])
     pos, vel = np.array([[0.0, 0.0, 5000.0]]), np.zeros((1, 3))   # far above: the capped scores all tie
     prev = np.array([0.0, -5.0, 0.0])
-    best = best_escape(x, CANDIDATES, pos, vel, R, H, T, floor=2.0, previous=prev)
+    best = best_escape(x, CANDIDATES, straight_paths(pos, vel, TS), TS, R, H, floor=2.0, previous=prev)
     assert best @ prev / (np.linalg.norm(best) * 5.0) > 0.95
