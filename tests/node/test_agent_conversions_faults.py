@@ -50,3 +50,10 @@ def test_world_and_unspecified_frames_and_plausible_values_pass():
         wps, rev = cv.assignment_from_msg(_assignment((1e5, -1e5, 30.0), frame), 0)
         assert rev == 3 and wps.shape == (1, 3)
         assert cv.tracks_from_msg(TrafficTracks(header=Header(frame_id=frame))) == []
+
+
+def test_a_track_carries_its_ground_flag_and_emitter_category_to_the_departure_intent():
+    on_runway = TrafficTrack(track_id=7, on_ground=True, emitter_category=TrafficTrack.EMITTER_SMALL,
+                             position=Point(x=-1400.0, y=0.0, z=0.0))
+    (track,) = cv.tracks_from_msg(TrafficTracks(header=Header(frame_id="world"), tracks=[on_runway]))
+    assert track[0] == 7 and track[4:] == (True, TrafficTrack.EMITTER_SMALL)

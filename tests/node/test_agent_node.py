@@ -306,3 +306,6 @@ def test_invalid_parameters_fail_at_start_naming_the_field(ros):
                                     obstacles_yaml="[{name: bad, footprint: [[0, 0], [1, 0]], height: 5}]"))
     with pytest.raises(ValueError, match=r"agent\.backend"):
         AgentNode(**ros.node_kwargs(namespace="uav4", agent_id=4, backend="warp"))
+    with pytest.raises(ValueError, match=r"agent\.runways_yaml: runways\[0\]\.length: missing"):
+        AgentNode(**ros.node_kwargs(namespace="uav4", agent_id=4,
+                                    runways_yaml="[{name: R1, threshold: [0, 0, 0], course_deg: 90}]"))

@@ -29,6 +29,7 @@ def test_params_document_is_a_ros_params_file():
     agent = doc["/uav3/agent"]["ros__parameters"]
     assert agent["agent_id"] == 3 and agent["start"] == list(scenario.agents[3].start)
     assert len(yaml.safe_load(agent["obstacles_yaml"])) == len(scenario.area.obstacles)
+    assert [r["name"] for r in yaml.safe_load(agent["runways_yaml"])] == [r["name"] for r in scenario.traffic.runways]
     area = yaml.safe_load(doc["/planner/planner"]["ros__parameters"]["area_yaml"])
     assert area["sensor_range"] == scenario.area.sensor_range
     flights = yaml.safe_load(doc["/traffic/traffic"]["ros__parameters"]["flights_yaml"])

@@ -15,6 +15,8 @@ from uas_controller.carrot import CarrotStatus
 from uas_controller.config import ControllerConfig
 from uas_controller.modes import Cause, Command, Mode
 from uas_controller.obstacles import Prism
+from uas_sim.traffic.flights import FlightSpec, Runway, departure
+from uas_sim.traffic.track import EmitterCategory
 from uas_sim.vehicle import SimVehicle
 from uas_sim.vehicle_params import load_vehicle
 
@@ -27,9 +29,9 @@ class Fleet:
     """Agents on the ground at ``starts`` whose vehicles follow the reference exactly (pos, vel = reference)."""
 
     def __init__(self, starts, config: ControllerConfig | None = None, tube_checks: bool = True,
-                 obstacles=()) -> None:
+                 obstacles=(), runways=()) -> None:
         self.config = config or ControllerConfig()
-        self.agents = [Agent(i, self.config, ENV, np.array([s[0], s[1], 0.0]), obstacles)
+        self.agents = [Agent(i, self.config, ENV, np.array([s[0], s[1], 0.0]), obstacles, runways)
                        for i, s in enumerate(starts)]
         self.pos = [a.home.copy() for a in self.agents]
         self.vel = [np.zeros(3) for _ in self.agents]
@@ -162,6 +164,39 @@ def test_a_predicted_conflict_starts_the_escape_long_before_well_clear_and_avoid
     no_probe.run(60.0, tracks=tracks, each=lambda f: late.append(
         (float(np.hypot(*(tracks(f.t)[0][2] - f.pos[0])[:2])), abs(float(tracks(f.t)[0][2][2] - f.pos[0][2])))))
     assert any(h < 152.4 and v < 30.5 for h, v in late)    # reacting only at well clear is too late here
+
+
+@pytest.mark.parametrize("published", [True, False])
+def test_a_departure_seen_on_the_runway_starts_the_escape_before_lift_off(published):
+    # an ADS-B small jet lines up 1.5 km short of an agent hovering where the climb-out passes at its height
+    rwy, t0 = Runway("R09", (-1500.0, 0.0, 0.0), 90.0, 1500.0), 20.0
+    flight = departure(FlightSpec(kind="departure", runway="R09", category=EmitterCategory.SMALL, icao=1,
+                                  start_time=t0), {"R09": rwy})
+    ts = np.arange(t0, t0 + 120.0, 0.1)
+    crossing = flight.state(ts[int(np.argmax([flight.state(t).pos[2] >= ALT for t in ts]))]).pos
+    fleet = Fleet([(crossing[0], crossing[1])], runways=(rwy,) if published else ())
+    fleet.assign(0, [(crossing[0], crossing[1], ALT)])
+    fleet.run(20.0)
+
+    def tracks(t: float) -> list:
+        s = flight.state(t)
+        return [] if s is None else [(9, t, s.pos, s.vel, s.on_ground, int(EmitterCategory.SMALL))]
+    gaps, entered = [], []
+
+    def watch(f: Fleet) -> None:
+        s = flight.state(f.t)
+        if s is not None and not s.on_ground:
+            d = s.pos - f.pos[0]
+            gaps.append((float(np.hypot(d[0], d[1])), abs(float(d[2]))))
+        if s is not None and f.outputs[0].mode is Mode.EMERGENCY_AVOID and not entered:
+            entered.append((s.on_ground, f.agents[0].cause_detail))
+    fleet.run(70.0, tracks=tracks, each=watch)
+    nmac = any(h < 152.4 and v < 30.5 for h, v in gaps)
+    if published:   # escaping from the line-up on: ~35 s before the climb-out reaches the agent
+        assert entered[0] == (True, "aircraft 9: predicted conflict in 34 s (departing runway R09)")
+        assert not nmac
+    else:           # constant velocity sees the take-off only during the roll, too late for a small jet
+        assert nmac
 
 
 def test_tube_alert_freezes_the_carrot_escapes_at_max_accel_and_resumes_after_hold():

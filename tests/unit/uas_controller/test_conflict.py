@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from uas_controller.conflict import (
+    SWITCH_MARGIN,
     best_escape,
     conflict_entry,
     escape_candidates,
@@ -112,3 +113,16 @@ def test_equal_candidates_keep_the_previous_escape():
     prev = np.array([0.0, -5.0, 0.0])
     best = best_escape(x, CANDIDATES, straight_paths(pos, vel, TS), TS, R, H, floor=2.0, previous=prev)
     assert best @ prev / (np.linalg.norm(best) * 5.0) > 0.95
+
+
+def test_the_previous_escape_is_kept_unless_another_is_clearly_better():
+    x = np.array([0.0, 0.0, 40.0])
+    pos, vel = np.array([[1500.0, 0.0, 40.0]]), np.array([[-50.0, 0.0, 0.0]])   # head-on, 30 s to go
+    paths = straight_paths(pos, vel, TS)
+    best = best_escape(x, CANDIDATES, paths, TS, R, H, floor=2.0)
+    scores = np.minimum(separation_scores(x, CANDIDATES, paths, TS, R, H, floor=2.0), 1.5).sum(axis=1)
+    near = CANDIDATES[(scores < scores.max()) & (scores > scores.max() - SWITCH_MARGIN)]
+    far = CANDIDATES[scores < scores.max() - 2 * SWITCH_MARGIN]
+    assert len(near) and len(far)
+    assert np.allclose(best_escape(x, CANDIDATES, paths, TS, R, H, floor=2.0, previous=near[0]), near[0])
+    assert np.allclose(best_escape(x, CANDIDATES, paths, TS, R, H, floor=2.0, previous=far[0]), best)
