@@ -217,9 +217,10 @@ def agent_node_config(scenario: Scenario, agent_id: int) -> AgentNodeConfig:
     return AgentNodeConfig(**{k: v for k, v in params.items() if k in known})
 
 
-def _track_tuples(tracks: Sequence[Track]) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int]]:
-    """What the agent node hands Agent.update_tracks: (track id, last update, pos, vel, on_ground, category)."""
-    return [(tr.track_id, tr.last_update, tr.pos, tr.vel, tr.on_ground, int(tr.category)) for tr in tracks]
+def _track_tuples(tracks: Sequence[Track]) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int, np.ndarray]]:
+    """What the agent node hands Agent.update_tracks: (track id, last update, pos, vel, on_ground, category, σ)."""
+    return [(tr.track_id, tr.last_update, tr.pos, tr.vel, tr.on_ground, int(tr.category), tr.pos_sigma)
+            for tr in tracks]
 
 
 def _planner_tracks(tracks: Sequence[Track]) -> list[PlannerTrack]:

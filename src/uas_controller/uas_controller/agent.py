@@ -91,16 +91,20 @@ class _Mover:
     vel: np.ndarray
     on_ground: bool = False
     category: int = 0      # ADS-B emitter category (TrafficTrack.EMITTER_*), 0: unknown
+    sigma: np.ndarray = field(default_factory=lambda: np.zeros(3))   # position 1-σ per ENU axis [m]
 
 
 @dataclass(frozen=True)
 class _Prediction:
     """Where the held aircraft are predicted to be over the conflict look-ahead: paths (N, T, 3) at times t;
-    `departing`: index -> runway name of the ground tracks predicted to take off (runway_intent.py)."""
+    `departing`: index -> runway name of the ground tracks predicted to take off (runway_intent.py); per aircraft
+    the conflict cylinder grown by its position uncertainty (`horizontal`, `vertical` (N,))."""
 
     t: np.ndarray
     paths: np.ndarray
     departing: dict[int, str]
+    horizontal: np.ndarray
+    vertical: np.ndarray
 
 
 class Agent:
@@ -152,10 +156,11 @@ class Agent:
         self._heard(now)
 
     def update_tracks(self, tracks: Iterable[tuple], now: float) -> None:
-        """A complete track picture (id, stamp, pos, vel[, on_ground, emitter category]): replaces the previous
-        one."""
+        """A complete track picture (id, stamp, pos, vel[, on_ground, emitter category, position σ]): replaces the
+        previous one."""
+        casts = (bool, int, lambda s: np.asarray(s, float).reshape(3))
         self._tracks = {int(i): _Mover(s, np.asarray(p, float), np.asarray(v, float),
-                                       *(cast(x) for cast, x in zip((bool, int), rest, strict=False)))
+                                       *(cast(x) for cast, x in zip(casts, rest, strict=False)))
                         for i, s, p, v, *rest in tracks}
         self._last_traffic = now
         self._heard(now)
@@ -218,14 +223,21 @@ class Agent:
         return Movers(np.array([m.pos for m in movers]) + age[:, None] * vel, vel)
 
     def _predict(self, aircraft: Movers) -> _Prediction:
-        """Constant velocity for every track, except a ground track on a runway: its take-off (runway_intent)."""
-        t = lookahead_times(self.config.modes.conflict_lookahead)
+        """Constant velocity for every track, except a ground track on a runway: its take-off (runway_intent).
+        The cylinder grows by ``modes.conflict_sigmas`` × the track's position σ, as DAIDALUS' sensor uncertainty
+        mitigation does: a radar-only track's altitude is known to ~±17 m (1σ), and the mean alone sent agents
+        down to 24 m under a helicopter the track put at 54 m (campaign run 6)."""
+        m = self.config.modes
+        t = lookahead_times(m.conflict_lookahead)
         paths, departing = straight_paths(aircraft.pos, aircraft.vel, t), {}
-        for k, m in enumerate(self._tracks.values()):
-            if m.on_ground and (rwy := self.intent.runway_of(aircraft.pos[k], aircraft.vel[k])) is not None:
-                paths[k] = self.intent.path(rwy, aircraft.pos[k], aircraft.vel[k], m.category, t)
+        movers = list(self._tracks.values())
+        for k, mover in enumerate(movers):
+            if mover.on_ground and (rwy := self.intent.runway_of(aircraft.pos[k], aircraft.vel[k])) is not None:
+                paths[k] = self.intent.path(rwy, aircraft.pos[k], aircraft.vel[k], mover.category, t)
                 departing[k] = rwy.name
-        return _Prediction(t, paths, departing)
+        sigma = np.array([mv.sigma for mv in movers]).reshape(-1, 3)
+        return _Prediction(t, paths, departing, m.conflict_horizontal + m.conflict_sigmas * sigma[:, :2].max(axis=1),
+                           m.conflict_vertical + m.conflict_sigmas * sigma[:, 2])
 
     def _aircraft_threats(self, x: np.ndarray, v: np.ndarray, aircraft: Movers, pred: _Prediction) -> np.ndarray:
         """Per aircraft: 0 if inside the well-clear volume now, else the time it is predicted to enter the conflict
@@ -235,11 +247,10 @@ class Agent:
             return np.zeros(0)
         d = aircraft.pos - x
         inside = (np.hypot(d[:, 0], d[:, 1]) < m.well_clear_horizontal) & (np.abs(d[:, 2]) < m.well_clear_vertical)
-        entry = conflict_entry(x, v, aircraft.pos, aircraft.vel, m.conflict_horizontal, m.conflict_vertical,
-                               m.conflict_lookahead)
+        entry = conflict_entry(x, v, aircraft.pos, aircraft.vel, pred.horizontal, pred.vertical, m.conflict_lookahead)
         if pred.departing and m.conflict_lookahead > 0.0:
             k = np.fromiter(pred.departing, int)
-            entry[k] = sampled_entry(x, v, pred.paths[k], pred.t, m.conflict_horizontal, m.conflict_vertical)
+            entry[k] = sampled_entry(x, v, pred.paths[k], pred.t, pred.horizontal[k], pred.vertical[k])
         return np.where(inside, 0.0, entry)
 
     def step(self, t: float, dt: float, own: OwnState, battery: float = 1.0, healthy: bool = True) -> AgentOutput:
@@ -375,9 +386,8 @@ class Agent:
             # scored against every held aircraft, not only the fled ones: an escape that solves one conflict
             # drops that aircraft from the fled set, and an escape chosen without it flew back into its path
             # (campaign run 16); aircraft beyond SEPARATION_CAP for every candidate add the same to all scores
-            v_des = best_escape(x, self._escapes, pred.paths, pred.t, mc.conflict_horizontal,
-                                mc.conflict_vertical, float(self.home[2]) + self.config.descent.min_altitude,
-                                self._last_escape)
+            v_des = best_escape(x, self._escapes, pred.paths, pred.t, pred.horizontal, pred.vertical,
+                                float(self.home[2]) + self.config.descent.min_altitude, self._last_escape)
             self._last_escape = v_des
         elif fled.size:  # escape "away": from the nearest fled aircraft's predicted path (the simple baseline)
             k = fled[int(np.argmin(np.linalg.norm(aircraft.pos[fled] - x, axis=1)))]

@@ -45,10 +45,11 @@ def _vertical_window(rz: np.ndarray, wz: np.ndarray, height: float) -> tuple[np.
     return lo, hi
 
 
-def conflict_entry(x: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarray, horizontal: float,
-                   vertical: float, lookahead: float) -> np.ndarray:
+def conflict_entry(x: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarray, horizontal: float | np.ndarray,
+                   vertical: float | np.ndarray, lookahead: float) -> np.ndarray:
     """Per aircraft (rows of pos, vel): the time [s, ≥ 0] at which it enters the cylinder (radius `horizontal`,
-    half-height `vertical`) around the agent (x, v) within `lookahead`, or +inf if it does not. Already inside: 0."""
+    half-height `vertical`: one for all, or one per aircraft) around the agent (x, v) within `lookahead`, or +inf if
+    it does not. Already inside: 0."""
     pos, vel = np.atleast_2d(np.asarray(pos, float)), np.atleast_2d(np.asarray(vel, float))
     if pos.shape[0] == 0 or lookahead <= 0.0:
         return np.full(pos.shape[0], np.inf)
@@ -77,6 +78,11 @@ def escape_candidates(max_speed: float, climb_rate: float, descent_rate: float, 
     return np.array(out)
 
 
+def _column(size: float | np.ndarray) -> np.ndarray:
+    """A cylinder size, one for all aircraft or one per aircraft (N,), shaped to broadcast over (..., N, T)."""
+    return np.asarray(size, float).reshape(-1, 1)
+
+
 def lookahead_times(lookahead: float, dt: float = 0.5) -> np.ndarray:
     """The sample times [s from now] of predicted paths over [0, lookahead]."""
     return np.arange(0.0, lookahead + 0.5 * dt, dt)
@@ -87,44 +93,52 @@ def straight_paths(pos: np.ndarray, vel: np.ndarray, t: np.ndarray) -> np.ndarra
     return np.asarray(pos, float)[:, None, :] + np.asarray(vel, float)[:, None, :] * np.asarray(t)[None, :, None]
 
 
-def sampled_entry(x: np.ndarray, v: np.ndarray, paths: np.ndarray, t: np.ndarray, horizontal: float,
-                  vertical: float) -> np.ndarray:
+def sampled_entry(x: np.ndarray, v: np.ndarray, paths: np.ndarray, t: np.ndarray, horizontal: float | np.ndarray,
+                  vertical: float | np.ndarray) -> np.ndarray:
     """conflict_entry for predicted paths that are not straight lines (N, T, 3) sampled at t (e.g. a departure's
     roll and climb, runway_intent.py): the first sample time inside the cylinder around the agent flying (x, v),
     +inf if none."""
     paths = np.asarray(paths, float).reshape(-1, len(t), 3)
     d = paths - (np.asarray(x, float)[None, :] + np.asarray(t)[:, None] * np.asarray(v, float)[None, :])[None]
-    inside = (np.hypot(d[..., 0], d[..., 1]) < horizontal) & (np.abs(d[..., 2]) < vertical)
+    inside = (np.hypot(d[..., 0], d[..., 1]) < _column(horizontal)) & (np.abs(d[..., 2]) < _column(vertical))
     first = np.argmax(inside, axis=1)
     return np.where(inside.any(axis=1), np.asarray(t)[first], np.inf)
 
 
-def separation_scores(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, t: np.ndarray, horizontal: float,
-                      vertical: float, floor: float) -> np.ndarray:
+def separation_scores(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, t: np.ndarray,
+                      horizontal: float | np.ndarray, vertical: float | np.ndarray, floor: float) -> np.ndarray:
     """Per candidate velocity and aircraft (M, N): the smallest normalized separation max(d_h / horizontal,
     |d_z| / vertical) over the times t, the agent flying straight, the aircraft along its predicted path
     (N, T, 3); > 1 keeps that aircraft outside the cylinder. A descent stops at `floor`."""
     agent = np.asarray(x, float)[None, None, :] + candidates[:, None, :] * np.asarray(t)[None, :, None]  # (M, T, 3)
     agent[..., 2] = np.maximum(agent[..., 2], floor)
     d = np.asarray(paths, float)[None, :, :, :] - agent[:, None, :, :]                                # (M, N, T, 3)
-    sep = np.maximum(np.hypot(d[..., 0], d[..., 1]) / horizontal, np.abs(d[..., 2]) / vertical)
+    sep = np.maximum(np.hypot(d[..., 0], d[..., 1]) / _column(horizontal), np.abs(d[..., 2]) / _column(vertical))
     return sep.min(axis=2)                                                                      # (M, N)
 
 
-def best_escape(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, t: np.ndarray, horizontal: float,
-                vertical: float, floor: float, previous: np.ndarray | None = None) -> np.ndarray:
+def escape_scores(sep: np.ndarray) -> np.ndarray:
+    """Per candidate, from its separations (M, N): resolving conflicts first — the sum of min(sep, 1), so
+    deepening the margin of an aircraft already outside its cylinder never buys a deeper penetration of another's
+    (campaign run 6: 1.1 → 1.2 from a departure was traded for 0.6 → 0.3 under a helicopter) — then the margin up
+    to SEPARATION_CAP at a tenth of the weight, then, for ties, the margin up to 10 cylinders."""
+    return (np.minimum(sep, 1.0).sum(axis=1) + 0.1 * np.clip(sep - 1.0, 0.0, SEPARATION_CAP - 1.0).sum(axis=1)
+            + 1e-3 * np.minimum(sep, 10.0).sum(axis=1))
+
+
+def best_escape(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, t: np.ndarray,
+                horizontal: float | np.ndarray, vertical: float | np.ndarray, floor: float,
+                previous: np.ndarray | None = None) -> np.ndarray:
     """The candidate velocity that keeps the most aircraft (predicted paths (N, T, 3) at times t) out of the
-    cylinder: the score is the sum over aircraft of the separation capped at SEPARATION_CAP, so a conflict that no
-    candidate can solve (a departure climbing through every altitude) does not decide the escape from the others;
-    then the larger margin. The `previous` escape is kept unless another scores SWITCH_MARGIN better (hysteresis,
+    cylinder (escape_scores): a sum over aircraft of capped separations, so a conflict that no candidate can solve
+    (a departure climbing through every altitude) does not decide the escape from the others. The `previous` escape is kept unless another scores SWITCH_MARGIN better (hysteresis,
     as resolution advisories have): scores move a little with every track update, and an escape that flips between
     headings each period averages to hovering in the aircraft's path (campaign run 16: ~1 m/s net for 25 s)."""
     keep = previous is not None and float(np.linalg.norm(previous)) > 1e-9
     if keep:
         candidates = np.vstack([candidates, np.asarray(previous, float)[None, :]])
     sep = separation_scores(x, candidates, paths, t, horizontal, vertical, floor)
-    # ties on the capped sum (every conflict solved, or none solvable) go to the larger margin, up to 10 cylinders
-    scores = np.minimum(sep, SEPARATION_CAP).sum(axis=1) + 1e-3 * np.minimum(sep, 10.0).sum(axis=1)
+    scores = escape_scores(sep)
     best = int(np.argmax(scores))
     if keep and scores[-1] >= scores[best] - SWITCH_MARGIN:
         best = len(candidates) - 1

@@ -63,9 +63,9 @@ def neighbour_from_msg(msg: AgentState, expected_id: int) -> tuple[int, float, n
     return msg.agent_id, seconds(msg.header.stamp), _vec(msg.position, "position"), _vec(msg.velocity, "velocity")
 
 
-def tracks_from_msg(msg: TrafficTracks) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int]]:
-    """(track id, stamp [s], pos, vel, on_ground, emitter category) per track; the whole picture is rejected if any
-    track is malformed."""
+def tracks_from_msg(msg: TrafficTracks) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int, np.ndarray]]:
+    """(track id, stamp [s], pos, vel, on_ground, emitter category, position σ) per track; the whole picture is
+    rejected if any track is malformed."""
     _frame(msg.header, "tracks")
     header_t = seconds(msg.header.stamp)
     out = []
@@ -75,7 +75,7 @@ def tracks_from_msg(msg: TrafficTracks) -> list[tuple[int, float, np.ndarray, np
         if not (np.all(np.isfinite(sigma)) and np.all(sigma >= 0.0)):
             raise BadMessageError("invalid track sigma")
         out.append((tr.track_id, t if t > 0.0 else header_t, _vec(tr.position, "track position"),
-                    _vec(tr.velocity, "track velocity"), bool(tr.on_ground), int(tr.emitter_category)))
+                    _vec(tr.velocity, "track velocity"), bool(tr.on_ground), int(tr.emitter_category), sigma))
     if len({i for i, *_ in out}) != len(out):
         raise BadMessageError("duplicate track id")
     return out
