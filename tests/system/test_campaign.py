@@ -1,8 +1,8 @@
 """CI slice of the safety campaign: `uas-campaign` as a real command (worker processes) on a few seeds, every mode
 that can run here, compared on the same seeds. Issue #9's target for the full system is 0 NMAC and 0 agent
-collisions: collisions are asserted; NMAC is not met on the slice (run 1: a departure lifts off 10 s before it
-reaches an agent, too late for any escape — docs/campaign.md), kept as a strict xfail so that a fix shows up as
-XPASS."""
+collisions: both are asserted on the slice. Run 1 had an NMAC with a departure that lifted off 10 s before it
+reached an agent until the agents predicted take-offs from ADS-B ground tracks on a runway (runway_intent.py); the
+200-run campaign still has NMAC encounters (docs/campaign.md)."""
 
 from __future__ import annotations
 
@@ -55,7 +55,6 @@ def test_campaign_slice_runs_every_mode_on_the_same_seeds_without_collisions(cam
 
 
 @pytest.mark.timeout(180)
-@pytest.mark.xfail(strict=True, reason="run 1 has an NMAC with a departure seen 10 s before it (docs/campaign.md)")
 def test_full_system_has_no_nmac_on_the_slice(campaign):
     modes, proc, rows, _ = campaign
     if "full" not in modes:
