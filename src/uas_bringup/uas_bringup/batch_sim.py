@@ -40,7 +40,7 @@ import numpy as np
 from uas_bringup.launch_plan import ProcessSpec, node_parameters
 from uas_bringup.safety_metrics import PairSeries, closest, in_cylinder, in_sphere, violations
 from uas_bringup.scenario import Scenario
-from uas_controller.agent import Agent, Alert, OwnState
+from uas_controller.agent import Agent, Alert, OwnState, Prediction
 from uas_controller.config import AgentNodeConfig, load_controller_config
 from uas_controller.modes import Mode
 from uas_controller.potential import Evaluation, Movers
@@ -182,7 +182,7 @@ class OrcaAgent(Agent):
         return v_des, ev
 
     def _emergency_velocity(self, x: np.ndarray, v: np.ndarray, agents: Movers, aircraft: Movers,
-                            threats: np.ndarray) -> tuple[np.ndarray, Evaluation]:
+                            threats: np.ndarray, pred: Prediction) -> tuple[np.ndarray, Evaluation]:
         """ORCA avoids in EMERGENCY_AVOID too (preferred velocity: hold here), so the baseline is ORCA's."""
         return self.avoidance.velocity(x, v, x, agents, aircraft), self.potential.evaluate(x, v, None, agents, aircraft)
 

@@ -95,7 +95,7 @@ class _Mover:
 
 
 @dataclass(frozen=True)
-class _Prediction:
+class Prediction:
     """Where the held aircraft are predicted to be over the conflict look-ahead: paths (N, T, 3) at times t;
     `departing`: index -> runway name of the ground tracks predicted to take off (runway_intent.py); per aircraft
     the conflict cylinder grown by its position uncertainty (`horizontal`, `vertical` (N,))."""
@@ -222,7 +222,7 @@ class Agent:
         vel = np.array([m.vel for m in movers])
         return Movers(np.array([m.pos for m in movers]) + age[:, None] * vel, vel)
 
-    def _predict(self, aircraft: Movers) -> _Prediction:
+    def _predict(self, aircraft: Movers) -> Prediction:
         """Constant velocity for every track, except a ground track on a runway: its take-off (runway_intent).
         The cylinder grows by ``modes.conflict_sigmas`` × the track's position σ, as DAIDALUS' sensor uncertainty
         mitigation does: a radar-only track's altitude is known to ~±17 m (1σ), and the mean alone sent agents
@@ -236,10 +236,10 @@ class Agent:
                 paths[k] = self.intent.path(rwy, aircraft.pos[k], aircraft.vel[k], mover.category, t)
                 departing[k] = rwy.name
         sigma = np.array([mv.sigma for mv in movers]).reshape(-1, 3)
-        return _Prediction(t, paths, departing, m.conflict_horizontal + m.conflict_sigmas * sigma[:, :2].max(axis=1),
+        return Prediction(t, paths, departing, m.conflict_horizontal + m.conflict_sigmas * sigma[:, :2].max(axis=1),
                            m.conflict_vertical + m.conflict_sigmas * sigma[:, 2])
 
-    def _aircraft_threats(self, x: np.ndarray, v: np.ndarray, aircraft: Movers, pred: _Prediction) -> np.ndarray:
+    def _aircraft_threats(self, x: np.ndarray, v: np.ndarray, aircraft: Movers, pred: Prediction) -> np.ndarray:
         """Per aircraft: 0 if inside the well-clear volume now, else the time it is predicted to enter the conflict
         cylinder (``modes.conflict_*``, conflict.py) within ``modes.conflict_lookahead``; +inf: no threat."""
         m = self.config.modes
@@ -370,7 +370,7 @@ class Agent:
         return v_des, ev
 
     def _emergency_velocity(self, x: np.ndarray, v: np.ndarray, agents: Movers, aircraft: Movers,
-                            threats: np.ndarray, pred: _Prediction) -> tuple[np.ndarray, Evaluation]:
+                            threats: np.ndarray, pred: Prediction) -> tuple[np.ndarray, Evaluation]:
         """Maximum escape (seed: "use maximum power to move clear of the paths of piloted aircraft"), bent by the
         obstacle term so the escape never enters O and by the agents' term so escaping agents keep apart.
         Against aircraft: the envelope-limit velocity (16 headings × level / climb / descent) that keeps most
@@ -404,7 +404,7 @@ class Agent:
         """Aircraft before agents (piloted aircraft always have priority), then by severity."""
         return sorted(self._alerts.values(), key=lambda a: (-int(a.other_is_aircraft), -a.severity))
 
-    def _threat_detail(self, threats: np.ndarray, pred: _Prediction) -> str:
+    def _threat_detail(self, threats: np.ndarray, pred: Prediction) -> str:
         alerts = self._alerts_by_priority()
         if alerts:
             a = alerts[0]

@@ -131,9 +131,10 @@ def best_escape(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, t: np.
                 previous: np.ndarray | None = None) -> np.ndarray:
     """The candidate velocity that keeps the most aircraft (predicted paths (N, T, 3) at times t) out of the
     cylinder (escape_scores): a sum over aircraft of capped separations, so a conflict that no candidate can solve
-    (a departure climbing through every altitude) does not decide the escape from the others. The `previous` escape is kept unless another scores SWITCH_MARGIN better (hysteresis,
-    as resolution advisories have): scores move a little with every track update, and an escape that flips between
-    headings each period averages to hovering in the aircraft's path (campaign run 16: ~1 m/s net for 25 s)."""
+    (a departure climbing through every altitude) does not decide the escape from the others. The `previous`
+    escape is kept unless another scores SWITCH_MARGIN better (hysteresis, as resolution advisories have): scores
+    move a little with every track update, and an escape that flips between headings each period averages to
+    hovering in the aircraft's path (campaign run 16: ~1 m/s net for 25 s)."""
     keep = previous is not None and float(np.linalg.norm(previous)) > 1e-9
     if keep:
         candidates = np.vstack([candidates, np.asarray(previous, float)[None, :]])

@@ -90,6 +90,23 @@ def test_orca_mode_flies_the_same_vehicles():
     assert r.metrics()["collisions"] == 0
 
 
+def test_orca_mode_hands_the_emergency_escape_to_the_baseline_too():
+    """Runs without rvo23d: a stand-in avoidance records what the OrcaAgent asks it; a crosser at the agents'
+    height makes them enter EMERGENCY_AVOID, where the baseline must choose the velocity (preferred: hold here)."""
+    calls = []
+
+    class Hold:
+        def velocity(self, x, v, target, agents, aircraft):
+            calls.append(bool(np.allclose(target, x)))
+            return -0.5 * np.asarray(v, float)
+
+    sc = small_scenario()
+    sc["traffic"]["flights"][0].update(start=[-1500.0, -20.0, 25.0], duration=120.0)
+    r = BatchRun(parse_scenario(sc), "orca", orca_factory=lambda envelope: Hold()).run(duration=45.0)
+    assert any(m is Mode.EMERGENCY_AVOID for modes in r.agent_mode.values() for m in modes)
+    assert any(calls) and not all(calls)   # asked for the escape (hold target) and for the patrol
+
+
 def test_full_mode_uses_the_reach_node_core():
     """Mode full: the reach monitor checks every agent's tube (no degraded half speed) and alerts on the crosser."""
     pytest.importorskip("uas_reach.monitor")
