@@ -119,7 +119,7 @@ class Agent:
         self.config = config
         self.envelope = envelope
         self._escapes = escape_candidates(envelope.max_speed, envelope.max_climb_rate, envelope.max_descent_rate)
-        self._last_escape: np.ndarray | None = None
+        self._last_escape: int | None = None   # index into _escapes; the last one lands (escape_candidates)
         self.intent = DepartureIntent(tuple(runways))
         self.home = np.asarray(home, dtype=float).copy()
         self.potential = Potential(config.potential, config.separation, obstacles)
@@ -291,7 +291,7 @@ class Agent:
                 urgent = True
             else:
                 v_des, _ = self._descent_velocity(t, dt, x, v, agents, aircraft, mode)
-            if mode not in (Mode.TAKEOFF, Mode.LAND) and not self._landing():
+            if mode not in (Mode.TAKEOFF, Mode.LAND) and not self._landing() and not self._escape_lands(mode):
                 # floor: descend at most (height − min_altitude) · 1/s, so the reference levels off smoothly
                 v_des[2] = max(v_des[2], -max(height - cfg.descent.min_altitude, 0.0))
             reference = self.generator.step(dt, x, v_des, speed_scale=scale, urgent=urgent)
@@ -314,6 +314,10 @@ class Agent:
         if len(self.emergency_alerts()) < len(self._alerts):
             reasons += ("well-clear caution",)
         return reasons
+
+    def _escape_lands(self, mode: Mode) -> bool:
+        """The escape search chose the straight descent, which lands (below the patrol floor)."""
+        return mode is Mode.EMERGENCY_AVOID and self._last_escape == len(self._escapes) - 1
 
     def _landing(self) -> bool:
         return self.modes.mode is Mode.DISABLED and self.modes.disabled_action == "land"
@@ -338,7 +342,7 @@ class Agent:
         elif tr.target in (Mode.LAND, Mode.DISABLED):
             self._anchor = x.copy()
         elif tr.target is Mode.EMERGENCY_AVOID:
-            return
+            self._last_escape = None
         elif tr.target is Mode.IDLE:  # a landed agent takes off again only for a new assignment
             self.carrot.clear()
 
@@ -386,9 +390,11 @@ class Agent:
             # scored against every held aircraft, not only the fled ones: an escape that solves one conflict
             # drops that aircraft from the fled set, and an escape chosen without it flew back into its path
             # (campaign run 16); aircraft beyond SEPARATION_CAP for every candidate add the same to all scores
-            v_des = best_escape(x, self._escapes, pred.paths, pred.t, pred.horizontal, pred.vertical,
-                                float(self.home[2]) + self.config.descent.min_altitude, self._last_escape)
-            self._last_escape = v_des
+            floor = np.full(len(self._escapes), float(self.home[2]) + self.config.descent.min_altitude)
+            floor[-1] = self.home[2]   # the straight descent may land: the ground is out of the airspace
+            self._last_escape = best_escape(x, self._escapes, pred.paths, pred.t, pred.horizontal, pred.vertical,
+                                            floor, float(self.home[2]), self._last_escape)
+            v_des = self._escapes[self._last_escape].copy()
         elif fled.size:  # escape "away": from the nearest fled aircraft's predicted path (the simple baseline)
             k = fled[int(np.argmin(np.linalg.norm(aircraft.pos[fled] - x, axis=1)))]
             v_des = away_from_path(x, aircraft.pos[k], aircraft.vel[k], mc.prediction_horizon) * self.envelope.max_speed

@@ -65,10 +65,17 @@ SEPARATION_CAP = 1.5   # separations beyond 1.5 x the cylinder add nothing to an
 SWITCH_MARGIN = 0.05   # another escape must score this much better (in cylinder units) to replace the previous one
 
 
+LANDED = 0.5   # [m] an agent this close to the ground is out of the airspace (as the campaign's NMAC count has it)
+# a landed agent counts as just clear of every cylinder: landing resolves any conflict, but an airborne escape that
+# resolves them with a margin scores higher (with 10, agents landed in almost every emergency and coverage fell 3x)
+LANDED_SEPARATION = 1.25
+
+
 def escape_candidates(max_speed: float, climb_rate: float, descent_rate: float, headings: int = 16) -> np.ndarray:
     """Escape velocities (M, 3) at the envelope's limits: `headings` horizontal directions, each level, climbing and
     descending at the full vertical rate (horizontal speed reduced so that ‖v‖ ≤ max_speed, as the reference
-    generator limits it), plus a straight climb and a straight descent."""
+    generator limits it), plus a straight climb and, last, a straight descent (the agent flies it down to the
+    ground: the landing escape)."""
     out = []
     for vz in (0.0, climb_rate, -descent_rate):
         h = float(np.sqrt(max(max_speed ** 2 - vz ** 2, 0.0)))
@@ -106,15 +113,19 @@ def sampled_entry(x: np.ndarray, v: np.ndarray, paths: np.ndarray, t: np.ndarray
 
 
 def separation_scores(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, t: np.ndarray,
-                      horizontal: float | np.ndarray, vertical: float | np.ndarray, floor: float) -> np.ndarray:
+                      horizontal: float | np.ndarray, vertical: float | np.ndarray, floor: float | np.ndarray,
+                      ground: float = -np.inf) -> np.ndarray:
     """Per candidate velocity and aircraft (M, N): the smallest normalized separation max(d_h / horizontal,
     |d_z| / vertical) over the times t, the agent flying straight, the aircraft along its predicted path
-    (N, T, 3); > 1 keeps that aircraft outside the cylinder. A descent stops at `floor`."""
+    (N, T, 3); > 1 keeps that aircraft outside the cylinder. A descent stops at `floor` (one, or one per
+    candidate); while the agent is within LANDED of the `ground` its separation is LANDED_SEPARATION (it is out of
+    the airspace: an aircraft cannot be below it, which a cylinder around the agent would not know)."""
     agent = np.asarray(x, float)[None, None, :] + candidates[:, None, :] * np.asarray(t)[None, :, None]  # (M, T, 3)
-    agent[..., 2] = np.maximum(agent[..., 2], floor)
+    agent[..., 2] = np.maximum(agent[..., 2], _column(floor))
     d = np.asarray(paths, float)[None, :, :, :] - agent[:, None, :, :]                                # (M, N, T, 3)
     sep = np.maximum(np.hypot(d[..., 0], d[..., 1]) / _column(horizontal), np.abs(d[..., 2]) / _column(vertical))
-    return sep.min(axis=2)                                                                      # (M, N)
+    landed = (agent[..., 2] <= ground + LANDED)[:, None, :]                                           # (M, 1, T)
+    return np.where(landed, LANDED_SEPARATION, sep).min(axis=2)                                 # (M, N)
 
 
 def escape_scores(sep: np.ndarray) -> np.ndarray:
@@ -127,20 +138,16 @@ def escape_scores(sep: np.ndarray) -> np.ndarray:
 
 
 def best_escape(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, t: np.ndarray,
-                horizontal: float | np.ndarray, vertical: float | np.ndarray, floor: float,
-                previous: np.ndarray | None = None) -> np.ndarray:
-    """The candidate velocity that keeps the most aircraft (predicted paths (N, T, 3) at times t) out of the
-    cylinder (escape_scores): a sum over aircraft of capped separations, so a conflict that no candidate can solve
-    (a departure climbing through every altitude) does not decide the escape from the others. The `previous`
-    escape is kept unless another scores SWITCH_MARGIN better (hysteresis, as resolution advisories have): scores
-    move a little with every track update, and an escape that flips between headings each period averages to
-    hovering in the aircraft's path (campaign run 16: ~1 m/s net for 25 s)."""
-    keep = previous is not None and float(np.linalg.norm(previous)) > 1e-9
-    if keep:
-        candidates = np.vstack([candidates, np.asarray(previous, float)[None, :]])
-    sep = separation_scores(x, candidates, paths, t, horizontal, vertical, floor)
-    scores = escape_scores(sep)
+                horizontal: float | np.ndarray, vertical: float | np.ndarray, floor: float | np.ndarray,
+                ground: float = -np.inf, previous: int | None = None) -> int:
+    """The index of the candidate velocity that keeps the most aircraft (predicted paths (N, T, 3) at times t) out
+    of the cylinder (escape_scores): a sum over aircraft of capped separations, so a conflict that no candidate can
+    solve (a departure climbing through every altitude) does not decide the escape from the others. The `previous`
+    escape (an index) is kept unless another scores SWITCH_MARGIN better (hysteresis, as resolution advisories
+    have): scores move a little with every track update, and an escape that flips between headings each period
+    averages to hovering in the aircraft's path (campaign run 16: ~1 m/s net for 25 s)."""
+    scores = escape_scores(separation_scores(x, candidates, paths, t, horizontal, vertical, floor, ground))
     best = int(np.argmax(scores))
-    if keep and scores[-1] >= scores[best] - SWITCH_MARGIN:
-        best = len(candidates) - 1
-    return candidates[best].copy()
+    if previous is not None and scores[previous] >= scores[best] - SWITCH_MARGIN:
+        return int(previous)
+    return best

@@ -11,6 +11,7 @@ from uas_controller.conflict import (
     best_escape,
     conflict_entry,
     escape_candidates,
+    escape_scores,
     lookahead_times,
     sampled_entry,
     separation_scores,
@@ -80,7 +81,7 @@ def test_candidates_sit_on_the_envelope_limits():
 def test_head_on_at_the_same_altitude_the_escape_leaves_the_cylinder():
     x = np.array([0.0, 0.0, 40.0])
     pos, vel = np.array([[1500.0, 0.0, 40.0]]), np.array([[-50.0, 0.0, 0.0]])   # 30 s to go
-    best = best_escape(x, CANDIDATES, straight_paths(pos, vel, TS), TS, R, H, floor=2.0)
+    best = CANDIDATES[best_escape(x, CANDIDATES, straight_paths(pos, vel, TS), TS, R, H, floor=2.0)]
     scores = separation_scores(x, np.array([best, np.zeros(3), [5.0, 0, 0]]), straight_paths(pos, vel, TS), TS, R, H,
                                floor=2.0)[:, 0]
     assert scores[0] > 1.0 > max(scores[1], scores[2])   # it gets out; hovering or flying at it does not
@@ -93,11 +94,11 @@ def test_an_unsolvable_conflict_does_not_decide_the_escape_from_a_solvable_one()
     # arriving from the north in 25 s: the escape must still get away from the helicopter
     pos = np.array([[-600.0, 0.0, -50.0], [0.0, 1000.0, 60.0]])
     vel = np.array([[75.0, 0.0, 11.0], [0.0, -40.0, 0.0]])
-    best = best_escape(x, CANDIDATES, straight_paths(pos, vel, TS), TS, R, H, floor=2.0)
     paths = straight_paths(pos, vel, TS)
+    best = CANDIDATES[best_escape(x, CANDIDATES, paths, TS, R, H, floor=2.0)]
     per = separation_scores(x, best[None, :], paths, TS, R, H, floor=2.0)[0]
     assert separation_scores(x, CANDIDATES, paths[:1], TS, R, H, floor=2.0).max() < 1.0   # unsolvable
-    assert per[1] > 1.0                                                                          # solved
+    assert per[1] > 1.0                                                                   # solved
 
 
 def test_a_descent_stops_at_the_floor():
@@ -107,12 +108,25 @@ def test_a_descent_stops_at_the_floor():
     assert down == pytest.approx((200.0 - 10.0) / H)   # the worst moment is now, at 10 m; never below 2 m
 
 
+def test_landing_is_the_escape_from_an_aircraft_low_over_the_agent_and_the_ground_counts_as_clear():
+    # a radar-only helicopter at 26 m, its cylinder grown to 300 m / 80 m by the track's uncertainty, 25 s away
+    # head-on; the agent hovers at 20 m: no climb, turn or descent to the 2 m floor leaves the cylinder in time
+    x = np.array([0.0, 0.0, 20.0])
+    paths = straight_paths(np.array([[1400.0, 0.0, 26.0]]), np.array([[-56.0, 0.0, 0.0]]), TS)
+    floor = np.full(len(CANDIDATES), 2.0)
+    assert separation_scores(x, CANDIDATES, paths, TS, 300.0, 80.0, floor).max() < 1.0
+    floor[-1] = 0.0                                     # the straight descent may land (ground at 0 m)
+    sep = separation_scores(x, CANDIDATES, paths, TS, 300.0, 80.0, floor, ground=0.0)
+    assert sep[-1, 0] > 1.0                             # landed before the helicopter arrives: out of the airspace
+    assert best_escape(x, CANDIDATES, paths, TS, 300.0, 80.0, floor, ground=0.0) == len(CANDIDATES) - 1
+    assert np.allclose(CANDIDATES[-1], [0.0, 0.0, -1.5])
+
+
 def test_equal_candidates_keep_the_previous_escape():
     x = np.array([0.0, 0.0, 40.0])
     pos, vel = np.array([[0.0, 0.0, 5000.0]]), np.zeros((1, 3))   # far above: the capped scores all tie
-    prev = np.array([0.0, -5.0, 0.0])
-    best = best_escape(x, CANDIDATES, straight_paths(pos, vel, TS), TS, R, H, floor=2.0, previous=prev)
-    assert best @ prev / (np.linalg.norm(best) * 5.0) > 0.95
+    for prev in (3, 17, 40):
+        assert best_escape(x, CANDIDATES, straight_paths(pos, vel, TS), TS, R, H, floor=2.0, previous=prev) == prev
 
 
 def test_the_previous_escape_is_kept_unless_another_is_clearly_better():
@@ -120,9 +134,9 @@ def test_the_previous_escape_is_kept_unless_another_is_clearly_better():
     pos, vel = np.array([[1500.0, 0.0, 40.0]]), np.array([[-50.0, 0.0, 0.0]])   # head-on, 30 s to go
     paths = straight_paths(pos, vel, TS)
     best = best_escape(x, CANDIDATES, paths, TS, R, H, floor=2.0)
-    scores = np.minimum(separation_scores(x, CANDIDATES, paths, TS, R, H, floor=2.0), 1.5).sum(axis=1)
-    near = CANDIDATES[(scores < scores.max()) & (scores > scores.max() - SWITCH_MARGIN)]
-    far = CANDIDATES[scores < scores.max() - 2 * SWITCH_MARGIN]
+    scores = escape_scores(separation_scores(x, CANDIDATES, paths, TS, R, H, floor=2.0))
+    near = np.flatnonzero((scores < scores.max()) & (scores > scores.max() - SWITCH_MARGIN))
+    far = np.flatnonzero(scores < scores.max() - 2 * SWITCH_MARGIN)
     assert len(near) and len(far)
-    assert np.allclose(best_escape(x, CANDIDATES, paths, TS, R, H, floor=2.0, previous=near[0]), near[0])
-    assert np.allclose(best_escape(x, CANDIDATES, paths, TS, R, H, floor=2.0, previous=far[0]), best)
+    assert best_escape(x, CANDIDATES, paths, TS, R, H, floor=2.0, previous=int(near[0])) == near[0]
+    assert best_escape(x, CANDIDATES, paths, TS, R, H, floor=2.0, previous=int(far[0])) == best
