@@ -291,9 +291,11 @@ class Agent:
                 urgent = True
             else:
                 v_des, _ = self._descent_velocity(t, dt, x, v, agents, aircraft, mode)
-            if mode not in (Mode.TAKEOFF, Mode.LAND) and not self._landing() and not self._escape_lands(mode):
-                # floor: descend at most (height − min_altitude) · 1/s, so the reference levels off smoothly
-                v_des[2] = max(v_des[2], -max(height - cfg.descent.min_altitude, 0.0))
+            if mode not in (Mode.TAKEOFF, Mode.LAND) and not self._landing():
+                # floor: descend at most (height − floor) · 1/s, so the reference levels off smoothly; the floor is
+                # min_altitude, or the ground for the landing escape
+                floor = 0.0 if self._escape_lands(mode) else cfg.descent.min_altitude
+                v_des[2] = max(v_des[2], -max(height - floor, 0.0))
             reference = self.generator.step(dt, x, v_des, speed_scale=scale, urgent=urgent)
         return AgentOutput(reference=reference, mode=mode, transition=transition, carrot=self.carrot.position(),
                            carrot_status=self.carrot.status, degraded=degraded,
@@ -316,7 +318,7 @@ class Agent:
         return reasons
 
     def _escape_lands(self, mode: Mode) -> bool:
-        """The escape search chose the straight descent, which lands (below the patrol floor)."""
+        """The escape search chose the straight descent, which lands (floored at the ground, not min_altitude)."""
         return mode is Mode.EMERGENCY_AVOID and self._last_escape == len(self._escapes) - 1
 
     def _landing(self) -> bool:

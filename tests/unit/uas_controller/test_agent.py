@@ -199,6 +199,31 @@ def test_a_departure_seen_on_the_runway_starts_the_escape_before_lift_off(publis
         assert nmac
 
 
+def test_with_no_airborne_way_out_the_agent_lands_and_takes_off_again_when_clear():
+    # a radar-only helicopter (position sigma 25 m / 15 m) at 26 m flies straight at an agent hovering at 20 m:
+    # its grown cylinder (300 m / 80 m) cannot be left in the air in 25 s, the ground is out of the airspace
+    fleet = Fleet([(0.0, 0.0)])
+    fleet.assign(0, [(0.0, 0.0, 20.0)])
+    fleet.run(20.0)
+    t0 = fleet.t
+
+    def tracks(t: float) -> list:
+        return [(5, t, np.array([1400.0 - 56.0 * (t - t0), 0.0, 26.0]), np.array([-56.0, 0.0, 0.0]), False,
+                 7, np.array([25.0, 25.0, 15.0]))]
+    log = []
+
+    def watch(f: Fleet) -> None:
+        d = tracks(f.t)[0][2] - f.pos[0]
+        log.append((f.outputs[0].mode, float(f.pos[0][2]), float(np.hypot(d[0], d[1])), abs(float(d[2]))))
+    fleet.run(80.0, tracks=tracks, each=watch)
+    heights = np.array([h for _, h, _, _ in log])
+    passing = min(range(len(log)), key=lambda k: log[k][2])
+    assert heights[passing] < 0.5 and log[passing][0] is Mode.EMERGENCY_AVOID   # on the ground as it passes
+    assert heights.min() > -1e-6                                                # the reference stops at the ground
+    assert not any(h > 0.5 and dh < 152.4 and dz < 30.5 for _, h, dh, dz in log)
+    assert log[-1][0] is Mode.PATROL and heights[-1] == pytest.approx(20.0, abs=0.5)   # back on patrol
+
+
 def test_tube_alert_freezes_the_carrot_escapes_at_max_accel_and_resumes_after_hold():
     fleet = Fleet([(0.0, 0.0)])
     fleet.assign(0, [(0.0, 0.0, ALT), (300.0, 0.0, ALT)])
