@@ -1,5 +1,7 @@
-"""Benchmark: one agent's control step (Agent.step: picture update, mode machine, carrot, J_a and its gradient,
-reference shaping) and the J_a evaluation alone, against the number of neighbours (1–50). Prints figures.
+"""Benchmark: one agent's control step (Agent.step: picture update, conflict probe, mode machine, carrot, J_a and its
+gradient, reference shaping) and the J_a evaluation alone, against the number of neighbours (1–50); and the escape
+search of EMERGENCY_AVOID (conflict.best_escape, 50 candidates × 81 samples) against the number of aircraft. Prints
+figures.
 
     .venv/bin/python bench/bench_controller.py [--repeats 400]
 """
@@ -13,6 +15,7 @@ import numpy as np
 
 from uas_controller.agent import Agent, OwnState
 from uas_controller.config import ControllerConfig
+from uas_controller.conflict import best_escape, escape_candidates, lookahead_times, straight_paths
 from uas_controller.modes import Mode
 from uas_controller.obstacles import Prism
 from uas_controller.potential import Movers
@@ -74,6 +77,18 @@ def main() -> None:
         evals = timed(evaluate, args.repeats)
         print(f"{n:>10} {np.median(steps):>12.0f} {np.percentile(steps, 95):>9.0f} {np.median(evals):>16.0f} "
               f"{np.percentile(evals, 95):>13.0f}")
+    env, t = load_vehicle(), lookahead_times(40.0)
+    candidates = escape_candidates(env.max_speed, env.max_climb_rate, env.max_descent_rate)
+    floor = np.full(len(candidates), 2.0)
+    print("escape search vs aircraft (µs per call; runs only in EMERGENCY_AVOID)")
+    print(f"{'aircraft':>10} {'median':>12} {'p95':>9}")
+    for n in (1, 3, 6, 12):
+        paths = straight_paths(rng.uniform([-2000, -2000, 0], [2000, 2000, 100], (n, 3)),
+                               rng.uniform([-60, -60, -5], [60, 60, 5], (n, 3)), t)
+        search = timed(lambda k, paths=paths: best_escape(np.array([0.0, 0.0, 30.0]), candidates, paths, t, 250.0,
+                                                          50.0, floor, 0.0, previous=k % len(candidates)),
+                       args.repeats)
+        print(f"{n:>10} {np.median(search):>12.0f} {np.percentile(search, 95):>9.0f}")
 
 if __name__ == "__main__":
     main()
