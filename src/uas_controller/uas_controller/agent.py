@@ -25,6 +25,7 @@ import numpy as np
 from uas_controller.carrot import Carrot, CarrotStatus
 from uas_controller.config import ControllerConfig
 from uas_controller.conflict import (
+    LANDED,
     best_escape,
     conflict_entry,
     escape_candidates,
@@ -296,6 +297,9 @@ class Agent:
                 # min_altitude, or the ground for the landing escape
                 floor = 0.0 if self._escape_lands(mode) else cfg.descent.min_altitude
                 v_des[2] = max(v_des[2], -max(height - floor, 0.0))
+                if mode is Mode.EMERGENCY_AVOID and self._last_escape is not None and height < floor:
+                    v_des[2] = max(v_des[2], floor - height)   # a searched escape from the ground lifts to the
+                    #                                            floor first, as it was scored (not along the ground)
             reference = self.generator.step(dt, x, v_des, speed_scale=scale, urgent=urgent)
         return AgentOutput(reference=reference, mode=mode, transition=transition, carrot=self.carrot.position(),
                            carrot_status=self.carrot.status, degraded=degraded,
@@ -388,6 +392,12 @@ class Agent:
         ev = self.potential.evaluate(x, v, None, agents, aircraft)
         fled = self._fled_aircraft(threats)
         mc = self.config.modes
+        if x[2] - self.home[2] <= LANDED and mc.escape == "search":
+            # on the ground, out of the airspace: stay there until the emergency ends. Taking off again for an
+            # airborne escape the search scored clear, or along the reach layer's escape direction for an alert
+            # without a held track, lifted landed agents into a helicopter's path (campaign runs 12, 23)
+            self._last_escape = len(self._escapes) - 1
+            return np.zeros(3), ev
         if fled.size and mc.escape == "search":
             # scored against every held aircraft, not only the fled ones: an escape that solves one conflict
             # drops that aircraft from the fled set, and an escape chosen without it flew back into its path
@@ -397,16 +407,23 @@ class Agent:
             self._last_escape = best_escape(x, self._escapes, pred.paths, pred.t, pred.horizontal, pred.vertical,
                                             floor, float(self.home[2]), self._last_escape)
             v_des = self._escapes[self._last_escape].copy()
-        elif fled.size:  # escape "away": from the nearest fled aircraft's predicted path (the simple baseline)
-            k = fled[int(np.argmin(np.linalg.norm(aircraft.pos[fled] - x, axis=1)))]
-            v_des = away_from_path(x, aircraft.pos[k], aircraft.vel[k], mc.prediction_horizon) * self.envelope.max_speed
         else:
-            away = self._escape_direction(x)
-            if away is None:
-                return np.zeros(3), ev  # no usable threat geometry: brake as hard as possible
-            v_des = away * self.envelope.max_speed
-        # bent by the obstacle term (never into O) and by the agents' term: fleeing agents must not meet each other
-        return v_des - self.config.descent.gain * (ev.grad_obstacles + ev.grad_agents), ev
+            self._last_escape = None
+            if fled.size:  # escape "away": from the nearest fled aircraft's predicted path (the simple baseline)
+                k = fled[int(np.argmin(np.linalg.norm(aircraft.pos[fled] - x, axis=1)))]
+                v_des = away_from_path(x, aircraft.pos[k], aircraft.vel[k], mc.prediction_horizon) \
+                    * self.envelope.max_speed
+            else:
+                away = self._escape_direction(x)
+                if away is None:
+                    return np.zeros(3), ev  # no usable threat geometry: brake as hard as possible
+                v_des = away * self.envelope.max_speed
+        # bent by the obstacle term (never into O) and by the agents' term: fleeing agents must not meet each other;
+        # a landing escape is bent only sideways (a neighbour's push must not lift it back into the conflict)
+        v_des = v_des - self.config.descent.gain * (ev.grad_obstacles + ev.grad_agents)
+        if self._last_escape == len(self._escapes) - 1:
+            v_des[2] = min(v_des[2], self._escapes[-1][2])
+        return v_des, ev
 
     def _alerts_by_priority(self) -> list[Alert]:
         """Aircraft before agents (piloted aircraft always have priority), then by severity."""
