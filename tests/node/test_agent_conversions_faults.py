@@ -56,4 +56,5 @@ def test_a_track_carries_its_ground_flag_and_emitter_category_to_the_departure_i
     on_runway = TrafficTrack(track_id=7, on_ground=True, emitter_category=TrafficTrack.EMITTER_SMALL,
                              position=Point(x=-1400.0, y=0.0, z=0.0))
     (track,) = cv.tracks_from_msg(TrafficTracks(header=Header(frame_id="world"), tracks=[on_runway]))
-    assert track[0] == 7 and track[4:] == (True, TrafficTrack.EMITTER_SMALL)
+    assert track[0] == 7 and track[4:6] == (True, TrafficTrack.EMITTER_SMALL)
+    assert list(track[6]) == [0.0, 0.0, 0.0]   # position sigma, for the probe's uncertainty-grown cylinder

@@ -10,6 +10,7 @@ time / RTF (DDS liveliness leases are wall time). docs/faults-and-multihost.md l
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import os
 import time
@@ -301,6 +302,7 @@ def test_planner_killed_and_restarted_agents_keep_flying_and_the_map_is_recovere
                                   nodes={"planner": {"state_file": str(state_file), "state_save_period": 2.0}}))
     run.run_until(18.0)
     run.kill("planner")
+    saved_at = json.loads(state_file.read_text())["saved_at"]   # the dead planner's last save [sim s]
     run.run_until(run.events["kill planner"] + 6.0)
     run.restart("planner")
     run.run_until(run.events["planner back"] + 10.0)
@@ -330,15 +332,19 @@ def test_planner_killed_and_restarted_agents_keep_flying_and_the_map_is_recovere
     assert first.revision >= before.revision
     kept = {c.corridor_id: t_of(c.last_covered) for c in before.corridors if c.status == c.STATUS_COVERED}
     assert kept, "some corridor was covered before the planner was killed"
-    # (the file is up to state_save_period old: coverage gained after the last save may be missing from the first
-    # map for a moment; by the end every corridor covered before the kill is covered, at most one save period
-    # earlier than it was — CI saw 12.30 s restored for 12.50 s)
+    # the file holds the map of the planner's last save (every state_save_period of its own cycles, which lag the
+    # clock on a loaded host): coverage gained after that save is lost (CI saw a corridor covered at 12.9 s come
+    # back uncovered after a kill at 18 s, and 12.30 s restored for a corridor re-covered at 12.50 s). Coverage
+    # from before the save must survive, unchanged or newer.
     final = after[-1][1]
     again = {c.corridor_id: (c.status, t_of(c.last_covered)) for c in final.corridors}
-    print(f"covered before the kill {kept}; after the restart {again}")
-    save_period = 2.0   # nodes.planner.state_save_period above: the file may miss the last save period's coverage
-    assert all(again[k][0] == Corridor.STATUS_COVERED and again[k][1] >= v - save_period - 1e-6
-               for k, v in kept.items()), "coverage state survives the restart"
+    print(f"covered before the kill {kept} (last save {saved_at:.2f} s, kill at {t_kill:.2f} s); after the "
+          f"restart {again}")
+    assert t_kill - 2.0 - 5.0 < saved_at <= t_kill + 1e-6    # state_save_period 2 s, plus a lag of a few seconds
+    saved = {k: v for k, v in kept.items() if v <= saved_at}
+    assert saved, "some corridor was covered more than one save period before the kill"
+    assert all(again[k][0] == Corridor.STATUS_COVERED and again[k][1] >= v - 1e-6
+               for k, v in saved.items()), "coverage state survives the restart"
     # and the run continues: assignments from the new planner, corridors assigned to the live agents
     assert {c.assigned_agent for _t, m in after[-3:] for c in m.corridors} - {-1} <= {0, 1, 2}
     assert any(c.assigned_agent >= 0 for c in after[-1][1].corridors)
