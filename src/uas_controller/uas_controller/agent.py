@@ -120,7 +120,7 @@ class Agent:
         self.config = config
         self.envelope = envelope
         self._escapes = escape_candidates(envelope.max_speed, envelope.max_climb_rate, envelope.max_descent_rate)
-        self._last_escape: int | None = None   # index into _escapes; the last one lands (escape_candidates)
+        self._last_escape: int | None = None   # index into _escapes (the last one lands: _landing_escape)
         self.intent = DepartureIntent(tuple(runways))
         self.home = np.asarray(home, dtype=float).copy()
         self.potential = Potential(config.potential, config.separation, obstacles)
@@ -323,7 +323,11 @@ class Agent:
 
     def _escape_lands(self, mode: Mode) -> bool:
         """The escape search chose the straight descent, which lands (floored at the ground, not min_altitude)."""
-        return mode is Mode.EMERGENCY_AVOID and self._last_escape == len(self._escapes) - 1
+        return mode is Mode.EMERGENCY_AVOID and self._last_escape == self._landing_escape
+
+    @property
+    def _landing_escape(self) -> int:
+        return len(self._escapes) - 1   # escape_candidates puts the straight descent last
 
     def _landing(self) -> bool:
         return self.modes.mode is Mode.DISABLED and self.modes.disabled_action == "land"
@@ -386,9 +390,10 @@ class Agent:
         Against aircraft: the envelope-limit velocity (16 headings × level / climb / descent) that keeps most
         threatening aircraft clear over the look-ahead (conflict.best_escape) — fleeing one alert at a time sent
         agents into the next aircraft's path, and the protected volume is 152 m wide but only 30 m high, so the
-        vertical part often decides (docs/controller.md); with ``modes.escape: away``, away from the nearest one's
-        predicted path (the simple rule, kept as the potential-field baseline). Against an agent: the reach layer's
-        escape direction."""
+        vertical part often decides (docs/controller.md); its straight descent lands, and a landed agent stays on
+        the ground until the emergency ends (the ground is out of the airspace). With ``modes.escape: away``, away
+        from the nearest one's predicted path (the simple rule, kept as the potential-field baseline). Against an
+        agent: the reach layer's escape direction."""
         ev = self.potential.evaluate(x, v, None, agents, aircraft)
         fled = self._fled_aircraft(threats)
         mc = self.config.modes
@@ -396,7 +401,7 @@ class Agent:
             # on the ground, out of the airspace: stay there until the emergency ends. Taking off again for an
             # airborne escape the search scored clear, or along the reach layer's escape direction for an alert
             # without a held track, lifted landed agents into a helicopter's path (campaign runs 12, 23)
-            self._last_escape = len(self._escapes) - 1
+            self._last_escape = self._landing_escape
             return np.zeros(3), ev
         if fled.size and mc.escape == "search":
             # scored against every held aircraft, not only the fled ones: an escape that solves one conflict
@@ -421,8 +426,8 @@ class Agent:
         # bent by the obstacle term (never into O) and by the agents' term: fleeing agents must not meet each other;
         # a landing escape is bent only sideways (a neighbour's push must not lift it back into the conflict)
         v_des = v_des - self.config.descent.gain * (ev.grad_obstacles + ev.grad_agents)
-        if self._last_escape == len(self._escapes) - 1:
-            v_des[2] = min(v_des[2], self._escapes[-1][2])
+        if self._last_escape == self._landing_escape:
+            v_des[2] = min(v_des[2], self._escapes[self._landing_escape][2])
         return v_des, ev
 
     def _alerts_by_priority(self) -> list[Alert]:
