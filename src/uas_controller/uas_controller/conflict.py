@@ -63,11 +63,10 @@ def conflict_entry(x: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarra
 
 SEPARATION_CAP = 1.5   # separations beyond 1.5 x the cylinder add nothing to an escape's score
 SWITCH_MARGIN = 0.05   # another escape must score this much better (in cylinder units) to replace the previous one
-
-
 LANDED = 0.5   # [m] an agent this close to the ground is out of the airspace (as the campaign's NMAC count has it)
-# a landed agent counts as just clear of every cylinder: landing resolves any conflict, but an airborne escape that
-# resolves them with a margin scores higher (with 10, agents landed in almost every emergency and coverage fell 3x)
+# a landed agent counts as 1.25 cylinders clear of every aircraft: landing resolves any conflict, but an airborne
+# escape with a larger margin scores higher (10: agents landed in almost every emergency and coverage fell 3x;
+# 1.0: more NMAC encounters were left, docs/controller.md)
 LANDED_SEPARATION = 1.25
 
 
