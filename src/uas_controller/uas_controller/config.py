@@ -18,8 +18,7 @@ from typing import Any
 import yaml
 
 from uas_controller.obstacles import Prism, load_obstacles
-from uas_controller.runway_intent import load_runways
-from uas_sim.traffic.flights import Runway
+from uas_sim.traffic.flights import Runway, load_runways
 
 SCHEMA_VERSION = 1
 
@@ -342,24 +341,24 @@ class AgentNodeConfig:
     def backend_kwargs(self) -> dict[str, Any]:
         return dict(yaml.safe_load(self.backend_config) or {})
 
-    @property
-    def obstacles(self) -> tuple[Prism, ...]:
+    def _yaml_list(self, name: str) -> list:
+        """The YAML list in parameter `name` ("" or null: empty); ValueError naming it otherwise."""
+        text = getattr(self, name)
         try:
-            items = yaml.safe_load(self.obstacles_yaml) or []
+            items = yaml.safe_load(text) or []
         except yaml.YAMLError:
             items = None
         if not isinstance(items, list):
-            raise ValueError(f"agent.obstacles_yaml: must be a YAML list, got {self.obstacles_yaml!r}")
-        return load_obstacles(items)
+            raise ValueError(f"agent.{name}: must be a YAML list, got {text!r}")
+        return items
+
+    @property
+    def obstacles(self) -> tuple[Prism, ...]:
+        return load_obstacles(self._yaml_list("obstacles_yaml"))
 
     @property
     def runways(self) -> tuple[Runway, ...]:
-        try:
-            items = yaml.safe_load(self.runways_yaml) or []
-        except yaml.YAMLError:
-            items = None
-        if not isinstance(items, list):
-            raise ValueError(f"agent.runways_yaml: must be a YAML list, got {self.runways_yaml!r}")
+        items = self._yaml_list("runways_yaml")
         try:
             return load_runways(items)
         except ValueError as e:

@@ -17,7 +17,6 @@ airborne track stay the safety check.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,19 +87,3 @@ class DepartureIntent:
         out = start[None, :] + s[:, None] * d[None, :]
         out[:, 2] = z
         return out
-
-
-def load_runways(items: Sequence[dict]) -> tuple[Runway, ...]:
-    """Runway mappings {name, threshold: [x, y, z], course_deg, length} (the scenario's `traffic.runways`)."""
-    out = []
-    for k, item in enumerate(items):
-        if not isinstance(item, dict):
-            raise ValueError(f"runways[{k}]: must be a mapping {{name, threshold, course_deg, length}}, got {item!r}")
-        try:
-            out.append(Runway(str(item["name"]), tuple(float(v) for v in item["threshold"]),
-                              float(item["course_deg"]), float(item["length"])))
-        except KeyError as e:
-            raise ValueError(f"runways[{k}].{e.args[0]}: missing") from None
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"runways[{k}]: {e}") from None
-    return tuple(out)

@@ -38,11 +38,19 @@ def test_known_geometry():
     assert conflict_entry(ORIGIN, STILL, np.zeros((0, 3)), np.zeros((0, 3)), R, H, T).shape == (0,)
 
 
+OWN_V = np.array([3.0, -2.0, 1.0])   # the agent flies too
+
+
+def random_aircraft(seed: int, extent: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """400 aircraft within ±extent (horizontal, vertical) of the agent, at up to 90 m/s and 12 m/s vertical."""
+    rng = np.random.default_rng(seed)
+    h, v = extent
+    return (rng.uniform([-h, -h, -v], [h, h, v], (400, 3)), rng.uniform([-90, -90, -12], [90, 90, 12], (400, 3)))
+
+
 def test_matches_brute_force_sampling():
-    rng = np.random.default_rng(4)
-    pos = rng.uniform([-3000, -3000, -200], [3000, 3000, 200], (400, 3))
-    vel = rng.uniform([-90, -90, -12], [90, 90, 12], (400, 3))
-    own_v = np.array([3.0, -2.0, 1.0])
+    pos, vel = random_aircraft(4, (3000.0, 200.0))
+    own_v = OWN_V
     got = conflict_entry(ORIGIN, own_v, pos, vel, R, H, T)
     ts = np.arange(0.0, T + 1e-9, 0.01)
     for p, w, e in zip(pos, vel, got, strict=True):
@@ -55,10 +63,8 @@ def test_matches_brute_force_sampling():
 
 
 def test_sampled_entry_agrees_with_the_closed_form_on_straight_paths():
-    rng = np.random.default_rng(5)
-    pos = rng.uniform([-700, -700, -80], [700, 700, 80], (400, 3))
-    vel = rng.uniform([-90, -90, -12], [90, 90, 12], (400, 3))
-    own_v = np.array([3.0, -2.0, 1.0])
+    pos, vel = random_aircraft(5, (700.0, 80.0))   # close enough for many conflicts
+    own_v = OWN_V
     exact = conflict_entry(ORIGIN, own_v, pos, vel, R, H, T)
     sampled = sampled_entry(ORIGIN, own_v, straight_paths(pos, vel, TS), TS, R, H)
     hit = np.isfinite(sampled)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uas_controller.runway_intent import DepartureIntent, load_runways
+from uas_controller.runway_intent import DepartureIntent
 from uas_sim.traffic.flights import LINEUP_S, FlightSpec, Runway, departure
 from uas_sim.traffic.performance import PERFORMANCE
 from uas_sim.traffic.track import EmitterCategory
@@ -69,15 +69,3 @@ def test_an_unknown_category_climbs_at_the_shallowest_gradient_of_the_table():
     match = [c for c, p in by_category.items() if PERFORMANCE[c] == shallowest]
     assert np.allclose(unknown, by_category[match[0]])
     assert INTENT.path(RWY, RWY.point(0.0), np.zeros(3), 200, TS).shape == (len(TS), 3)   # out of range: no crash
-
-
-def test_load_runways_names_the_bad_field():
-    assert load_runways([{"name": "R1", "threshold": [0, 0, 0], "course_deg": 90, "length": 1000}])[0].name == "R1"
-    with pytest.raises(ValueError, match=r"runways\[0\]\.length: missing"):
-        load_runways([{"name": "R1", "threshold": [0, 0, 0], "course_deg": 90}])
-    with pytest.raises(ValueError, match=r"runways\[1\]: must be a mapping"):
-        load_runways([{"name": "R1", "threshold": [0, 0, 0], "course_deg": 90, "length": 1}, "R2"])
-    with pytest.raises(ValueError, match=r"runways\[0\].*length"):
-        load_runways([{"name": "R1", "threshold": [0, 0, 0], "course_deg": 90, "length": -5}])
-    with pytest.raises(ValueError, match=r"runways\[0\].*threshold"):
-        load_runways([{"name": "R1", "threshold": [0, 0], "course_deg": 90, "length": 5}])

@@ -15,7 +15,7 @@ import yaml
 
 from uas_sim.geodesy import LocalTangentPlane
 from uas_sim.traffic.adsb_model import AdsbConfig, AdsbQuality
-from uas_sim.traffic.flights import FlightSpec, Runway, flight_spec_from_mapping
+from uas_sim.traffic.flights import FlightSpec, Runway, flight_spec_from_mapping, load_runways
 from uas_sim.traffic.mavlink_adsb import MavlinkInConfig, MavlinkOutConfig
 from uas_sim.traffic.radar_model import RadarConfig
 from uas_sim.traffic.replay import ReplayConfig
@@ -140,16 +140,7 @@ def config_from_parameters(p: dict[str, Any]) -> TrafficConfig:
     ltp = LocalTangentPlane(*map(float, origin))
     seed = int(p["seed"])
     traffic = _yaml_typed(p["flights_yaml"], "flights_yaml", dict)
-    runways = []
-    for i, r in enumerate(_list(traffic.get("runways"), "flights_yaml.runways")):
-        try:
-            runways.append(
-                Runway(
-                    str(r["name"]), tuple(float(v) for v in r["threshold"]), float(r["course_deg"]), float(r["length"])
-                )
-            )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"flights_yaml.runways[{i}]: {exc}") from None
+    runways = load_runways(_list(traffic.get("runways"), "flights_yaml.runways"), "flights_yaml.runways")
     flights = []
     for i, f in enumerate(_list(traffic.get("flights"), "flights_yaml.flights")):
         try:

@@ -252,6 +252,23 @@ FLIGHT_KINDS: dict[str, Callable[[FlightSpec, dict[str, Runway]], Trajectory]] =
 }
 
 
+def load_runways(items: Sequence[object], name: str = "runways") -> tuple[Runway, ...]:
+    """Runways from mappings {name, threshold: [x, y, z], course_deg, length} (flights_yaml's or a scenario's
+    `runways`, the agents' runways_yaml); ValueError names the item and the field, e.g. "runways[0].length: missing"."""
+    out = []
+    for k, item in enumerate(items):
+        if not isinstance(item, dict):
+            raise ValueError(f"{name}[{k}]: must be a mapping {{name, threshold, course_deg, length}}, got {item!r}")
+        try:
+            out.append(Runway(str(item["name"]), tuple(float(v) for v in item["threshold"]),
+                              float(item["course_deg"]), float(item["length"])))
+        except KeyError as e:
+            raise ValueError(f"{name}[{k}].{e.args[0]}: missing") from None
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{name}[{k}]: {e}") from None
+    return tuple(out)
+
+
 def flight_spec_from_mapping(spec: dict) -> FlightSpec:
     """A FlightSpec from its YAML mapping: category by name (case-insensitive), lists -> tuples for points."""
     if not isinstance(spec, dict):

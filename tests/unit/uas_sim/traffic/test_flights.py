@@ -13,6 +13,7 @@ from uas_sim.traffic.flights import (
     FlightSpec,
     Runway,
     flight_spec_from_mapping,
+    load_runways,
 )
 from uas_sim.traffic.performance import G0, performance_for
 from uas_sim.traffic.track import EmitterCategory as C
@@ -192,3 +193,15 @@ def test_flight_spec_from_yaml_mapping():
     ]:
         with pytest.raises(ValueError, match=field.replace(".", r"\.")):
             flight_spec_from_mapping(bad)
+
+
+def test_load_runways_names_the_bad_field():
+    assert load_runways([{"name": "R1", "threshold": [0, 0, 0], "course_deg": 90, "length": 1000}])[0].name == "R1"
+    with pytest.raises(ValueError, match=r"runways\[0\]\.length: missing"):
+        load_runways([{"name": "R1", "threshold": [0, 0, 0], "course_deg": 90}])
+    with pytest.raises(ValueError, match=r"runways\[1\]: must be a mapping"):
+        load_runways([{"name": "R1", "threshold": [0, 0, 0], "course_deg": 90, "length": 1}, "R2"])
+    with pytest.raises(ValueError, match=r"runways\[0\].*length"):
+        load_runways([{"name": "R1", "threshold": [0, 0, 0], "course_deg": 90, "length": -5}])
+    with pytest.raises(ValueError, match=r"runways\[0\].*threshold"):
+        load_runways([{"name": "R1", "threshold": [0, 0], "course_deg": 90, "length": 5}])
