@@ -461,10 +461,13 @@ def test_bad_message_burst_nothing_crashes_last_good_state_holds_rejections_coun
             if not topic.endswith("/assignment"):
                 pubs[topic].publish(msg)
         run.spin_for(0.05)
-    for topic, msg in bad_inputs(builtin_now(run)):  # latched, depth 1 at the subscriber: one at a time
-        if topic.endswith("/assignment"):
-            pubs[topic].publish(msg)
-            run.spin_for(0.3)
+    # latched, depth 1 at the subscriber: one at a time, and three rounds, as a stalled agent process reads only
+    # the newest (CI lost agent 1's single "assignment for another agent" under load)
+    for _repeat in range(3):
+        for topic, msg in bad_inputs(builtin_now(run)):
+            if topic.endswith("/assignment"):
+                pubs[topic].publish(msg)
+                run.spin_for(0.3)
     area = node.create_client(SetCoverageArea, "/planner/set_coverage_area")
     answers = [call(run, area, r) for r in bad_areas()]
     mode = node.create_client(SetAgentMode, "/uav0/set_mode")
