@@ -58,3 +58,12 @@ def test_a_track_carries_its_ground_flag_and_emitter_category_to_the_departure_i
     (track,) = cv.tracks_from_msg(TrafficTracks(header=Header(frame_id="world"), tracks=[on_runway]))
     assert track[0] == 7 and track[4:6] == (True, TrafficTrack.EMITTER_SMALL)
     assert list(track[6]) == [0.0, 0.0, 0.0]   # position sigma, for the probe's uncertainty-grown cylinder
+
+
+def test_a_track_is_stamped_with_its_picture_time_not_its_last_report():
+    """The traffic node coasts tracks to the picture's stamp; the agent extrapolates from the stamp it is given, so
+    the older last_update (a 4 s radar scan) would move a helicopter twice (130 m ahead in campaign run 194)."""
+    coasted = TrafficTrack(track_id=3, last_update=cv.time_msg(41.0), position=Point(x=10.0, y=0.0, z=30.0))
+    picture = TrafficTracks(header=Header(frame_id="world", stamp=cv.time_msg(44.5)), tracks=[coasted])
+    (track,) = cv.tracks_from_msg(picture)
+    assert track[1] == pytest.approx(44.5)

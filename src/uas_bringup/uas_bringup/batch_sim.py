@@ -90,7 +90,7 @@ class ReachLayer(Protocol):
 
     period: float
 
-    def step(self, t: float, agents: dict[int, VehicleState], tracks: Sequence[Track]
+    def step(self, t: float, agents: dict[int, VehicleState], tracks: Sequence[Track], picture_time: float
              ) -> tuple[set[int], list[tuple[int, Alert]]]: ...
 
 
@@ -217,10 +217,11 @@ def agent_node_config(scenario: Scenario, agent_id: int) -> AgentNodeConfig:
     return AgentNodeConfig(**{k: v for k, v in params.items() if k in known})
 
 
-def _track_tuples(tracks: Sequence[Track]) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int, np.ndarray]]:
-    """What the agent node hands Agent.update_tracks: (track id, last update, pos, vel, on_ground, category, σ)."""
-    return [(tr.track_id, tr.last_update, tr.pos, tr.vel, tr.on_ground, int(tr.category), tr.pos_sigma)
-            for tr in tracks]
+def _track_tuples(tracks: Sequence[Track], t: float
+                  ) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int, np.ndarray]]:
+    """What the agent node hands Agent.update_tracks: (track id, picture time t (the tracks are coasted to it), pos,
+    vel, on_ground, category, σ)."""
+    return [(tr.track_id, t, tr.pos, tr.vel, tr.on_ground, int(tr.category), tr.pos_sigma) for tr in tracks]
 
 
 def _planner_tracks(tracks: Sequence[Track]) -> list[PlannerTrack]:
@@ -293,6 +294,7 @@ class BatchRun:
         causes: Counter = Counter()
         errors: Counter = Counter()
         tracks: list[Track] = []
+        picture_time = 0.0   # the time the tracks are coasted to (the traffic node's header stamp)
         times = np.arange(1, steps + 1) * dt
         for k, t in enumerate(times):
             tick = time.perf_counter()
@@ -306,9 +308,9 @@ class BatchRun:
             tick = time.perf_counter()
             if t >= next_traffic - 1e-9:
                 next_traffic += traffic_period
-                tracks = self.traffic.tick(t)
+                tracks, picture_time = self.traffic.tick(t), t
                 for agent in self.agents.values():
-                    agent.update_tracks(_track_tuples(tracks), t)
+                    agent.update_tracks(_track_tuples(tracks, t), t)
                 self.planner.set_tracks(_planner_tracks(tracks), t)
             timings["traffic"] += time.perf_counter() - tick
             tick = time.perf_counter()
@@ -335,7 +337,7 @@ class BatchRun:
             if self.reach is not None:
                 if t >= next_reach - 1e-9:
                     next_reach += reach_period
-                    checked, delivered = self.reach.step(t, states, tracks)
+                    checked, delivered = self.reach.step(t, states, tracks, picture_time)
                     for a in checked:
                         if a in self.agents:
                             self.agents[a].note_tube_check(t)
@@ -442,22 +444,22 @@ class MonitorReach:
         return AgentSnapshot(agent_id, st.pos, st.vel, np.full(3, k * st.position_sigma),
                              np.full(3, k * st.velocity_sigma), st.t)
 
-    def _track(self, tr: Track):
+    def _track(self, tr: Track, picture_time: float):
         from uas_reach.models import AircraftTrack
         from uas_sim.traffic.track import Source
 
         k = self.config.sigma_to_bound
         return AircraftTrack(tr.track_id, tr.pos, tr.vel, np.maximum(tr.pos_bound, k * tr.pos_sigma),
                              np.maximum(tr.vel_bound, k * tr.vel_sigma), category=int(tr.category),
-                             radar_only=tr.source == Source.RADAR, stamp=tr.last_update)
+                             radar_only=tr.source == Source.RADAR, stamp=picture_time)
 
-    def step(self, t: float, agents: dict[int, VehicleState], tracks: Sequence[Track]
+    def step(self, t: float, agents: dict[int, VehicleState], tracks: Sequence[Track], picture_time: float
              ) -> tuple[set[int], list[tuple[int, Alert]]]:
         from uas_reach.collision import OtherKind
 
         for a, st in agents.items():
             self.monitor.update_agent(self._snapshot(a, st))
-        self.monitor.update_tracks([self._track(tr) for tr in tracks])
+        self.monitor.update_tracks([self._track(tr, picture_time) for tr in tracks])
         res = self.monitor.cycle(t, deadline=float("inf"))
         alerts = []
         active = set()

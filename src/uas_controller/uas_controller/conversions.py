@@ -65,16 +65,17 @@ def neighbour_from_msg(msg: AgentState, expected_id: int) -> tuple[int, float, n
 
 def tracks_from_msg(msg: TrafficTracks) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int, np.ndarray]]:
     """(track id, stamp [s], pos, vel, on_ground, emitter category, position σ) per track; the whole picture is
-    rejected if any track is malformed."""
+    rejected if any track is malformed. The stamp is the picture's: the traffic node coasts every track to it
+    (``last_update``, the last sensor report, is up to a radar scan older; reading the position at that time
+    extrapolated it twice, 130 m ahead of a radar-only helicopter in campaign run 194)."""
     _frame(msg.header, "tracks")
     header_t = seconds(msg.header.stamp)
     out = []
     for tr in msg.tracks:
-        t = seconds(tr.last_update)
         sigma = np.array([tr.position_sigma.x, tr.position_sigma.y, tr.position_sigma.z])
         if not (np.all(np.isfinite(sigma)) and np.all(sigma >= 0.0)):
             raise BadMessageError("invalid track sigma")
-        out.append((tr.track_id, t if t > 0.0 else header_t, _vec(tr.position, "track position"),
+        out.append((tr.track_id, header_t, _vec(tr.position, "track position"),
                     _vec(tr.velocity, "track velocity"), bool(tr.on_ground), int(tr.emitter_category), sigma))
     if len({i for i, *_ in out}) != len(out):
         raise BadMessageError("duplicate track id")

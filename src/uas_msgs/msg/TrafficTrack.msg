@@ -32,10 +32,12 @@ bool cooperative                      # true: the aircraft broadcasts ADS-B
 uint8 emitter_category
 bool on_ground
 
+# position, velocity, sigmas and bounds are coasted to the picture's header stamp (TrafficTracks): read them at
+# that time, not at last_update
 geometry_msgs/Point position          # [m], ENU
 geometry_msgs/Vector3 velocity        # [m/s], ENU
 geometry_msgs/Vector3 position_sigma  # 1-sigma per ENU axis [m], grown while coasting
 geometry_msgs/Vector3 velocity_sigma  # 1-sigma per ENU axis [m/s]
 geometry_msgs/Vector3 position_bound  # declared hard bound of the position error per ENU axis [m] (reach layer uses this)
 geometry_msgs/Vector3 velocity_bound  # declared hard bound of the velocity error per ENU axis [m/s]
-builtin_interfaces/Time last_update   # time of the last sensor report that updated this track
+builtin_interfaces/Time last_update   # time of the last sensor report that updated this track (its freshness)

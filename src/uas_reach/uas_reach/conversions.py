@@ -79,8 +79,12 @@ def agent_snapshot(msg: AgentState, sigma_to_bound: float) -> AgentSnapshot:
     )
 
 
-def aircraft_track(msg: TrafficTrack, sigma_to_bound: float) -> AircraftTrack:
-    """Declared hard bounds, but never less than k x the published sigma (the tracker may leave bounds at 0)."""
+def aircraft_track(msg: TrafficTrack, sigma_to_bound: float, stamp: float) -> AircraftTrack:
+    """Declared hard bounds, but never less than k x the published sigma (the tracker may leave bounds at 0).
+    ``stamp`` is the picture's header time: the track manager coasts position, velocity, sigmas and bounds to it,
+    so the tube starts there. ``last_update`` (the last sensor report) is older by up to a radar scan; taking it as
+    the time of the position propagated a coasted track a second time: the tube, centred up to v·age ahead of the
+    aircraft, missed a departure by up to 4.8 m in campaign run 54 (tests/node/test_reach_conversions_faults.py)."""
     return AircraftTrack(
         int(msg.track_id),
         _xyz(msg.position, "track.position"),
@@ -91,7 +95,7 @@ def aircraft_track(msg: TrafficTrack, sigma_to_bound: float) -> AircraftTrack:
                    sigma_to_bound * _sigma(msg.velocity_sigma, "track.velocity_sigma")),
         category=int(msg.emitter_category),
         radar_only=int(msg.source) == SOURCE_RADAR,
-        stamp=to_seconds(msg.last_update),
+        stamp=stamp,
     )
 
 

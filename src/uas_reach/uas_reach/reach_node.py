@@ -96,10 +96,10 @@ class ReachNode(Node):
             conv.check_tracks(msg)
         except ValueError as e:
             return self._reject(str(e).split(":")[0])
-        good = []
+        good, stamp = [], conv.to_seconds(msg.header.stamp)
         for t in msg.tracks:
             try:
-                good.append(conv.aircraft_track(t, self.cfg.sigma_to_bound))
+                good.append(conv.aircraft_track(t, self.cfg.sigma_to_bound, stamp))
             except ValueError as e:
                 self._reject(str(e).split(":")[0])
         self.monitor.update_tracks(good)
