@@ -31,6 +31,7 @@ from uas_controller.conflict import (
     escape_candidates,
     lookahead_times,
     sampled_entry,
+    speeding_paths,
     straight_paths,
 )
 from uas_controller.descent import Envelope, ReferenceGenerator
@@ -41,6 +42,8 @@ from uas_controller.potential import Evaluation, Movers, Potential
 from uas_controller.runway_intent import DepartureIntent
 from uas_sim.tracking import Reference
 from uas_sim.traffic.flights import Runway
+from uas_sim.traffic.performance import PERFORMANCE
+from uas_sim.traffic.track import EmitterCategory
 
 _EZ = np.array([0.0, 0.0, 1.0])
 
@@ -106,6 +109,20 @@ class Prediction:
     departing: dict[int, str]
     horizontal: np.ndarray
     vertical: np.ndarray
+    speeding: np.ndarray     # (N, T, 3) the along-track speed-up hypothesis (conflict.speeding_paths); = paths
+    #                          for the aircraft without one (departures, aircraft at or above their cruise speed)
+
+    def hypotheses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Both predictions as one path per aircraft (N, 2T, 3) sampled at (t, t): an escape is scored by its
+        smallest separation over either."""
+        return np.concatenate([self.paths, self.speeding], axis=1), np.concatenate([self.t, self.t])
+
+
+def _category(code: int) -> EmitterCategory | None:
+    try:
+        return EmitterCategory(code)
+    except ValueError:
+        return None
 
 
 class Agent:
@@ -236,9 +253,17 @@ class Agent:
             if mover.on_ground and (rwy := self.intent.runway_of(aircraft.pos[k], aircraft.vel[k])) is not None:
                 paths[k] = self.intent.path(rwy, aircraft.pos[k], aircraft.vel[k], mover.category, t)
                 departing[k] = rwy.name
+        # an airborne aircraft of a known category slower than its cruise speed may speed up along its track at
+        # its take-off acceleration (a helicopter after take-off, an aircraft after a go-around)
+        perf = [None if mv.on_ground or k in departing else PERFORMANCE.get(_category(mv.category))
+                for k, mv in enumerate(movers)]
+        accel = np.array([0.0 if p is None else p.takeoff_accel for p in perf])
+        top = np.array([0.0 if p is None else p.cruise_speed for p in perf])
+        speeding = np.where((accel > 0.0)[:, None, None], speeding_paths(aircraft.pos, aircraft.vel, accel, top, t),
+                            paths) if movers else paths
         sigma = np.array([mv.sigma for mv in movers]).reshape(-1, 3)
         return Prediction(t, paths, departing, m.conflict_horizontal + m.conflict_sigmas * sigma[:, :2].max(axis=1),
-                           m.conflict_vertical + m.conflict_sigmas * sigma[:, 2])
+                          m.conflict_vertical + m.conflict_sigmas * sigma[:, 2], speeding)
 
     def _aircraft_threats(self, x: np.ndarray, v: np.ndarray, aircraft: Movers, pred: Prediction) -> np.ndarray:
         """Per aircraft: 0 if inside the well-clear volume now, else the time it is predicted to enter the conflict
@@ -252,6 +277,8 @@ class Agent:
         if pred.departing and m.conflict_lookahead > 0.0:
             k = np.fromiter(pred.departing, int)
             entry[k] = sampled_entry(x, v, pred.paths[k], pred.t, pred.horizontal[k], pred.vertical[k])
+        if m.conflict_lookahead > 0.0:
+            entry = np.minimum(entry, sampled_entry(x, v, pred.speeding, pred.t, pred.horizontal, pred.vertical))
         return np.where(inside, 0.0, entry)
 
     def step(self, t: float, dt: float, own: OwnState, battery: float = 1.0, healthy: bool = True) -> AgentOutput:
@@ -292,15 +319,21 @@ class Agent:
                 urgent = True
             else:
                 v_des, _ = self._descent_velocity(t, dt, x, v, agents, aircraft, mode)
-            if mode not in (Mode.TAKEOFF, Mode.LAND) and not self._landing():
-                # floor: descend at most (height − floor) · 1/s, so the reference levels off smoothly; the floor is
-                # min_altitude, or the ground for the landing escape
-                floor = 0.0 if self._escape_lands(mode) else cfg.descent.min_altitude
+            if self._escape_lands(mode):
+                # the landing escape touches down, the last metre at land_speed as LAND does (levelling off above
+                # the ground left "landed" agents hovering at 0.5 m, in the airspace: campaign run 16)
+                v_des[2] = max(v_des[2], -max(height, mc.land_speed))
+            elif mode not in (Mode.TAKEOFF, Mode.LAND) and not self._landing():
+                # floor: descend at most (height − min_altitude) · 1/s, so the reference levels off smoothly
+                floor = cfg.descent.min_altitude
                 v_des[2] = max(v_des[2], -max(height - floor, 0.0))
                 if mode is Mode.EMERGENCY_AVOID and self._last_escape is not None and height < floor:
                     v_des[2] = max(v_des[2], floor - height)   # a searched escape from the ground lifts to the
                     #                                            floor first, as it was scored (not along the ground)
-            reference = self.generator.step(dt, x, v_des, speed_scale=scale, urgent=urgent)
+            if self._escape_lands(mode) and height <= LANDED:
+                reference = self.generator.hold(np.array([x[0], x[1], self.home[2]]))   # on the ground
+            else:
+                reference = self.generator.step(dt, x, v_des, speed_scale=scale, urgent=urgent)
         return AgentOutput(reference=reference, mode=mode, transition=transition, carrot=self.carrot.position(),
                            carrot_status=self.carrot.status, degraded=degraded,
                            path_complete=self.carrot.complete(x))
@@ -402,14 +435,15 @@ class Agent:
             # airborne escape the search scored clear, or along the reach layer's escape direction for an alert
             # without a held track, lifted landed agents into a helicopter's path (campaign runs 12, 23)
             self._last_escape = self._landing_escape
-            return np.zeros(3), ev
+            return np.zeros(3), ev   # step() holds the reference on the ground
         if fled.size and mc.escape == "search":
             # scored against every held aircraft, not only the fled ones: an escape that solves one conflict
             # drops that aircraft from the fled set, and an escape chosen without it flew back into its path
             # (campaign run 16); aircraft beyond SEPARATION_CAP for every candidate add the same to all scores
             floor = np.full(len(self._escapes), float(self.home[2]) + self.config.descent.min_altitude)
             floor[-1] = self.home[2]   # the straight descent may land: the ground is out of the airspace
-            self._last_escape = best_escape(x, self._escapes, pred.paths, pred.t, pred.horizontal, pred.vertical,
+            paths, t = pred.hypotheses()
+            self._last_escape = best_escape(x, self._escapes, paths, t, pred.horizontal, pred.vertical,
                                             floor, float(self.home[2]), self._last_escape)
             v_des = self._escapes[self._last_escape].copy()
         else:

@@ -99,6 +99,26 @@ def straight_paths(pos: np.ndarray, vel: np.ndarray, t: np.ndarray) -> np.ndarra
     return np.asarray(pos, float)[:, None, :] + np.asarray(vel, float)[:, None, :] * np.asarray(t)[None, :, None]
 
 
+def speeding_paths(pos: np.ndarray, vel: np.ndarray, accel: np.ndarray, top_speed: np.ndarray,
+                   t: np.ndarray) -> np.ndarray:
+    """The along-track speed-up hypothesis (N, T, 3): each aircraft accelerates along its ground track at `accel`
+    (N,) up to `top_speed` (N,) (never slower than now), climbing or descending as now. A helicopter levelling off
+    after take-off goes on accelerating to cruise (31 → 57 m/s in the campaign), and a constant-velocity
+    prediction made 18 s before it arrives misses it by ~240 m (campaign run 89)."""
+    pos, vel, t = np.asarray(pos, float), np.asarray(vel, float), np.asarray(t, float)
+    v0 = np.hypot(vel[:, 0], vel[:, 1])
+    a = np.asarray(accel, float).reshape(-1)
+    top = np.maximum(np.asarray(top_speed, float).reshape(-1), v0)
+    t_top = ((top - v0) / np.where(a > 0.0, a, 1.0))[:, None]                       # (N, 1)
+    tt = t[None, :]
+    s = np.where(tt < t_top, v0[:, None] * tt + 0.5 * a[:, None] * tt ** 2,
+                 v0[:, None] * t_top + 0.5 * a[:, None] * t_top ** 2 + top[:, None] * (tt - t_top))
+    heading = np.divide(vel[:, :2], v0[:, None], out=np.zeros((len(v0), 2)), where=v0[:, None] > 1e-6)
+    out = straight_paths(pos, vel, t)
+    out[..., :2] = pos[:, None, :2] + s[..., None] * heading[:, None, :]
+    return out
+
+
 def sampled_entry(x: np.ndarray, v: np.ndarray, paths: np.ndarray, t: np.ndarray, horizontal: float | np.ndarray,
                   vertical: float | np.ndarray) -> np.ndarray:
     """conflict_entry for predicted paths that are not straight lines (N, T, 3) sampled at t (e.g. a departure's

@@ -199,6 +199,21 @@ def test_a_departure_seen_on_the_runway_starts_the_escape_before_lift_off(publis
         assert nmac
 
 
+@pytest.mark.parametrize(("category", "warned"), [(7, True), (0, False)])
+def test_a_helicopter_still_accelerating_to_cruise_is_predicted_to_arrive_early(category, warned):
+    # an ADS-B rotorcraft 1.6 km out at its 31 m/s climb speed, accelerating at 1.5 m/s² to its 57 m/s cruise:
+    # at constant velocity it enters the 250 m cylinder in 44 s (beyond the 40 s look-ahead), speeding up in 28 s
+    # (campaign run 89). An unknown category has no cruise speed to speed up to: constant velocity only.
+    fleet = Fleet([(0.0, 0.0)])
+    fleet.assign(0, [(0.0, 0.0, ALT)])
+    fleet.run(20.0)
+    track = [(4, fleet.t, np.array([1600.0, 0.0, ALT]), np.array([-31.0, 0.0, 0.0]), False, category)]
+    fleet.run(0.05, tracks=lambda t: track)
+    assert (fleet.outputs[0].mode is Mode.EMERGENCY_AVOID) is warned
+    if warned:
+        assert fleet.agents[0].cause_detail == "aircraft 4: predicted conflict in 28 s"
+
+
 def test_with_no_airborne_way_out_the_agent_lands_and_takes_off_again_when_clear():
     # a radar-only helicopter (position sigma 25 m / 15 m) at 26 m flies straight at an agent hovering at 20 m:
     # its grown cylinder (300 m / 80 m) cannot be left in the air in 25 s, the ground is out of the airspace
@@ -218,7 +233,8 @@ def test_with_no_airborne_way_out_the_agent_lands_and_takes_off_again_when_clear
     fleet.run(80.0, tracks=tracks, each=watch)
     heights = np.array([h for _, h, _, _ in log])
     passing = min(range(len(log)), key=lambda k: log[k][2])
-    assert heights[passing] < 0.5 and log[passing][0] is Mode.EMERGENCY_AVOID   # on the ground as it passes
+    assert heights[passing] == pytest.approx(0.0, abs=1e-6)                     # touched down as it passes
+    assert log[passing][0] is Mode.EMERGENCY_AVOID   # (levelled off at 0.5 m before campaign run 16: airborne)
     assert heights.min() > -1e-6                                                # the reference stops at the ground
     assert not any(h > 0.5 and dh < 152.4 and dz < 30.5 for _, h, dh, dz in log)
     assert log[-1][0] is Mode.PATROL and heights[-1] == pytest.approx(20.0, abs=0.5)   # back on patrol

@@ -15,6 +15,7 @@ from uas_controller.conflict import (
     lookahead_times,
     sampled_entry,
     separation_scores,
+    speeding_paths,
     straight_paths,
 )
 
@@ -25,6 +26,22 @@ TS = lookahead_times(T)
 
 def entry(pos, vel, x=ORIGIN, v=STILL) -> float:
     return float(conflict_entry(x, v, np.array([pos], float), np.array([vel], float), R, H, T)[0])
+
+
+def test_the_speed_up_hypothesis_accelerates_along_the_track_to_the_top_speed_and_keeps_the_climb():
+    pos, vel = np.array([[0.0, 0.0, 26.0], [0.0, 0.0, 40.0]]), np.array([[0.0, 31.0, 0.5], [60.0, 0.0, 0.0]])
+    t = np.array([0.0, 10.0, 20.0, 40.0])
+    p = speeding_paths(pos, vel, np.array([1.5, 1.5]), np.array([57.0, 57.0]), t)
+    # helicopter: 31 m/s + 1.5 m/s² reaches 57 m/s after 17.3 s; 395 m at 10 s (CV: 310), then 57 m/s
+    t_top = 26.0 / 1.5
+    s_top = 31.0 * t_top + 0.75 * t_top ** 2
+    np.testing.assert_allclose(p[0, :, 1], [0.0, 310.0 + 75.0, s_top + 57.0 * (20.0 - t_top),
+                                            s_top + 57.0 * (40.0 - t_top)])
+    np.testing.assert_allclose(p[0, :, 0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(p[0, :, 2], 26.0 + 0.5 * t)                  # the vertical rate is kept
+    np.testing.assert_allclose(p[1], straight_paths(pos[1:], vel[1:], t)[0])  # at or above the top speed: CV
+    hover = speeding_paths(np.zeros((1, 3)), np.zeros((1, 3)), np.array([1.5]), np.array([57.0]), t)
+    np.testing.assert_allclose(hover, 0.0)                                   # no ground track, no direction
 
 
 def test_known_geometry():
