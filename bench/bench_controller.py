@@ -1,7 +1,7 @@
 """Benchmark: one agent's control step (Agent.step: picture update, conflict probe, mode machine, carrot, J_a and its
 gradient, reference shaping) and the J_a evaluation alone, against the number of neighbours (1–50); and the escape
-search of EMERGENCY_AVOID (conflict.best_escape, 50 candidates × 81 samples) against the number of aircraft. Prints
-figures.
+search of EMERGENCY_AVOID (conflict.best_escape, 50 candidates × 2 hypotheses × 81 samples) against the number
+of aircraft. Prints figures.
 
     .venv/bin/python bench/bench_controller.py [--repeats 400]
 """
@@ -15,7 +15,7 @@ import numpy as np
 
 from uas_controller.agent import Agent, OwnState
 from uas_controller.config import ControllerConfig
-from uas_controller.conflict import best_escape, escape_candidates, lookahead_times, straight_paths
+from uas_controller.conflict import best_escape, escape_candidates, lookahead_times, speeding_paths, straight_paths
 from uas_controller.modes import Mode
 from uas_controller.obstacles import Prism
 from uas_controller.potential import Movers
@@ -82,11 +82,14 @@ def main() -> None:
     floor = np.full(len(candidates), 2.0)
     print("escape search vs aircraft (µs per call; runs only in EMERGENCY_AVOID)")
     print(f"{'aircraft':>10} {'median':>12} {'p95':>9}")
+    both = np.concatenate([t, t])   # constant velocity and the speed-up hypothesis, as Prediction.hypotheses
     for n in (1, 3, 6, 12):
-        paths = straight_paths(rng.uniform([-2000, -2000, 0], [2000, 2000, 100], (n, 3)),
-                               rng.uniform([-60, -60, -5], [60, 60, 5], (n, 3)), t)
-        search = timed(lambda k, paths=paths: best_escape(np.array([0.0, 0.0, 30.0]), candidates, paths, t, 250.0,
-                                                          50.0, floor, 0.0, previous=k % len(candidates)),
+        pos, vel = rng.uniform([-2000, -2000, 0], [2000, 2000, 100], (n, 3)), rng.uniform([-60, -60, -5],
+                                                                                             [60, 60, 5], (n, 3))
+        paths = np.concatenate([straight_paths(pos, vel, t),
+                                speeding_paths(pos, vel, np.full(n, 1.5), np.full(n, 57.0), t)], axis=1)
+        search = timed(lambda k, paths=paths: best_escape(np.array([0.0, 0.0, 30.0]), candidates, paths, both,
+                                                          250.0, 50.0, floor, 0.0, previous=k % len(candidates)),
                        args.repeats)
         print(f"{n:>10} {np.median(search):>12.0f} {np.percentile(search, 95):>9.0f}")
 
