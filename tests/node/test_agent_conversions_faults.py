@@ -39,6 +39,8 @@ def test_bad_states_tracks_and_alerts_are_rejected():
     bad_sigma.position_sigma.x = -5.0
     with pytest.raises(cv.BadMessageError, match="invalid track sigma"):
         cv.tracks_from_msg(TrafficTracks(tracks=[bad_sigma]))
+    with pytest.raises(cv.BadMessageError, match="unstamped tracks picture"):   # would read as stale: sky empty
+        cv.tracks_from_msg(TrafficTracks(header=Header(frame_id="world"), tracks=[TrafficTrack()]))
     with pytest.raises(cv.BadMessageError, match="tracks in frame"):
         cv.tracks_from_msg(TrafficTracks(header=Header(frame_id="base_link")))
     with pytest.raises(cv.BadMessageError, match="alert in frame"):
@@ -55,7 +57,8 @@ def test_world_and_unspecified_frames_and_plausible_values_pass():
 def test_a_track_carries_its_ground_flag_and_emitter_category_to_the_departure_intent():
     on_runway = TrafficTrack(track_id=7, on_ground=True, emitter_category=TrafficTrack.EMITTER_SMALL,
                              position=Point(x=-1400.0, y=0.0, z=0.0))
-    (track,) = cv.tracks_from_msg(TrafficTracks(header=Header(frame_id="world"), tracks=[on_runway]))
+    picture = TrafficTracks(header=Header(frame_id="world", stamp=cv.time_msg(12.0)), tracks=[on_runway])
+    (track,) = cv.tracks_from_msg(picture)
     assert track[0] == 7 and track[4:6] == (True, TrafficTrack.EMITTER_SMALL)
     assert list(track[6]) == [0.0, 0.0, 0.0]   # position sigma, for the probe's uncertainty-grown cylinder
 

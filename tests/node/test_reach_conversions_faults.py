@@ -47,8 +47,13 @@ def test_good_inputs_pass_and_frames_world_or_unspecified():
     with pytest.raises(ValueError, match=r"traffic_tracks\.header\.frame_id"):
         conv.check_frame(Header(frame_id="map"), "traffic_tracks")
     with pytest.raises(ValueError, match="duplicate track id"):
-        conv.check_tracks(TrafficTracks(tracks=[TrafficTrack(track_id=5), TrafficTrack(track_id=5)]))
-    conv.check_tracks(TrafficTracks(tracks=[TrafficTrack(track_id=5), TrafficTrack(track_id=6)]))
+        conv.check_tracks(TrafficTracks(header=Header(stamp=conv.to_time(3.0)),
+                                        tracks=[TrafficTrack(track_id=5), TrafficTrack(track_id=5)]))
+    stamped = Header(stamp=conv.to_time(3.0))
+    conv.check_tracks(TrafficTracks(header=stamped, tracks=[TrafficTrack(track_id=5), TrafficTrack(track_id=6)]))
+    conv.check_tracks(TrafficTracks())   # an empty picture needs no stamp
+    with pytest.raises(ValueError, match=r"traffic_tracks\.header\.stamp: unset"):
+        conv.check_tracks(TrafficTracks(tracks=[TrafficTrack(track_id=5)]))
     t = conv.aircraft_track(TrafficTrack(position=Point(x=9e5), position_sigma=Vector3(x=1.0, y=1.0, z=1.0)), 3.0, 0.0)
     assert t.position_bound.tolist() == [3.0, 3.0, 3.0]
 

@@ -77,6 +77,8 @@ def tracks_from_msg(msg: TrafficTracks) -> list[tuple[int, float, np.ndarray, np
             raise BadMessageError("invalid track sigma")
         out.append((tr.track_id, header_t, _vec(tr.position, "track position"),
                     _vec(tr.velocity, "track velocity"), bool(tr.on_ground), int(tr.emitter_category), sigma))
+    if out and header_t <= 0.0:   # the positions refer to the stamp: without it they would be read as stale
+        raise BadMessageError("unstamped tracks picture")
     if len({i for i, *_ in out}) != len(out):
         raise BadMessageError("duplicate track id")
     return out

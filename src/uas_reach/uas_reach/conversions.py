@@ -48,9 +48,11 @@ def _sigma(v, name: str) -> np.ndarray:
 
 
 def check_tracks(msg) -> None:
-    """A TrafficTracks picture is refused whole when it is in another frame or names one track twice (which of the
-    two would be the aircraft?)."""
+    """A TrafficTracks picture is refused whole when it is in another frame, unstamped (its positions refer to the
+    stamp) or names one track twice (which of the two would be the aircraft?)."""
     check_frame(msg.header, "traffic_tracks")
+    if msg.tracks and to_seconds(msg.header.stamp) <= 0.0:   # the tracks' positions refer to the stamp
+        raise ValueError("traffic_tracks.header.stamp: unset")
     ids = [t.track_id for t in msg.tracks]
     if len(set(ids)) != len(ids):
         raise ValueError(f"traffic_tracks.tracks: duplicate track id in {sorted(ids)}")
