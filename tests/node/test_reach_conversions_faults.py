@@ -4,11 +4,10 @@ And the time a track's position refers to: the picture's, not the last sensor re
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from geometry_msgs.msg import Point, Vector3
 from std_msgs.msg import Header
-
-import numpy as np
 
 from uas_msgs.msg import AgentState, TrafficTrack, TrafficTracks
 from uas_reach import conversions as conv
