@@ -338,14 +338,16 @@ def test_planner_killed_and_restarted_agents_keep_flying_and_the_map_is_recovere
     assert kept, "some corridor was covered before the planner was killed"
     # the file holds the map of the planner's last save (every state_save_period of its own cycles, which lag the
     # clock on a loaded host): coverage gained after that save is lost (CI saw a corridor covered at 12.9 s come
-    # back uncovered after a kill at 18 s, and 12.30 s restored for a corridor re-covered at 12.50 s). Coverage
-    # from before the save must survive, unchanged or newer.
+    # back uncovered after a kill at 18 s, and 12.30 s restored for a corridor re-covered at 12.50 s). What the
+    # planner had published before the save must survive, unchanged or newer — not every coverage *stamped* before
+    # it: a state stamped 12.90 s was processed after a save at 15.00 s that held 12.83 s (CI, loaded host).
     final = after[-1][1]
     again = {c.corridor_id: (c.status, t_of(c.last_covered)) for c in final.corridors}
     print(f"covered before the kill {kept} (last save {saved_at:.2f} s, kill at {t_kill:.2f} s); after the "
           f"restart {again}")
     assert t_kill - 2.0 - 5.0 < saved_at <= t_kill + 1e-6    # state_save_period 2 s, plus a lag of a few seconds
-    saved = {k: v for k, v in kept.items() if v <= saved_at}
+    at_save = next(m for t, m in reversed(maps) if t < t_kill and t_of(m.header.stamp) <= saved_at + 1e-6)
+    saved = {c.corridor_id: t_of(c.last_covered) for c in at_save.corridors if c.status == c.STATUS_COVERED}
     assert saved, "some corridor was covered more than one save period before the kill"
     assert all(again[k][0] == Corridor.STATUS_COVERED and again[k][1] >= v - 1e-6
                for k, v in saved.items()), "coverage state survives the restart"
