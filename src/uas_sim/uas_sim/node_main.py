@@ -40,6 +40,12 @@ def run_node(make_node: Callable[[], Node], argv: list[str] | None = None) -> in
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # a SIGINT that shuts the context down while the executor takes a message makes rclpy 7.1 raise from
+        # take_message ("Unable to convert call argument '0' to Python object": CI, an agent stopped by SIGINT);
+        # that is the requested shutdown, anything else is a real error
+        if rclpy.ok():
+            raise
     except ValueError as exc:  # invalid configuration: the message names the field
         print(f"configuration error: {exc}", file=sys.stderr)
         code = 2
