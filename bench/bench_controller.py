@@ -78,8 +78,8 @@ def main() -> None:
         print(f"{n:>10} {np.median(steps):>12.0f} {np.percentile(steps, 95):>9.0f} {np.median(evals):>16.0f} "
               f"{np.percentile(evals, 95):>13.0f}")
     env, t = load_vehicle(), lookahead_times(40.0)
-    candidates = escape_candidates(env.max_speed, env.max_climb_rate, env.max_descent_rate)
-    floor = np.full(len(candidates), 2.0)
+    candidates, lands = escape_candidates(env.max_speed, env.max_climb_rate, env.max_descent_rate)
+    floor = np.where(lands, 0.0, 2.0)
     print("escape search vs aircraft (µs per call; runs only in EMERGENCY_AVOID)")
     print(f"{'aircraft':>10} {'median':>12} {'p95':>9}")
     both = np.concatenate([t, t])   # constant velocity and the speed-up hypothesis, as Prediction.hypotheses
@@ -88,8 +88,11 @@ def main() -> None:
                                                                                              [60, 60, 5], (n, 3))
         paths = np.concatenate([straight_paths(pos, vel, t),
                                 speeding_paths(pos, vel, np.full(n, 1.5), np.full(n, 57.0), t)], axis=1)
-        search = timed(lambda k, paths=paths: best_escape(np.array([0.0, 0.0, 30.0]), candidates, paths, both,
-                                                          250.0, 50.0, floor, 0.0, previous=k % len(candidates)),
+        # cylinders per aircraft and time, grown by the velocity σ as Prediction.cylinders grows them
+        radius, half = 250.0 + 2.0 * np.outer(np.ones(n), both), 50.0 + 1.0 * np.outer(np.ones(n), both)
+        search = timed(lambda k, paths=paths, radius=radius, half=half: best_escape(
+                           np.array([0.0, 0.0, 30.0]), candidates, paths, both, radius, half, floor, 0.0,
+                           previous=k % len(candidates)),
                        args.repeats)
         print(f"{n:>10} {np.median(search):>12.0f} {np.percentile(search, 95):>9.0f}")
 

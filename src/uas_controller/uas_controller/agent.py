@@ -46,6 +46,7 @@ from uas_sim.traffic.performance import PERFORMANCE
 from uas_sim.traffic.track import EmitterCategory
 
 _EZ = np.array([0.0, 0.0, 1.0])
+TOUCHDOWN_BRAKE = 4.0   # [m] a landing escape along a heading slows its horizontal speed to 0 over this last height
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,7 @@ class _Mover:
     on_ground: bool = False
     category: int = 0      # ADS-B emitter category (TrafficTrack.EMITTER_*), 0: unknown
     sigma: np.ndarray = field(default_factory=lambda: np.zeros(3))   # position 1-σ per ENU axis [m]
+    vel_sigma: np.ndarray = field(default_factory=lambda: np.zeros(3))   # velocity 1-σ per ENU axis [m/s]
 
 
 @dataclass(frozen=True)
@@ -111,14 +113,30 @@ class Prediction:
     vertical: np.ndarray
     speeding: np.ndarray     # (N, T, 3) the along-track speed-up hypothesis (conflict.speeding_paths); = paths
     #                          for the aircraft without one (departures, aircraft at or above their cruise speed)
+    horizontal_rate: np.ndarray   # (N,) [m/s] how fast the cylinder grows over the look-ahead (velocity σ)
+    vertical_rate: np.ndarray     # (N,)
 
     def hypotheses(self) -> tuple[np.ndarray, np.ndarray]:
         """Both predictions as one path per aircraft (N, 2T, 3) sampled at (t, t): an escape is scored by its
         smallest separation over either."""
         return np.concatenate([self.paths, self.speeding], axis=1), np.concatenate([self.t, self.t])
 
+    def cylinders(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The cylinder (radius, half-height) (N, T) at look-ahead times t: grown by the position σ now and by the
+        velocity σ times t, as the error of a straight prediction grows."""
+        t = np.asarray(t, float)[None, :]
+        return (self.horizontal[:, None] + self.horizontal_rate[:, None] * t,
+                self.vertical[:, None] + self.vertical_rate[:, None] * t)
+
 
 def _category(code: int) -> EmitterCategory | None:
+    """The category whose performance predicts a track. An unidentified one (NO_INFO: radar-only, no transponder)
+    is taken for a rotorcraft: the slow uncooperative traffic that flies low around an airport is helicopters, and
+    they accelerate after take-off (31 → 53 m/s in 20 s, campaign run 184, where the constant-velocity prediction
+    left an agent 5.9 s inside the NMAC cylinder). For a fixed-wing track this only adds a second, faster
+    prediction: the probe and the escape search are more careful, never less."""
+    if code == EmitterCategory.NO_INFO:
+        return EmitterCategory.ROTORCRAFT
     try:
         return EmitterCategory(code)
     except ValueError:
@@ -136,8 +154,9 @@ class Agent:
         self.agent_id = int(agent_id)
         self.config = config
         self.envelope = envelope
-        self._escapes = escape_candidates(envelope.max_speed, envelope.max_climb_rate, envelope.max_descent_rate)
-        self._last_escape: int | None = None   # index into _escapes (the last one lands: _landing_escape)
+        self._escapes, self._lands = escape_candidates(envelope.max_speed, envelope.max_climb_rate,
+                                                       envelope.max_descent_rate)
+        self._last_escape: int | None = None   # index into _escapes (those marked in _lands touch down)
         self.intent = DepartureIntent(tuple(runways))
         self.home = np.asarray(home, dtype=float).copy()
         self.potential = Potential(config.potential, config.separation, obstacles)
@@ -174,9 +193,10 @@ class Agent:
         self._heard(now)
 
     def update_tracks(self, tracks: Iterable[tuple], now: float) -> None:
-        """A complete track picture (id, stamp, pos, vel[, on_ground, emitter category, position σ]): replaces the
-        previous one."""
-        casts = (bool, int, lambda s: np.asarray(s, float).reshape(3))
+        """A complete track picture (id, stamp, pos, vel[, on_ground, emitter category, position σ, velocity σ]):
+        replaces the previous one."""
+        vec3 = lambda s: np.asarray(s, float).reshape(3)   # noqa: E731
+        casts = (bool, int, vec3, vec3)
         self._tracks = {int(i): _Mover(s, np.asarray(p, float), np.asarray(v, float),
                                        *(cast(x) for cast, x in zip(casts, rest, strict=False)))
                         for i, s, p, v, *rest in tracks}
@@ -262,8 +282,11 @@ class Agent:
         speeding = np.where((accel > 0.0)[:, None, None], speeding_paths(aircraft.pos, aircraft.vel, accel, top, t),
                             paths) if movers else paths
         sigma = np.array([mv.sigma for mv in movers]).reshape(-1, 3)
+        vel_sigma = np.array([mv.vel_sigma for mv in movers]).reshape(-1, 3)
         return Prediction(t, paths, departing, m.conflict_horizontal + m.conflict_sigmas * sigma[:, :2].max(axis=1),
-                          m.conflict_vertical + m.conflict_sigmas * sigma[:, 2], speeding)
+                          m.conflict_vertical + m.conflict_sigmas * sigma[:, 2], speeding,
+                          m.conflict_velocity_sigmas * vel_sigma[:, :2].max(axis=1),
+                          m.conflict_velocity_sigmas * vel_sigma[:, 2])
 
     def _aircraft_threats(self, x: np.ndarray, v: np.ndarray, aircraft: Movers, pred: Prediction) -> np.ndarray:
         """Per aircraft: 0 if inside the well-clear volume now, else the time it is predicted to enter the conflict
@@ -323,6 +346,7 @@ class Agent:
                 # the landing escape touches down, the last metre at land_speed as LAND does (levelling off above
                 # the ground left "landed" agents hovering at 0.5 m, in the airspace: campaign run 16)
                 v_des[2] = max(v_des[2], -max(height, mc.land_speed))
+                v_des[:2] *= float(np.clip(height / TOUCHDOWN_BRAKE, 0.0, 1.0))   # and stops moving over the ground
             elif mode not in (Mode.TAKEOFF, Mode.LAND) and not self._landing():
                 # floor: descend at most (height − min_altitude) · 1/s, so the reference levels off smoothly
                 floor = cfg.descent.min_altitude
@@ -356,7 +380,7 @@ class Agent:
 
     def _escape_lands(self, mode: Mode) -> bool:
         """The escape search chose the straight descent, which lands (floored at the ground, not min_altitude)."""
-        return mode is Mode.EMERGENCY_AVOID and self._last_escape == self._landing_escape
+        return mode is Mode.EMERGENCY_AVOID and self._last_escape is not None and bool(self._lands[self._last_escape])
 
     @property
     def _landing_escape(self) -> int:
@@ -440,10 +464,10 @@ class Agent:
             # scored against every held aircraft, not only the fled ones: an escape that solves one conflict
             # drops that aircraft from the fled set, and an escape chosen without it flew back into its path
             # (campaign run 16); aircraft beyond SEPARATION_CAP for every candidate add the same to all scores
-            floor = np.full(len(self._escapes), float(self.home[2]) + self.config.descent.min_altitude)
-            floor[-1] = self.home[2]   # the straight descent may land: the ground is out of the airspace
+            # the landing escapes may go down to the ground: it is out of the airspace
+            floor = np.where(self._lands, float(self.home[2]), float(self.home[2]) + self.config.descent.min_altitude)
             paths, t = pred.hypotheses()
-            self._last_escape = best_escape(x, self._escapes, paths, t, pred.horizontal, pred.vertical,
+            self._last_escape = best_escape(x, self._escapes, paths, t, *pred.cylinders(t),
                                             floor, float(self.home[2]), self._last_escape)
             v_des = self._escapes[self._last_escape].copy()
         else:
@@ -460,8 +484,8 @@ class Agent:
         # bent by the obstacle term (never into O) and by the agents' term: fleeing agents must not meet each other;
         # a landing escape is bent only sideways (a neighbour's push must not lift it back into the conflict)
         v_des = v_des - self.config.descent.gain * (ev.grad_obstacles + ev.grad_agents)
-        if self._last_escape == self._landing_escape:
-            v_des[2] = min(v_des[2], self._escapes[self._landing_escape][2])
+        if self._escape_lands(Mode.EMERGENCY_AVOID):
+            v_des[2] = min(v_des[2], self._escapes[self._last_escape][2])
         return v_des, ev
 
     def _alerts_by_priority(self) -> list[Alert]:

@@ -143,6 +143,7 @@ class ModesConfig:
     conflict_horizontal: float = 250.0    # [m] probe cylinder radius: NMAC 152 m + room for track errors
     conflict_vertical: float = 50.0       # [m] probe cylinder half-height: NMAC 30 m + room
     conflict_sigmas: float = 2.0          # the cylinder grows by this many σ of each track's position (radar: ~±35 m)
+    conflict_velocity_sigmas: float = 1.0  # escapes: and by this many σ of its velocity × look-ahead time
     escape: str = "search"                # against aircraft: "search" (conflict.best_escape) | "away" (from path)
     home_tolerance: float = 2.0     # [m] RETURN → LAND when horizontally this close to home
     land_speed: float = 1.0         # [m/s] descent speed in LAND and when DISABLED lands
@@ -167,7 +168,8 @@ class ModesConfig:
                   "well_clear_vertical", "prediction_horizon", "conflict_horizontal", "conflict_vertical",
                   "home_tolerance", "land_speed", "landed_altitude",
                   "link_timeout", "traffic_timeout", "reach_timeout")
-        _non_negative(s, self, "alert_hold_time", "conflict_lookahead", "conflict_sigmas")
+        _non_negative(s, self, "alert_hold_time", "conflict_lookahead", "conflict_sigmas",
+                      "conflict_velocity_sigmas")
         if isinstance(self.emergency_aircraft_severity, bool) or self.emergency_aircraft_severity not in (1, 2, 3):
             raise ValueError(f"{s}.emergency_aircraft_severity: must be 1, 2 or 3 (TubeAlert SEVERITY_*), "
                              f"got {self.emergency_aircraft_severity!r}")

@@ -70,23 +70,30 @@ LANDED = 0.5   # [m] an agent this close to the ground is out of the airspace (a
 LANDED_SEPARATION = 1.25
 
 
-def escape_candidates(max_speed: float, climb_rate: float, descent_rate: float, headings: int = 16) -> np.ndarray:
-    """Escape velocities (M, 3) at the envelope's limits: `headings` horizontal directions, each level, climbing and
-    descending at the full vertical rate (horizontal speed reduced so that ‖v‖ ≤ max_speed, as the reference
-    generator limits it), plus a straight climb and, last, a straight descent (the agent flies it down to the
-    ground: the landing escape)."""
-    out = []
-    for vz in (0.0, climb_rate, -descent_rate):
+def escape_candidates(max_speed: float, climb_rate: float, descent_rate: float,
+                      headings: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """Escape velocities (M, 3) at the envelope's limits, and which of them land (M,) bool: `headings` horizontal
+    directions, each level, climbing, descending to the floor and descending to the ground at the full vertical
+    rate (horizontal speed reduced so that ‖v‖ ≤ max_speed, as the reference generator limits it), plus a straight
+    climb and, last, a straight descent to the ground. Landing along a heading gains horizontal separation while
+    the agent comes down (campaign run 184: a straight descent from 36 m touched down 1 s after a helicopter
+    passed 150 m away)."""
+    out, lands = [], []
+    for vz, land in ((0.0, False), (climb_rate, False), (-descent_rate, False), (-descent_rate, True)):
         h = float(np.sqrt(max(max_speed ** 2 - vz ** 2, 0.0)))
         for a in np.linspace(0.0, 2.0 * np.pi, headings, endpoint=False):
             out.append((h * np.cos(a), h * np.sin(a), vz))
+            lands.append(land)
     out += [(0.0, 0.0, climb_rate), (0.0, 0.0, -descent_rate)]
-    return np.array(out)
+    lands += [False, True]
+    return np.array(out), np.array(lands)
 
 
 def _column(size: float | np.ndarray) -> np.ndarray:
-    """A cylinder size, one for all aircraft or one per aircraft (N,), shaped to broadcast over (..., N, T)."""
-    return np.asarray(size, float).reshape(-1, 1)
+    """A cylinder size, one for all aircraft, one per aircraft (N,) or one per aircraft and time (N, T), shaped to
+    broadcast over (..., N, T)."""
+    size = np.asarray(size, float)
+    return size if size.ndim == 2 else size.reshape(-1, 1)
 
 
 def lookahead_times(lookahead: float, dt: float = 0.5) -> np.ndarray:
@@ -138,13 +145,23 @@ def separation_scores(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, 
     |d_z| / vertical) over the times t, the agent flying straight, the aircraft along its predicted path
     (N, T, 3); > 1 keeps that aircraft outside the cylinder. A descent stops at `floor` (one, or one per
     candidate); while the agent is within LANDED of the `ground` its separation is LANDED_SEPARATION (it is out of
-    the airspace: an aircraft cannot be below it, which a cylinder around the agent would not know)."""
-    agent = np.asarray(x, float)[None, None, :] + candidates[:, None, :] * np.asarray(t)[None, :, None]  # (M, T, 3)
+    the airspace: an aircraft cannot be below it, which a cylinder around the agent would not know). Sizes: one,
+    one per aircraft (N,) or one per aircraft and time (N, T)."""
+    x, t = np.asarray(x, float), np.asarray(t, float)
+    agent = x[None, None, :] + candidates[:, None, :] * t[None, :, None]                               # (M, T, 3)
     agent[..., 2] = np.maximum(agent[..., 2], _column(floor))
+    # a descent floored at the ground lands: it stops moving over the ground at touchdown
+    lands = (np.broadcast_to(np.asarray(floor, float), len(candidates)) <= ground + LANDED) & (candidates[:, 2] < 0)
+    sink = np.where(lands, -candidates[:, 2], 1.0)
+    touchdown = np.where(lands, np.maximum(x[2] - ground, 0.0) / sink, np.inf)[:, None]               # (M, 1)
+    agent[..., :2] = x[None, None, :2] + candidates[:, None, :2] * np.minimum(t[None, :], touchdown)[..., None]
     d = np.asarray(paths, float)[None, :, :, :] - agent[:, None, :, :]                                # (M, N, T, 3)
     sep = np.maximum(np.hypot(d[..., 0], d[..., 1]) / _column(horizontal), np.abs(d[..., 2]) / _column(vertical))
     landed = (agent[..., 2] <= ground + LANDED)[:, None, :]                                           # (M, 1, T)
-    return np.where(landed, LANDED_SEPARATION, sep).min(axis=2)                                 # (M, N)
+    # on the ground, a thousandth of the real separation still counts: of two landings that both touch down in
+    # time, the one farther from the aircraft's path wins (the tie went to the first heading, toward the aircraft)
+    on_ground = LANDED_SEPARATION + 1e-3 * np.minimum(sep, 10.0)
+    return np.where(landed, on_ground, sep).min(axis=2)                                         # (M, N)
 
 
 def escape_scores(sep: np.ndarray) -> np.ndarray:

@@ -16,6 +16,7 @@ from uas_controller.config import ControllerConfig
 from uas_controller.modes import Cause, Command, Mode
 from uas_controller.obstacles import Prism
 from uas_sim.traffic.flights import FlightSpec, Runway, departure
+from uas_sim.traffic.performance import PERFORMANCE
 from uas_sim.traffic.track import EmitterCategory
 from uas_sim.vehicle import SimVehicle
 from uas_sim.vehicle_params import load_vehicle
@@ -110,8 +111,11 @@ def test_five_agents_crossing_at_speed_keep_separation():
 
 
 def crossing_aircraft(dz: float) -> Tracks:
-    """A 50 m/s aircraft crossing the agent's path (x = 0, y from −100 to 200) at y = 60, dz above it."""
-    return lambda t: [(7, t, np.array([50.0 * (t - 60.0), 60.0, ALT + dz]), np.array([50.0, 0.0, 0.0]))]
+    """A light aircraft at its 51 m/s cruise speed (no speed-up hypothesis) crossing the agent's path (x = 0, y from
+    −100 to 200) at y = 60 at t = 60 s, dz above it."""
+    v = PERFORMANCE[EmitterCategory.LIGHT].cruise_speed
+    return lambda t: [(7, t, np.array([v * (t - 60.0), 60.0, ALT + dz]), np.array([v, 0.0, 0.0]), False,
+                       int(EmitterCategory.LIGHT))]
 
 
 @pytest.mark.parametrize("dz", [90.0, 0.0], ids=["above-well-clear-g-only", "inside-well-clear-emergency"])
@@ -199,11 +203,12 @@ def test_a_departure_seen_on_the_runway_starts_the_escape_before_lift_off(publis
         assert nmac
 
 
-@pytest.mark.parametrize(("category", "warned"), [(7, True), (0, False)])
+@pytest.mark.parametrize(("category", "warned"), [(7, True), (0, True), (9, False)])
 def test_a_helicopter_still_accelerating_to_cruise_is_predicted_to_arrive_early(category, warned):
     # an ADS-B rotorcraft 1.6 km out at its 31 m/s climb speed, accelerating at 1.5 m/s² to its 57 m/s cruise:
     # at constant velocity it enters the 250 m cylinder in 44 s (beyond the 40 s look-ahead), speeding up in 28 s
-    # (campaign run 89). An unknown category has no cruise speed to speed up to: constant velocity only.
+    # (campaign run 89). An unidentified track (0: radar-only) is taken for a rotorcraft (campaign run 184); a
+    # category without performance data (9: glider) has no cruise speed to speed up to: constant velocity only.
     fleet = Fleet([(0.0, 0.0)])
     fleet.assign(0, [(0.0, 0.0, ALT)])
     fleet.run(20.0)

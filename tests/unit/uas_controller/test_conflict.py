@@ -92,13 +92,22 @@ def test_sampled_entry_agrees_with_the_closed_form_on_straight_paths():
     assert missed.sum() <= 0.05 * np.isfinite(exact).sum()
 
 
-CANDIDATES = escape_candidates(5.0, 2.0, 1.5)
+CANDIDATES, LANDS = escape_candidates(5.0, 2.0, 1.5)
 
 
 def test_candidates_sit_on_the_envelope_limits():
-    assert CANDIDATES.shape == (16 * 3 + 2, 3)
+    assert CANDIDATES.shape == (16 * 4 + 2, 3)
     assert np.all(np.linalg.norm(CANDIDATES, axis=1) <= 5.0 + 1e-9)
     assert set(np.round(CANDIDATES[:, 2], 9)) == {0.0, 2.0, -1.5}
+
+
+def test_the_landing_escapes_descend_along_every_heading_and_straight_down_last():
+    assert LANDS.sum() == 16 + 1 and LANDS[-1]
+    assert np.all(CANDIDATES[LANDS, 2] == -1.5)
+    assert np.allclose(CANDIDATES[-1], [0.0, 0.0, -1.5])
+    # each landing heading has an airborne twin that levels off at the floor instead
+    airborne_descents = CANDIDATES[~LANDS & (CANDIDATES[:, 2] < 0.0)]
+    assert np.allclose(np.sort(airborne_descents, axis=0), np.sort(CANDIDATES[LANDS][:-1], axis=0))
 
 
 def test_head_on_at_the_same_altitude_the_escape_leaves_the_cylinder():
@@ -136,13 +145,23 @@ def test_landing_is_the_escape_from_an_aircraft_low_over_the_agent_and_the_groun
     # head-on; the agent hovers at 20 m: no climb, turn or descent to the 2 m floor leaves the cylinder in time
     x = np.array([0.0, 0.0, 20.0])
     paths = straight_paths(np.array([[1400.0, 0.0, 26.0]]), np.array([[-56.0, 0.0, 0.0]]), TS)
-    floor = np.full(len(CANDIDATES), 2.0)
-    assert separation_scores(x, CANDIDATES, paths, TS, 300.0, 80.0, floor).max() < 1.0
-    floor[-1] = 0.0                                     # the straight descent may land (ground at 0 m)
+    assert separation_scores(x, CANDIDATES, paths, TS, 300.0, 80.0, np.full(len(CANDIDATES), 2.0)).max() < 1.0
+    floor = np.where(LANDS, 0.0, 2.0)                   # the landing escapes may land (ground at 0 m)
     sep = separation_scores(x, CANDIDATES, paths, TS, 300.0, 80.0, floor, ground=0.0)
     assert sep[-1, 0] > 1.0                             # landed before the helicopter arrives: out of the airspace
-    assert best_escape(x, CANDIDATES, paths, TS, 300.0, 80.0, floor, ground=0.0) == len(CANDIDATES) - 1
-    assert np.allclose(CANDIDATES[-1], [0.0, 0.0, -1.5])
+    assert LANDS[best_escape(x, CANDIDATES, paths, TS, 300.0, 80.0, floor, ground=0.0)]
+
+
+def test_a_landing_along_a_heading_clears_a_path_the_straight_landing_does_not():
+    # campaign run 184: an agent at 36 m, a helicopter at 26 m passing 200 m to its side in 15 s; coming straight
+    # down takes 24 s, so it is still airborne (and inside the 250 m cylinder) as the helicopter passes
+    x = np.array([0.0, 0.0, 36.0])
+    paths = straight_paths(np.array([[200.0, -450.0, 26.0]]), np.array([[0.0, 30.0, 0.0]]), TS)
+    floor = np.where(LANDS, 0.0, 2.0)
+    sep = separation_scores(x, CANDIDATES, paths, TS, R, 80.0, floor, ground=0.0)[:, 0]
+    away = np.flatnonzero(LANDS & np.isclose(CANDIDATES[:, 1], 0.0) & (CANDIDATES[:, 0] < 0.0))
+    assert len(away) == 1
+    assert sep[-1] < 1.0 < sep[away[0]]
 
 
 def test_equal_candidates_keep_the_previous_escape():
