@@ -39,6 +39,10 @@ def test_bad_states_tracks_and_alerts_are_rejected():
     bad_sigma.position_sigma.x = -5.0
     with pytest.raises(cv.BadMessageError, match="invalid track sigma"):
         cv.tracks_from_msg(TrafficTracks(tracks=[bad_sigma]))
+    bad_velocity_sigma = TrafficTrack()
+    bad_velocity_sigma.velocity_sigma.z = float("nan")
+    with pytest.raises(cv.BadMessageError, match="invalid track sigma"):
+        cv.tracks_from_msg(TrafficTracks(tracks=[bad_velocity_sigma]))
     with pytest.raises(cv.BadMessageError, match="unstamped tracks picture"):   # would read as stale: sky empty
         cv.tracks_from_msg(TrafficTracks(header=Header(frame_id="world"), tracks=[TrafficTrack()]))
     with pytest.raises(cv.BadMessageError, match="tracks in frame"):
@@ -61,6 +65,15 @@ def test_a_track_carries_its_ground_flag_and_emitter_category_to_the_departure_i
     (track,) = cv.tracks_from_msg(picture)
     assert track[0] == 7 and track[4:6] == (True, TrafficTrack.EMITTER_SMALL)
     assert list(track[6]) == [0.0, 0.0, 0.0]   # position sigma, for the probe's uncertainty-grown cylinder
+
+
+def test_a_track_carries_its_velocity_sigma_to_the_escape_cylinders():
+    radar = TrafficTrack(track_id=2, position=Point(x=-1500.0, y=-900.0, z=26.0))
+    radar.position_sigma.x, radar.position_sigma.y, radar.position_sigma.z = 27.0, 8.0, 13.0
+    radar.velocity_sigma.x, radar.velocity_sigma.y, radar.velocity_sigma.z = 5.3, 3.7, 2.6
+    (track,) = cv.tracks_from_msg(TrafficTracks(header=Header(frame_id="world", stamp=cv.time_msg(3.0)),
+                                                tracks=[radar]))
+    assert list(track[6]) == [27.0, 8.0, 13.0] and list(track[7]) == pytest.approx([5.3, 3.7, 2.6])
 
 
 def test_a_track_is_stamped_with_its_picture_time_not_its_last_report():

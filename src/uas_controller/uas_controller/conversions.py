@@ -63,8 +63,10 @@ def neighbour_from_msg(msg: AgentState, expected_id: int) -> tuple[int, float, n
     return msg.agent_id, seconds(msg.header.stamp), _vec(msg.position, "position"), _vec(msg.velocity, "velocity")
 
 
-def tracks_from_msg(msg: TrafficTracks) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int, np.ndarray]]:
-    """(track id, stamp [s], pos, vel, on_ground, emitter category, position σ) per track; the whole picture is
+def tracks_from_msg(msg: TrafficTracks
+                    ) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int, np.ndarray, np.ndarray]]:
+    """(track id, stamp [s], pos, vel, on_ground, emitter category, position σ, velocity σ) per track; the whole
+    picture is
     rejected if any track is malformed. The stamp is the picture's: the traffic node coasts every track to it
     (``last_update``, the last sensor report, is up to a radar scan older; reading the position at that time
     extrapolated it twice, 130 m ahead of a radar-only helicopter in campaign run 194)."""
@@ -72,11 +74,11 @@ def tracks_from_msg(msg: TrafficTracks) -> list[tuple[int, float, np.ndarray, np
     header_t = seconds(msg.header.stamp)
     out = []
     for tr in msg.tracks:
-        sigma = np.array([tr.position_sigma.x, tr.position_sigma.y, tr.position_sigma.z])
-        if not (np.all(np.isfinite(sigma)) and np.all(sigma >= 0.0)):
+        sigmas = [np.array([s.x, s.y, s.z]) for s in (tr.position_sigma, tr.velocity_sigma)]
+        if not all(np.all(np.isfinite(s)) and np.all(s >= 0.0) for s in sigmas):
             raise BadMessageError("invalid track sigma")
         out.append((tr.track_id, header_t, _vec(tr.position, "track position"),
-                    _vec(tr.velocity, "track velocity"), bool(tr.on_ground), int(tr.emitter_category), sigma))
+                    _vec(tr.velocity, "track velocity"), bool(tr.on_ground), int(tr.emitter_category), *sigmas))
     if out and header_t <= 0.0:   # the positions refer to the stamp: without it they would be read as stale
         raise BadMessageError("unstamped tracks picture")
     if len({i for i, *_ in out}) != len(out):

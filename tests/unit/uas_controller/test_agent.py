@@ -235,10 +235,14 @@ def test_with_no_airborne_way_out_the_agent_lands_and_takes_off_again_when_clear
     def watch(f: Fleet) -> None:
         d = tracks(f.t)[0][2] - f.pos[0]
         log.append((f.outputs[0].mode, float(f.pos[0][2]), float(np.hypot(d[0], d[1])), abs(float(d[2]))))
+        ground_speed.append(float(np.hypot(*f.vel[0][:2])))
+    ground_speed: list[float] = []
     fleet.run(80.0, tracks=tracks, each=watch)
     heights = np.array([h for _, h, _, _ in log])
     passing = min(range(len(log)), key=lambda k: log[k][2])
     assert heights[passing] == pytest.approx(0.0, abs=1e-6)                     # touched down as it passes
+    touchdown = int(np.argmax(heights < 0.05))
+    assert max(ground_speed[:touchdown]) > 3.0 > 0.3 > ground_speed[touchdown]  # landed along a heading, braking
     assert log[passing][0] is Mode.EMERGENCY_AVOID   # (levelled off at 0.5 m before campaign run 16: airborne)
     assert heights.min() > -1e-6                                                # the reference stops at the ground
     assert not any(h > 0.5 and dh < 152.4 and dz < 30.5 for _, h, dh, dz in log)
@@ -441,3 +445,19 @@ def test_quadrotor_in_gusty_wind_stays_out_of_the_tower(seed):
         clearance = min(clearance, float(np.linalg.norm(p - tower.nearest_point(p))))
     assert clearance > 0.0 and not tower.contains(p)
     assert np.linalg.norm(p - [60.0, 0.0, ALT]) < 2.0
+
+
+@pytest.mark.parametrize(("vertical_velocity_sigma", "lands"), [(0.0, False), (1.0, True)])
+def test_an_uncertain_climb_rate_turns_the_climb_over_the_aircraft_into_a_landing(vertical_velocity_sigma, lands):
+    # a head-on aircraft at patrol altitude, 1.8 km out at 50 m/s (no speed-up: a category without performance
+    # data). With its climb rate known, climbing 2 m/s leaves the 50 m half-height in time; with 1 m/s of climb
+    # rate σ the cylinder grows by 1 m per second of look-ahead, no climb outruns it, and the agent lands
+    fleet = Fleet([(0.0, 0.0)])
+    fleet.assign(0, [(0.0, 0.0, ALT)])
+    fleet.run(20.0)
+    t0, glider = fleet.t, int(EmitterCategory.GLIDER)
+    sigma_v = np.array([0.0, 0.0, vertical_velocity_sigma])
+    fleet.run(3.0, tracks=lambda t: [(4, t, np.array([1800.0 - 50.0 * (t - t0), 0.0, ALT]),
+                                      np.array([-50.0, 0.0, 0.0]), False, glider, np.zeros(3), sigma_v)])
+    assert fleet.outputs[0].mode is Mode.EMERGENCY_AVOID
+    assert (fleet.vel[0][2] < -0.5) if lands else (fleet.vel[0][2] > 0.5)

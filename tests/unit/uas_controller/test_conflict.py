@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from uas_controller.conflict import (
+    LANDED_SEPARATION,
     SWITCH_MARGIN,
     best_escape,
     conflict_entry,
@@ -182,3 +183,13 @@ def test_the_previous_escape_is_kept_unless_another_is_clearly_better():
     assert len(near) and len(far)
     assert best_escape(x, CANDIDATES, paths, TS, R, H, floor=2.0, previous=int(near[0])) == near[0]
     assert best_escape(x, CANDIDATES, paths, TS, R, H, floor=2.0, previous=int(far[0])) == best
+
+
+def test_a_landing_stops_moving_over_the_ground_at_touchdown():
+    # landing along +x from 3 m at 1.5 m/s: touchdown after 2 s, 9.5 m on; an aircraft parked 1 km ahead then
+    # stays 990 m away, not 810 m (on the ground a thousandth of the real separation breaks ties between landings)
+    x = np.array([0.0, 0.0, 3.0])
+    east = int(np.flatnonzero(LANDS & np.isclose(CANDIDATES[:, 1], 0.0) & (CANDIDATES[:, 0] > 0.0))[0])
+    paths = straight_paths(np.array([[1000.0, 0.0, 0.0]]), np.zeros((1, 3)), TS)
+    sep = separation_scores(x, CANDIDATES[[east]], paths, TS, R, H, floor=0.0, ground=0.0)[0, 0]
+    assert sep == pytest.approx(LANDED_SEPARATION + 1e-3 * (1000.0 - 2.0 * CANDIDATES[east, 0]) / R)
