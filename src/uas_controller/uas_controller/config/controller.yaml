@@ -48,6 +48,8 @@ modes:
   conflict_lookahead: 40.0      # s: aircraft predicted (constant velocity) to enter the conflict cylinder -> escape; 0 off
   conflict_horizontal: 250.0    # m: cylinder radius (NMAC 152 m + room for track errors)
   conflict_vertical: 50.0       # m: cylinder half-height (NMAC 30 m + room)
+  conflict_sigmas: 2.0          # cylinder growth per track position sigma (radar-only: ~+-35 m horizontally)
+  conflict_velocity_sigmas: 1.0 # escapes: and per velocity sigma x seconds ahead (radar-only: ~5 m/s)
   escape: search                # against aircraft: search (best worst-case separation) | away (from its path)
   home_tolerance: 2.0      # m
   land_speed: 1.0          # m/s
