@@ -218,7 +218,7 @@ def agent_node_config(scenario: Scenario, agent_id: int) -> AgentNodeConfig:
 
 
 def _track_tuples(tracks: Sequence[Track], t: float
-                  ) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int, np.ndarray]]:
+                  ) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int, np.ndarray, np.ndarray]]:
     """What the agent node hands Agent.update_tracks: (track id, picture time t (the tracks are coasted to it), pos,
     vel, on_ground, category, position σ, velocity σ)."""
     return [(tr.track_id, t, tr.pos, tr.vel, tr.on_ground, int(tr.category), tr.pos_sigma, tr.vel_sigma)

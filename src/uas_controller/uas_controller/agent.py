@@ -132,7 +132,7 @@ class Prediction:
 def _category(code: int) -> EmitterCategory | None:
     """The category whose performance predicts a track. An unidentified one (NO_INFO: radar-only, no transponder)
     is taken for a rotorcraft: the slow uncooperative traffic that flies low around an airport is helicopters, and
-    they accelerate after take-off (31 → 53 m/s in 20 s, campaign run 184, where the constant-velocity prediction
+    they accelerate after take-off (12 → 53 m/s in 30 s in campaign run 184, where the constant-velocity prediction
     left an agent 5.9 s inside the NMAC cylinder). For a fixed-wing track this only adds a second, faster
     prediction: the probe and the escape search are more careful, never less."""
     if code == EmitterCategory.NO_INFO:
@@ -195,7 +195,8 @@ class Agent:
     def update_tracks(self, tracks: Iterable[tuple], now: float) -> None:
         """A complete track picture (id, stamp, pos, vel[, on_ground, emitter category, position σ, velocity σ]):
         replaces the previous one."""
-        vec3 = lambda s: np.asarray(s, float).reshape(3)   # noqa: E731
+        def vec3(s: object) -> np.ndarray:
+            return np.asarray(s, float).reshape(3)
         casts = (bool, int, vec3, vec3)
         self._tracks = {int(i): _Mover(s, np.asarray(p, float), np.asarray(v, float),
                                        *(cast(x) for cast, x in zip(casts, rest, strict=False)))
@@ -379,7 +380,7 @@ class Agent:
         return reasons
 
     def _escape_lands(self, mode: Mode) -> bool:
-        """The escape search chose the straight descent, which lands (floored at the ground, not min_altitude)."""
+        """The escape search chose a landing escape (floored at the ground, not min_altitude)."""
         return mode is Mode.EMERGENCY_AVOID and self._last_escape is not None and bool(self._lands[self._last_escape])
 
     @property

@@ -66,8 +66,7 @@ def neighbour_from_msg(msg: AgentState, expected_id: int) -> tuple[int, float, n
 def tracks_from_msg(msg: TrafficTracks
                     ) -> list[tuple[int, float, np.ndarray, np.ndarray, bool, int, np.ndarray, np.ndarray]]:
     """(track id, stamp [s], pos, vel, on_ground, emitter category, position σ, velocity σ) per track; the whole
-    picture is
-    rejected if any track is malformed. The stamp is the picture's: the traffic node coasts every track to it
+    picture is rejected if any track is malformed. The stamp is the picture's: the traffic node coasts every track to it
     (``last_update``, the last sensor report, is up to a radar scan older; reading the position at that time
     extrapolated it twice, 130 m ahead of a radar-only helicopter in campaign run 194)."""
     _frame(msg.header, "tracks")
