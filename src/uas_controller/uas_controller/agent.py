@@ -380,8 +380,13 @@ class Agent:
         return reasons
 
     def _escape_lands(self, mode: Mode) -> bool:
-        """The escape search chose a landing escape (floored at the ground, not min_altitude)."""
-        return mode is Mode.EMERGENCY_AVOID and self._last_escape is not None and bool(self._lands[self._last_escape])
+        """In EMERGENCY_AVOID, the escape search chose a landing escape."""
+        return mode is Mode.EMERGENCY_AVOID and self._chose_landing
+
+    @property
+    def _chose_landing(self) -> bool:
+        """The last escape chosen is a landing one (floored at the ground, not min_altitude)."""
+        return self._last_escape is not None and bool(self._lands[self._last_escape])
 
     @property
     def _landing_escape(self) -> int:
@@ -485,7 +490,7 @@ class Agent:
         # bent by the obstacle term (never into O) and by the agents' term: fleeing agents must not meet each other;
         # a landing escape is bent only sideways (a neighbour's push must not lift it back into the conflict)
         v_des = v_des - self.config.descent.gain * (ev.grad_obstacles + ev.grad_agents)
-        if self._escape_lands(Mode.EMERGENCY_AVOID):
+        if self._chose_landing:
             v_des[2] = min(v_des[2], self._escapes[self._last_escape][2])
         return v_des, ev
 

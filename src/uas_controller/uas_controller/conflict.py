@@ -148,13 +148,13 @@ def separation_scores(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, 
     the airspace: an aircraft cannot be below it, which a cylinder around the agent would not know). Sizes: one,
     one per aircraft (N,) or one per aircraft and time (N, T)."""
     x, t = np.asarray(x, float), np.asarray(t, float)
-    agent = x[None, None, :] + candidates[:, None, :] * t[None, :, None]                               # (M, T, 3)
-    agent[..., 2] = np.maximum(agent[..., 2], _column(floor))
     # a descent floored at the ground lands: it stops moving over the ground at touchdown
     lands = (np.broadcast_to(np.asarray(floor, float), len(candidates)) <= ground + LANDED) & (candidates[:, 2] < 0)
     sink = np.where(lands, -candidates[:, 2], 1.0)
     touchdown = np.where(lands, np.maximum(x[2] - ground, 0.0) / sink, np.inf)[:, None]               # (M, 1)
-    agent[..., :2] = x[None, None, :2] + candidates[:, None, :2] * np.minimum(t[None, :], touchdown)[..., None]
+    agent = np.empty((len(candidates), len(t), 3))                                                    # (M, T, 3)
+    agent[..., :2] = x[:2] + candidates[:, None, :2] * np.minimum(t[None, :], touchdown)[..., None]
+    agent[..., 2] = np.maximum(x[2] + candidates[:, None, 2] * t[None, :], _column(floor))
     d = np.asarray(paths, float)[None, :, :, :] - agent[:, None, :, :]                                # (M, N, T, 3)
     sep = np.maximum(np.hypot(d[..., 0], d[..., 1]) / _column(horizontal), np.abs(d[..., 2]) / _column(vertical))
     landed = (agent[..., 2] <= ground + LANDED)[:, None, :]                                           # (M, 1, T)
