@@ -24,6 +24,7 @@ setup(
         "console_scripts": [
             "uas-agent = uas_controller.agent_node:main",
             "agent_node = uas_controller.agent_node:main",
+            "uas-verify = uas_controller.verify:main",
         ],
     },
 )

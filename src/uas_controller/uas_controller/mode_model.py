@@ -198,7 +198,8 @@ def spec_text() -> str:
 def describe(state: Mapping[str, Any]) -> str:
     """One model state in mode names, for counterexample traces."""
     mode, cause = Mode(state["mode"]), Cause(state["cause"])
-    inputs = [g.value for g in LATCHED if state[g.value]] or ["in the air, no alert, link ok"]
+    inputs = ["on the ground" if state[G.ON_GROUND.value] else "in the air"]
+    inputs += [g.value for g in LATCHED if g is not G.ON_GROUND and state[g.value]]
     timers = f"clear={state['clear']}" if mode is Mode.EMERGENCY_AVOID else \
         f"climb={state['climb']}" if mode is Mode.TAKEOFF else ""
     resume = f" resume={Mode(state['resume']).name}" if mode is Mode.EMERGENCY_AVOID else ""

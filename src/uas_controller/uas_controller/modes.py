@@ -132,6 +132,11 @@ class Guard(Enum):
     HOLDING_FOR_FEED = "holding_for_feed"  # DISABLED by LINK_LOST or TRAFFIC_LOST with action hold
 
 
+# [s] a timer has expired once t − t0 >= bound − TIME_TOLERANCE: the node's time is nanoseconds × 1e-9, whose
+# differences miss the bound by ~1e-15 s (8.1 − 5.1000000000000005 < 3.0) and then expired a period late; 1 µs
+# is far above that rounding and far below a control period.
+TIME_TOLERANCE = 1e-6
+
 RESUME = "resume"   # rule target: the mode EMERGENCY_AVOID interrupted (ModeMachine.resume_mode)
 STAY = None         # rule target: no transition this step, and no lower rule is looked at
 
@@ -254,13 +259,15 @@ class ModeMachine:
         c = self.config
         held = self.mode is Mode.DISABLED and self.disabled_action == "hold"
         return {G.FAULT: not inp.healthy, G.TUBE_ALERT: inp.tube_alert, G.WELL_CLEAR: inp.aircraft_well_clear,
-                G.HOLD_ELAPSED: self._clear_since is not None and inp.t - self._clear_since >= c.alert_hold_time,
+                G.HOLD_ELAPSED: self._clear_since is not None
+                and inp.t - self._clear_since >= c.alert_hold_time - TIME_TOLERANCE,
                 **{g: inp.command is cmd for cmd, g in COMMAND_GUARDS.items()},
                 G.BATTERY_CRITICAL: inp.battery < c.battery_critical, G.BATTERY_LOW: inp.battery < c.battery_return,
                 G.LINK_LOST: not inp.link_ok, G.TRAFFIC_LOST: not inp.traffic_ok,
                 G.ASSIGNMENT: c.auto_takeoff and inp.has_assignment,
                 G.TAKEOFF_ALTITUDE: inp.height >= c.takeoff_altitude - c.takeoff_tolerance,
-                G.TAKEOFF_TIMED_OUT: inp.t - self.since >= c.takeoff_timeout, G.AT_HOME: inp.at_home,
+                G.TAKEOFF_TIMED_OUT: inp.t - self.since >= c.takeoff_timeout - TIME_TOLERANCE,
+                G.AT_HOME: inp.at_home,
                 G.ON_GROUND: inp.height <= c.landed_altitude, G.DISABLED_BY_TRAFFIC: self.cause is Cause.TRAFFIC_LOST,
                 G.HOLDING_FOR_FEED: held and self.cause in (Cause.LINK_LOST, Cause.TRAFFIC_LOST)}
 

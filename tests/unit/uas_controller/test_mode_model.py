@@ -25,9 +25,15 @@ def storm():
     return mc.stormpy()   # installs the checker on first use (scripts/install-checker.sh)
 
 
-def check(rules=RULES, config=CFG, text=None):
-    _, results = mc.check(text or mm.export(config, RATE, rules), PROPS, mm.describe)
+def check(rules=RULES, config=CFG, text=None, only=None):
+    props = [p for p in PROPS if only is None or p.name == only]
+    _, results = mc.check(text or mm.export(config, RATE, rules), props, mm.describe)
     return {r.prop.name: r for r in results}
+
+
+@pytest.fixture(scope="module")
+def shipped(storm):
+    return check()
 
 
 def replaced(index: int, **changes) -> tuple[Rule, ...]:
@@ -82,8 +88,8 @@ def test_the_runtime_runs_the_table_it_is_given():
 
 
 # ---- the shipped machine -----------------------------------------------------------------------------------
-def test_the_shipped_machine_satisfies_its_spec(storm):
-    results = check()
+def test_the_shipped_machine_satisfies_its_spec(shipped):
+    results = shipped
     for name, r in results.items():
         print(name, "holds" if r.holds else "violated", *r.trace, sep="\n  ")
     assert {n for n, r in results.items() if not r.as_expected} == set()
@@ -91,8 +97,8 @@ def test_the_shipped_machine_satisfies_its_spec(storm):
                                                               "nmac_reaches_holding_agent"}
 
 
-def test_the_documented_violations_show_their_cause(storm):
-    results = check()
+def test_the_documented_violations_show_their_cause(shipped):
+    results = shipped
     recovered = results["patrol_only_after_takeoff"].trace
     assert recovered[-2].startswith("DISABLED") and "cause=LINK_LOST" in recovered[-2]
     assert recovered[-1].startswith("PATROL") and "cause=RECOVERED" in recovered[-1]
@@ -122,7 +128,7 @@ MUTATIONS = {
 @pytest.mark.parametrize("mutation", sorted(MUTATIONS))
 def test_a_broken_table_is_caught_with_a_counterexample(storm, mutation):
     rules, prop = MUTATIONS[mutation]
-    result = check(rules)[prop]
+    result = check(rules, only=prop)[prop]
     print(f"{mutation}: {prop} violated", *result.trace, sep="\n  ")
     assert not result.holds
     assert result.trace and result.trace[0].startswith("IDLE")
@@ -130,13 +136,14 @@ def test_a_broken_table_is_caught_with_a_counterexample(storm, mutation):
 
 
 def test_no_exit_from_takeoff_is_a_trap_reached_through_takeoff(storm):
-    result = check(MUTATIONS["no_exit_from_takeoff"][0])["land_or_disabled_reachable"]
+    prop = "land_or_disabled_reachable"
+    result = check(MUTATIONS["no_exit_from_takeoff"][0], only=prop)[prop]
     assert [line.split()[0] for line in result.trace] == ["IDLE", "TAKEOFF"]
 
 
 def test_a_state_without_a_next_step_is_a_deadlock(storm):
     text = "\n".join(line for line in mm.export(CFG, RATE).splitlines() if "[step] mode=LAND " not in line)
-    result = check(text=text)["no_deadlock"]
+    result = check(text=text, only="no_deadlock")["no_deadlock"]
     assert not result.holds and result.trace[-1].startswith("LAND")
 
 
@@ -197,24 +204,46 @@ class _World:
 
 
 def test_every_runtime_step_is_a_transition_of_the_model(storm):
-    """3 × 4000 steps of the runtime machine in a random world: each step, abstracted, is a transition Storm's
-    model has, and together the runs take every cause of the table."""
-    dt = 0.125   # a binary period, so that sim-time differences are exact (docs/model-checking.md, "Timers")
-    p = mm.ModelParameters.from_config(CFG_SHORT, 1.0 / dt)
-    built = mc.build(mm.export(CFG_SHORT, 1.0 / dt), PROPS[:1])
+    """3 × 4000 steps of the runtime machine in a random world, at 10 Hz on the node's clock: each step,
+    abstracted, is a transition Storm's model has, and together the runs take every cause of the table."""
+    dt = 0.1
+    p = mm.ModelParameters.from_config(CFG_SHORT, RATE)
+    built = mc.build(mm.export(CFG_SHORT, RATE), PROPS[:1])
     keys = ("mode", "cause", "resume", "clear", "climb", "tube_alert", "well_clear", "link_lost", "on_ground")
     index = {tuple(v[k] for k in keys): s for s in range(built.states) if (v := built.valuation(s))}
     causes = set()
-    for seed in (1, 2, 3):
+    for seed in (2, 3, 6):   # chosen so that together the runs take every cause (one run takes 33-61 transitions)
         m, world = ModeMachine(CFG_SHORT), _World(np.random.default_rng(seed))
         inp = world.inputs(0.0, m)
         state = index[_abstract(m, inp, dt, p)]
         for k in range(1, 4000):
             m.step(inp)
-            inp = world.inputs(k * dt, m)
+            inp = world.inputs(k * 100_000_000 * 1e-9, m)   # the agent node's clock: nanoseconds × 1e-9
             nxt = _abstract(m, inp, dt, p)
             assert nxt in index, (seed, k, nxt)
             assert index[nxt] in built.successors(state), (seed, k, inp, m.history[-1:])
             state = index[nxt]
         causes |= {tr.cause for tr in m.history}
     assert causes == set(Cause) - {Cause.NONE}
+
+
+@pytest.mark.parametrize("start_ns", [5_100_000_000, 0, 123_400_000_000])
+def test_the_timers_expire_at_the_period_the_model_says_on_node_clock_stamps(start_ns):
+    """The agent node's time is nanoseconds × 1e-9: 8.1 − 5.1000000000000005 < 3.0, and the hold ended one period
+    late (found by the model's hold_not_late against the runtime). The guards allow for float rounding."""
+    period = 100_000_000
+    hold = mm.periods(CFG.alert_hold_time, RATE)
+    m = ModeMachine(CFG, mode=Mode.PATROL)
+    m.step(ModeInputs(t=(start_ns - period) * 1e-9, height=30.0, tube_alert=True))
+    for k in range(hold):
+        assert m.step(ModeInputs(t=(start_ns + k * period) * 1e-9, height=30.0)) is None
+    tr = m.step(ModeInputs(t=(start_ns + hold * period) * 1e-9, height=30.0))
+    assert tr is not None and tr.cause is Cause.THREAT_CLEARED
+    # and the take-off timeout after exactly takeoff_timeout
+    m = ModeMachine(CFG)
+    m.step(ModeInputs(t=start_ns * 1e-9, height=0.0, command=Command.START))
+    limit = mm.periods(CFG.takeoff_timeout, RATE)
+    for k in range(1, limit):
+        assert m.step(ModeInputs(t=(start_ns + k * period) * 1e-9, height=5.0)) is None
+    tr = m.step(ModeInputs(t=(start_ns + limit * period) * 1e-9, height=5.0))
+    assert tr is not None and tr.cause is Cause.TAKEOFF_TIMEOUT
