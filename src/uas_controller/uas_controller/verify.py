@@ -14,8 +14,15 @@ import sys
 import time
 from pathlib import Path
 
-from uas_controller import mode_model, model_check, protocol_model
+from uas_controller import detection_model, mode_model, model_check, protocol_model
 from uas_controller.config import AgentNodeConfig, load_controller_config
+from uas_sim.traffic.adsb_model import AdsbConfig
+from uas_sim.traffic.radar_model import RadarConfig
+from uas_sim.traffic.tracker import TrackerConfig
+
+# [s] warning an agent needs before an NMAC entry: 30 m / 2 m/s climb out of the NMAC volume + detection and
+# reaction (uas_bringup.campaign.LATE_WARNING_S, docs/campaign.md "Metrics")
+REQUIRED_WARNING = 20.0
 
 
 def _report(title: str, built: model_check.CheckedModel, results: list[model_check.Result]) -> bool:
@@ -32,12 +39,26 @@ def _report(title: str, built: model_check.CheckedModel, results: list[model_che
     return all(r.as_expected for r in results)
 
 
+def _detection(deadline: float) -> None:
+    """The quantitative part: P(no confirmed track ``deadline`` s after an aircraft appears in the look-ahead)."""
+    print(f"== detection: P(not tracked {deadline:.1f} s after appearing inside the look-ahead) "
+          f"= look-ahead − {REQUIRED_WARNING:g} s warning − picture and control latency")
+    adsb, radar = AdsbConfig(), RadarConfig()
+    for name, (text, steps) in (("ADS-B", detection_model.adsb_dtmc(adsb, deadline)),
+                                ("radar only", detection_model.radar_dtmc(radar, TrackerConfig().confirm_hits,
+                                                                          deadline))):
+        p = detection_model.late_probability(text, steps)
+        print(f"  {name:<10} {steps:>3} {'squitters' if name == 'ADS-B' else 'looks'}: "
+              f"{'< 1e-15' if p < 1e-15 else f'{p:.3g}'}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="uas-verify", description=__doc__.split("\n\n")[0])
     ap.add_argument("--controller-config", default=None, help="controller YAML ('' / absent: packaged)")
     ap.add_argument("--control-rate", type=float, default=AgentNodeConfig().control_rate, help="[Hz]")
     ap.add_argument("--agents", type=int, default=3, help="agents in the protocol model")
     ap.add_argument("--corridors", type=int, default=2, help="corridors in the protocol model")
+    ap.add_argument("--publish-latency", type=float, default=0.5, help="[s] traffic picture period (publish_rate 2 Hz)")
     ap.add_argument("--write-models", type=Path, default=None, help="also write the PRISM models here")
     args = ap.parse_args(argv)
     try:
@@ -62,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{', '.join(f'{k} {v} s' for k, v in planner.items())}, link_timeout {modes.link_timeout} s)",
                   *model_check.check(protocol, model_check.load_spec(protocol_model.spec_text()),
                                      protocol_model.describe(args.agents)))
+    _detection(modes.conflict_lookahead - REQUIRED_WARNING - args.publish_latency - 1.0 / args.control_rate)
     print(f"{'all results as the specs expect' if ok else 'UNEXPECTED RESULTS'} "
           f"({time.process_time() - t0:.1f} s CPU)")
     return 0 if ok else 1
