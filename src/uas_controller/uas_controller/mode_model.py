@@ -29,7 +29,19 @@ from importlib import resources
 from typing import Any
 
 from uas_controller.config import ModesConfig
-from uas_controller.modes import AIRBORNE, RESUME, RULES, STAY, Cause, Guard, Mode, Rule, disabled_action, first_rule
+from uas_controller.modes import (
+    AIRBORNE,
+    DISABLED_ACTION_FIELD,
+    RESUME,
+    RULES,
+    STAY,
+    Cause,
+    Guard,
+    Mode,
+    Rule,
+    disabled_action,
+    first_rule,
+)
 
 G = Guard
 LATCHED = (G.TUBE_ALERT, G.WELL_CLEAR, G.LINK_LOST, G.ON_GROUND)  # environment state variables (properties read them)
@@ -57,10 +69,8 @@ class ModelParameters:
 
     @classmethod
     def from_config(cls, modes: ModesConfig, control_rate: float) -> ModelParameters:
-        disabling = (Cause.FAULT, Cause.TAKEOFF_TIMEOUT, Cause.BATTERY_CRITICAL, Cause.LINK_LOST,
-                     Cause.TRAFFIC_LOST, Cause.COMMAND_DISABLE)
         return cls(periods(modes.alert_hold_time, control_rate), periods(modes.takeoff_timeout, control_rate),
-                   tuple(c for c in disabling if disabled_action(modes, c) == "hold"),
+                   tuple(c for c in DISABLED_ACTION_FIELD if disabled_action(modes, c) == "hold"),
                    modes.landed_altitude < modes.takeoff_altitude - modes.takeoff_tolerance)
 
 
@@ -83,7 +93,7 @@ class Outcome:
 
     rule: Rule | None
 
-    def update(self, mode: Mode, p: ModelParameters) -> str:
+    def update(self, mode: Mode) -> str:
         r = self.rule
         threat = "(tube_alert | well_clear)"
         if r is None or r.target is STAY:
@@ -114,6 +124,7 @@ class Outcome:
 
 
 def _memory_expr(g: Guard, p: ModelParameters) -> str:
+    """The PRISM expression of a memory guard over the agent module's variables."""
     if g is G.HOLD_ELAPSED:
         return "clear>=HOLD"
     if g is G.TAKEOFF_TIMED_OUT:
@@ -186,7 +197,7 @@ def _commands(mode: Mode, rules: tuple[Rule, ...], p: ModelParameters) -> list[s
         cond = " & ".join([f"mode={mode.name}"] + [_lit(g.value, state[g]) for g in latched]
                           + [_lit(_memory_expr(g, p), state[g]) for g in memory])
         for _, o in sorted(outcomes.items()):
-            out.append(f"[step] {cond} -> {o.update(mode, p)};   // {o.label(rules)}")
+            out.append(f"[step] {cond} -> {o.update(mode)};   // {o.label(rules)}")
     return out
 
 
