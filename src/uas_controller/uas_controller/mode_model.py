@@ -171,6 +171,9 @@ def export(modes: ModesConfig, control_rate: float, rules: tuple[Rule, ...] = RU
 
 def _commands(mode: Mode, rules: tuple[Rule, ...], p: ModelParameters) -> list[str]:
     applicable = [r for r in rules if mode in r.sources]
+    for r in applicable:
+        if r.target is Mode.DISABLED and r.cause not in DISABLED_ACTION_FIELD:
+            raise ValueError(f"a rule from {mode.name} disables for {r.cause.name}, which has no hold/land action")
     read = {g for r in applicable for g in r.when | r.unless}
     for g in read & set(TRACKED_IN):
         if mode not in TRACKED_IN[g]:

@@ -81,6 +81,12 @@ def test_a_timer_read_where_the_model_does_not_keep_it_is_refused():
         mm.export(CFG, RATE, rules)
 
 
+def test_a_disabling_rule_without_a_hold_or_land_action_is_refused():
+    rules = (Rule(frozenset({Mode.PATROL}), Mode.DISABLED, Cause.BATTERY_LOW, frozenset({G.BATTERY_LOW})), *RULES)
+    with pytest.raises(ValueError, match="BATTERY_LOW"):
+        mm.export(CFG, RATE, rules)
+
+
 def test_the_runtime_runs_the_table_it_is_given():
     broken = without(rule_index(EA, Cause.TUBE_ALERT))
     m = ModeMachine(CFG, mode=Mode.PATROL, rules=broken)
