@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 
 from uas_bringup import batch_sim
-from uas_bringup.batch_sim import MODES, BatchRun
+from uas_bringup import campaign_stats as cs
+from uas_bringup.batch_sim import MODES, BatchConfig, BatchRun
 from uas_bringup.randomize import RandomizeConfig, random_scenario
 
 MAX_JOBS = 2
@@ -62,20 +63,46 @@ def run_one(job: tuple[int, int, str, float]) -> dict[str, Any]:
         where = traceback.extract_tb(exc.__traceback__)[-1]
         return {"seed": seed, "index": index, "mode": mode,
                 "error": f"{type(exc).__name__}: {exc} ({Path(where.filename).name}:{where.lineno})"}
-    return {"seed": seed, "index": index, **result.metrics()}
+    return {"seed": seed, "index": index, "airborne_agent_s": airborne_agent_seconds(result), **result.metrics()}
+
+
+def airborne_agent_seconds(result: batch_sim.RunResult, config: BatchConfig | None = None) -> float:
+    """Exposure of a run [agent·s]: samples with an agent in the airspace (truth height above
+    `BatchConfig.airborne_height`, the metrics' own definition) times the sampling period."""
+    cfg = config or BatchConfig()
+    return float(sum(np.count_nonzero(p[:, 2] > cfg.airborne_height) for p in result.agent_pos.values())
+                 / cfg.control_rate)
 
 
 def _fmt(v: float | None, digits: int = 1) -> str:
     return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}f}"
 
 
-def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Totals per mode, over the run indices that finished (or failed) in every mode present: same seeds."""
+def compared_rows(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows of the run indices that finished (or failed) in every mode present: the same seeds everywhere."""
     rows = list(rows)
     modes = {r["mode"] for r in rows}
     common = set.intersection(*({(r["seed"], r["index"]) for r in rows if r["mode"] == m} for m in modes)) \
         if modes else set()
-    rows = [r for r in rows if (r["seed"], r["index"]) in common]
+    return [r for r in rows if (r["seed"], r["index"]) in common]
+
+
+def _rates(rs: list[dict[str, Any]], event: str) -> dict[str, Any]:
+    """Per-run proportion and per-flight-hour rate of `event` (a row's count), with exact bounds (campaign_stats).
+    The rate is None when a row has no exposure (rows written before `airborne_agent_s` was recorded)."""
+    k_runs = sum(1 for r in rs if r[event] > 0)
+    out: dict[str, Any] = {f"{event}_per_run": cs.clopper_pearson(k_runs, len(rs)).as_dict(),
+                           f"{event}_per_flight_hour": None}
+    if all("airborne_agent_s" in r for r in rs):
+        hours = sum(r["airborne_agent_s"] for r in rs) / 3600.0
+        if hours > 0:
+            out[f"{event}_per_flight_hour"] = cs.poisson_rate(sum(int(r[event]) for r in rs), hours).as_dict()
+    return out
+
+
+def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Totals per mode, over the run indices that finished (or failed) in every mode present: same seeds."""
+    rows = compared_rows(rows)
     by_mode: dict[str, list[dict]] = {}
     failed: dict[str, int] = {}
     for r in rows:
@@ -110,7 +137,45 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "wall_time_s_per_run": float(col("wall_time_s").mean()),
             "cpu_time_s_per_run": float(col("cpu_time_s").mean()),
             "sim_time_s_per_run": float(col("duration").mean()),
+            "airborne_agent_h": sum(r["airborne_agent_s"] for r in rs) / 3600.0
+            if all("airborne_agent_s" in r for r in rs) else None,
+            **_rates(rs, "nmac"), **_rates(rs, "collisions"),
         }
+    return out
+
+
+def _closest(r: dict[str, Any]) -> float:
+    c = r.get("closest_agent_aircraft")
+    return float(c["distance"]) if c else math.nan
+
+
+def compare(rows: Iterable[dict[str, Any]], modes: Sequence[str]) -> list[dict[str, Any]]:
+    """Paired tests between every two modes on the run indices both finished (campaign_stats): runs with an NMAC
+    (exact McNemar), NMAC encounters per flight hour (conditional binomial), coverage and closest agent–aircraft
+    approach (Wilcoxon signed-rank)."""
+    ok: dict[str, dict[tuple[int, int], dict]] = {}
+    for r in rows:
+        if "error" not in r:
+            ok.setdefault(r["mode"], {})[(r["seed"], r["index"])] = r
+    out = []
+    present = [m for m in modes if m in ok]
+    for i, a in enumerate(present):
+        for b in present[i + 1:]:
+            keys = sorted(ok[a].keys() & ok[b].keys())
+            if not keys:
+                continue
+            ra, rb = [ok[a][k] for k in keys], [ok[b][k] for k in keys]
+            tests = [cs.mcnemar_exact([r["nmac"] > 0 for r in ra], [r["nmac"] > 0 for r in rb], a, b)]
+            if all("airborne_agent_s" in r for r in ra + rb):
+                ha, hb = (sum(r["airborne_agent_s"] for r in x) / 3600.0 for x in (ra, rb))
+                if ha > 0 and hb > 0:
+                    tests.append(cs.poisson_ratio_test(sum(r["nmac"] for r in ra), ha,
+                                                       sum(r["nmac"] for r in rb), hb, a, b))
+            tests.append(cs.wilcoxon_paired([r["coverage_fraction"] for r in ra],
+                                            [r["coverage_fraction"] for r in rb], "coverage fraction", a, b))
+            tests.append(cs.wilcoxon_paired([_closest(r) for r in ra], [_closest(r) for r in rb],
+                                            "closest agent-aircraft distance", a, b))
+            out += [t.as_dict() for t in tests]
     return out
 
 
@@ -135,10 +200,48 @@ def summary_markdown(summary: dict[str, dict[str, Any]], header: str = "") -> st
         ("CPU / wall time per run [s] (sim time per run)",
          lambda s: f"{_fmt(s['cpu_time_s_per_run'], 1)} / {_fmt(s['wall_time_s_per_run'], 1)} "
                    f"({_fmt(s['sim_time_s_per_run'], 0)})"),
+        ("exposure: airborne agent hours", lambda s: _fmt(s.get("airborne_agent_h"), 2)),
     ]
+    conf = f"{100 * cs.CONFIDENCE:.0f} %"
+    for event, name in (("nmac", "NMAC"), ("collisions", "agent collision")):
+        rows += [(f"runs with an {name}: fraction [exact {conf} CI], one-sided {conf} upper bound",
+                  lambda s, e=event: _proportion_cell(s.get(f"{e}_per_run"))),
+                 (f"{name} encounters per flight hour [exact {conf} CI], one-sided upper bound",
+                  lambda s, e=event: _rate_cell(s.get(f"{e}_per_flight_hour")))]
     lines = [header] if header else []
     lines += ["| metric | " + " | ".join(modes) + " |", "|---|" + "---|" * len(modes)]
     lines += [f"| {name} | " + " | ".join(f(summary[m]) for m in modes) + " |" for name, f in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.2g} %" if x > 0 else "0 %"
+
+
+def _proportion_cell(p: dict | None) -> str:
+    if p is None:
+        return "–"
+    return f"{p['k']}/{p['n']} = {_pct(p['estimate'])} [{_pct(p['low'])}, {_pct(p['high'])}], ≤ {_pct(p['upper'])}"
+
+
+def _rate_cell(r: dict | None) -> str:
+    if r is None:
+        return "– (no exposure recorded)"
+    return (f"{r['k']} / {r['exposure']:.1f} h = {r['estimate']:.3g} /h [{r['low']:.3g}, {r['high']:.3g}], "
+            f"≤ {r['upper']:.3g} /h")
+
+
+def comparisons_markdown(comparisons: Sequence[dict[str, Any]]) -> str:
+    """The paired tests as a table: can the modes be told apart on these runs?"""
+    if not comparisons:
+        return ""
+    lines = [f"Paired comparisons on the same seeds (two-sided p; told apart when p < "
+             f"{1 - cs.CONFIDENCE:.2g}; campaign_stats.py):", "",
+             "| modes | test | data | p | told apart |", "|---|---|---|---|---|"]
+    for c in comparisons:
+        data = ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in c["detail"].items())
+        lines.append(f"| {c['a']} vs {c['b']} | {c['test']} | {data} | {c['p_value']:.3g} | "
+                     f"{'yes' if c['told_apart'] else 'no'} |")
     return "\n".join(lines) + "\n"
 
 
@@ -225,9 +328,10 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"{compared} compared in every mode "
               f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {elapsed:.0f} s wall on {args.jobs} "
               f"worker(s), {len(jobs)} runs this invocation, commit {commit})\n")
-    text = summary_markdown(summary, header)
+    comparisons = compare(compared_rows(r for r in rows if r["mode"] in modes), modes)
+    text = summary_markdown(summary, header) + "\n" + comparisons_markdown(comparisons)
     (args.out / "summary.md").write_text(text)
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
+    (args.out / "summary.json").write_text(json.dumps({"modes": summary, "comparisons": comparisons}, indent=2))
     print(text)
     full = summary.get("full")
     return 1 if full is not None and (full["nmac"] or full["collisions"]) else 0

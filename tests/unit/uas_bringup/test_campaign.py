@@ -3,17 +3,27 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
-from uas_bringup.campaign import _read_rows, parse_args, summarize, summary_markdown
+from uas_bringup.campaign import (
+    _read_rows,
+    compare,
+    compared_rows,
+    comparisons_markdown,
+    parse_args,
+    summarize,
+    summary_markdown,
+)
 
 
-def row(mode: str, index: int, nmac: int = 0, collisions: int = 0, closest: float | None = 300.0) -> dict:
+def row(mode: str, index: int, nmac: int = 0, collisions: int = 0, closest: float | None = 300.0,
+        coverage: float = 0.5) -> dict:
     return {"seed": 1, "index": index, "mode": mode, "agents": 4, "aircraft": 2, "nmac": nmac, "well_clear": 2 * nmac,
             "separation": collisions, "collisions": collisions, "alerts_total": 3, "emergency_time_s": 10.0,
-            "coverage_fraction": 0.5, "idleness_average_s": 30.0, "idleness_worst_s": 90.0,
-            "wall_time_s": 4.0, "cpu_time_s": 3.0,
+            "coverage_fraction": coverage, "idleness_average_s": 30.0, "idleness_worst_s": 90.0,
+            "airborne_agent_s": 1800.0, "wall_time_s": 4.0, "cpu_time_s": 3.0,
             "duration": 90.0, "errors": {"planner: X": 1} if index == 0 else {},
             "closest_agent_aircraft": None if closest is None else {"distance": closest},
             "closest_agent_agent": {"distance": 12.0 + index},
@@ -38,6 +48,36 @@ def test_summary_totals_per_mode():
     lines = table.splitlines()
     assert lines[0] == "title" and lines[1] == "| metric | full | no_reach |"
     assert "| NMAC encounters (152 m / 30 m) | 0 in 0 runs | 3 in 2 runs |" in lines
+
+
+def test_summary_gives_exact_bounds_per_run_and_per_flight_hour():
+    rows = [row("full", i) for i in range(4)] + [row("no_reach", i, nmac=3 if i < 2 else 0) for i in range(4)]
+    s = summarize(rows)
+    assert s["full"]["airborne_agent_h"] == pytest.approx(2.0)          # 4 runs x 1800 agent-s
+    per_run, per_hour = s["full"]["nmac_per_run"], s["full"]["nmac_per_flight_hour"]
+    assert (per_run["k"], per_run["n"]) == (0, 4) and per_run["upper"] == pytest.approx(1 - 0.05 ** 0.25)
+    assert per_hour["k"] == 0 and per_hour["upper"] == pytest.approx(-math.log(0.05) / 2.0)
+    assert s["no_reach"]["nmac_per_run"]["k"] == 2 and s["no_reach"]["nmac_per_flight_hour"]["k"] == 6
+    table = summary_markdown(s)
+    assert "| runs with an NMAC: fraction [exact 95 % CI], one-sided 95 % upper bound | 0/4 = 0 % [0 %, 60 %], " \
+           "≤ 53 % | 2/4 = 50 % [6.8 %, 93 %], ≤ 90 % |" in table.splitlines()
+    old = [{k: v for k, v in r.items() if k != "airborne_agent_s"} for r in rows]   # rows of older campaigns
+    assert summarize(old)["full"]["nmac_per_flight_hour"] is None
+    assert "no exposure recorded" in summary_markdown(summarize(old))
+
+
+def test_modes_are_compared_pairwise_on_the_same_runs():
+    rows = [row("full", i, coverage=0.2 + 0.01 * i) for i in range(12)] + \
+           [row("no_reach", i, nmac=1, coverage=0.3 + 0.01 * i) for i in range(12)] + [row("no_reach", 12, nmac=5)]
+    tests = {c["test"]: c for c in compare(compared_rows(rows), ["full", "no_reach"])}
+    mcnemar = tests["exact McNemar (runs with an event)"]
+    assert mcnemar["detail"] == {"runs": 12, "only_a": 0, "only_b": 12, "both": 0} and mcnemar["told_apart"]
+    assert tests["conditional binomial (events per flight hour)"]["detail"]["events_b"] == 12   # run 12 not paired
+    assert tests["Wilcoxon signed-rank (coverage fraction)"]["told_apart"]      # 0.1 lower in every run
+    assert not tests["Wilcoxon signed-rank (closest agent-aircraft distance)"]["told_apart"]   # equal everywhere
+    assert all(c["a"] == "full" and c["b"] == "no_reach" for c in tests.values())
+    text = comparisons_markdown(list(tests.values()))
+    assert "| full vs no_reach | exact McNemar (runs with an event) | runs 12, only_a 0, only_b 12, both 0 |" in text
 
 
 def test_arguments_are_checked():
