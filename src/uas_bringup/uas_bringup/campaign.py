@@ -1,14 +1,25 @@
 """`uas-campaign`: the randomized safety campaign — N random scenarios, each run in several modes (docs/campaign.md).
 
-    uas-campaign --runs 200 --seed 1 --modes full,daa,no_reach,orca --jobs 2 --out runs/campaign-200
+    uas-campaign --runs 200 --seed 1 --modes full,daa,no_reach,orca --jobs 2 --out runs/dev       # development
+    uas-campaign --holdout --runs 200 --modes full,daa,no_reach,orca --out runs/holdout             # of record
+    uas-campaign --holdout --runs 10000 --modes full --address auto --out runs/holdout-10k          # on a cluster
 
-Every run is reproducible from (seed, run index, mode): the scenario is `randomize.random_scenario(seed, index)`,
-the batch simulation (`batch_sim.BatchRun`) is deterministic given the scenario. Runs are spread over at most two
-worker processes (the machine has two cores). Output in --out:
-  runs.jsonl   one JSON object per (index, mode) as it finishes (metrics of `RunResult.metrics` + seed, index);
-               with --resume, the (index, mode) pairs already there are not run again;
-  summary.md   the per-mode table (what the README quotes), also printed;  summary.json  the same numbers.
-Exit code: 0; 1 when the full mode had an NMAC or an agent collision (the campaign's target); 2 for bad arguments.
+Every run is a pure function of (seed, run index, mode, duration): the scenario is
+`randomize.random_scenario(seed, index)` (its own SeedSequence([seed, index]) stream), the batch simulation
+(`batch_sim.BatchRun`) is deterministic given the scenario and uses no global random state. So a run's row is the
+same whichever worker, engine or machine computes it (tests/unit/uas_bringup/test_campaign_engine.py), and runs
+are spread over local worker processes (`--jobs`) or Ray (`--engine ray`, `--address`; campaign_engine.py).
+Output in --out:
+  manifest.json  seed (given, development default, or drawn for --holdout), commit, dirty files, code hash
+                 (campaign_provenance.py), command line and library versions, written when a campaign starts;
+  runs.jsonl     one JSON object per (index, mode) as it finishes: every field of `RunResult.metrics`, plus seed,
+                 index, the worker's code hash and the exposure (airborne agent seconds); with --resume, the
+                 (index, mode) pairs already there are not run again;
+  runs.parquet   the same rows as a table, every field a column (campaign_table.py), rewritten at the end;
+  summary.md     the per-mode table with exact bounds, and the paired comparisons (what the README quotes), also
+                 printed;  summary.json  the same numbers.
+Exit code: 0; 1 when the full mode had an NMAC or an agent collision (the campaign's target); 2 for bad arguments
+or a refused campaign (a held-out campaign on a dirty tree, or resumed on other code).
 """
 
 from __future__ import annotations
@@ -16,8 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import multiprocessing
-import subprocess
+import os
 import sys
 import time
 import traceback
@@ -26,13 +36,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from uas_bringup import batch_sim
+from uas_bringup import campaign_provenance as prov
 from uas_bringup import campaign_stats as cs
 from uas_bringup.batch_sim import MODES, BatchConfig, BatchRun
+from uas_bringup.campaign_engine import ProcessPoolEngine, RayEngine
+from uas_bringup.campaign_table import write_parquet
 from uas_bringup.randomize import RandomizeConfig, random_scenario
 
-MAX_JOBS = 2
+MAX_JOBS = os.cpu_count() or 1     # local worker processes: one per core
+DEFAULT_JOBS = min(2, MAX_JOBS)
+DEV_SEED = 1                       # the development seed: five rounds of tuning and tracing looked at its runs
 # An NMAC that begins less than this after the aircraft first appeared airborne left no time to escape: a quadrotor
 # level with it needs 30 m / 2 m/s = 15 s to climb out of the NMAC volume, plus detection and reaction (~5 s).
 LATE_WARNING_S = 20.0
@@ -55,15 +71,26 @@ def mode_available(mode: str) -> str | None:
 def run_one(job: tuple[int, int, str, float]) -> dict[str, Any]:
     """One (seed, index, mode, duration) -> its JSON row. Top-level so that worker processes can import it."""
     seed, index, mode, duration = job
+    code = prov.worker_code_hash()
     try:
-        scenario = random_scenario(seed, index, RandomizeConfig(duration=duration) if duration else None)
+        scenario = random_scenario(seed, index, scenario_config(duration))
         reach = batch_sim.reach_layer(scenario) if mode == "full" else None
-        result = BatchRun(scenario, mode, reach=reach).run()
+        result = BatchRun(scenario, mode, reach=reach).run(duration or None)
     except Exception as exc:  # one broken run must not end a 600-run campaign: reported as a failed run
         where = traceback.extract_tb(exc.__traceback__)[-1]
-        return {"seed": seed, "index": index, "mode": mode,
+        return {"seed": seed, "index": index, "mode": mode, "code_hash": code,
                 "error": f"{type(exc).__name__}: {exc} ({Path(where.filename).name}:{where.lineno})"}
-    return {"seed": seed, "index": index, "airborne_agent_s": airborne_agent_seconds(result), **result.metrics()}
+    return {"seed": seed, "index": index, "code_hash": code, "airborne_agent_s": airborne_agent_seconds(result),
+            **result.metrics()}
+
+
+def scenario_config(duration: float) -> RandomizeConfig | None:
+    """The randomizer's ranges for a run of `duration` s of sim time (0: the default). A run longer than the
+    encounter window gets a scenario of that length; a shorter one (tests) flies the default scenario and stops
+    at `duration` (BatchRun.run), so the scenario — and the run's prefix — does not depend on it."""
+    if duration and duration >= RandomizeConfig().encounter_window[1]:
+        return RandomizeConfig(duration=duration)
+    return None
 
 
 def airborne_agent_seconds(result: batch_sim.RunResult, config: BatchConfig | None = None) -> float:
@@ -227,7 +254,7 @@ def _proportion_cell(p: dict | None) -> str:
 def _rate_cell(r: dict | None) -> str:
     if r is None:
         return "– (no exposure recorded)"
-    return (f"{r['k']} / {r['exposure']:.1f} h = {r['estimate']:.3g} /h [{r['low']:.3g}, {r['high']:.3g}], "
+    return (f"{r['k']} / {r['exposure']:.3g} h = {r['estimate']:.3g} /h [{r['low']:.3g}, {r['high']:.3g}], "
             f"≤ {r['upper']:.3g} /h")
 
 
@@ -260,10 +287,18 @@ def _read_rows(path: Path) -> list[dict]:
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="uas-campaign", description=__doc__.split("\n\n")[0])
     p.add_argument("--runs", type=int, default=10, help="number of random scenarios (default 10)")
-    p.add_argument("--seed", type=int, default=1, help="campaign seed (default 1)")
+    p.add_argument("--seed", type=int, default=None,
+                   help=f"campaign seed (default {DEV_SEED}, the development seed; with --resume: the manifest's)")
+    p.add_argument("--holdout", action="store_true",
+                   help="held-out campaign: refuses a dirty tree, draws a fresh seed (docs/campaign.md, Protocol)")
     p.add_argument("--start", type=int, default=0, help="first run index (default 0)")
     p.add_argument("--modes", default=",".join(MODES), help=f"comma-separated subset of {','.join(MODES)}")
-    p.add_argument("--jobs", type=int, default=MAX_JOBS, help=f"worker processes, at most {MAX_JOBS}")
+    p.add_argument("--engine", choices=("local", "ray"), default=None,
+                   help="local worker processes (default) or Ray (default with --address)")
+    p.add_argument("--address", default=None,
+                   help="Ray cluster: 'auto' (the cluster this machine is in) or ray://host:port; default local")
+    p.add_argument("--jobs", type=int, default=DEFAULT_JOBS,
+                   help=f"local worker processes (default {DEFAULT_JOBS}, at most {MAX_JOBS}: the cores here)")
     p.add_argument("--duration", type=float, default=0.0, help="sim time per run [s] (default: RandomizeConfig)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--resume", action="store_true", help="skip the (index, mode) pairs already in runs.jsonl")
@@ -275,12 +310,87 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         p.error(f"--modes: must be a comma-separated subset of {','.join(MODES)}, got {args.modes!r}")
     if args.runs < 1 or args.start < 0 or not 1 <= args.jobs <= MAX_JOBS or args.duration < 0:
         p.error(f"--runs >= 1, --start >= 0, 1 <= --jobs <= {MAX_JOBS}, --duration >= 0")
+    if args.holdout and args.seed is not None:
+        p.error("--holdout draws its seed; --seed reproduces a campaign (then it is not held out)")
+    if args.seed is not None and not 0 <= args.seed <= prov.SEED_LIMIT:
+        p.error(f"--seed: must be in 0..{prov.SEED_LIMIT}, got {args.seed}")
+    if args.engine == "local" and args.address:
+        p.error("--address is for --engine ray")
+    args.engine = args.engine or ("ray" if args.address else "local")
     args.modes = modes
     return args
 
 
+def _manifest(args: argparse.Namespace, provenance: prov.Provenance, seed_source: str) -> dict[str, Any]:
+    import scipy
+    import shapely
+
+    return {"seed": args.seed, "holdout": args.holdout, "seed_source": seed_source,
+            "provenance": provenance.as_dict(), "argv": sys.argv[1:] if args.argv is None else list(args.argv),
+            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "python": sys.version.split()[0],
+            "numpy": np.__version__, "scipy": scipy.__version__, "shapely": shapely.__version__}
+
+
+def _seed_and_manifest(args: argparse.Namespace, provenance: prov.Provenance) -> str | None:
+    """Settle args.seed / args.holdout and write or check manifest.json; None when fine, else why not."""
+    path = args.out / "manifest.json"
+    old = json.loads(path.read_text()) if path.exists() and (args.resume or args.summary_only) else None
+    if old is not None:
+        if args.seed is None:
+            args.seed = old["seed"]
+        args.holdout = args.holdout or (old["holdout"] and args.seed == old["seed"])
+    if args.holdout and not provenance.clean:
+        return (f"a held-out campaign needs committed code: commit {provenance.commit or 'unknown'}, "
+                f"uncommitted: {', '.join(provenance.dirty[:5]) or '-'}")
+    if args.holdout and old is not None and old["provenance"]["code_hash"] != provenance.code_hash \
+            and not args.summary_only:
+        return (f"the held-out campaign in {args.out} ran code {old['provenance']['code_hash'][:12]} "
+                f"(commit {old['provenance']['commit']}); this is {provenance.code_hash[:12]}: "
+                "resume it on the same commit, or start a new one")
+    if old is None and not args.summary_only:
+        source = "drawn (held out)" if args.holdout else "given" if args.seed is not None else "development default"
+        if args.holdout:
+            args.seed = prov.draw_holdout_seed()
+        elif args.seed is None:
+            args.seed = DEV_SEED
+        path.write_text(json.dumps(_manifest(args, provenance, source), indent=2))
+    elif old is None:
+        args.seed = DEV_SEED if args.seed is None else args.seed
+    return None
+
+
+def _engine(args: argparse.Namespace):
+    if args.engine == "ray":
+        return RayEngine(args.address)
+    return ProcessPoolEngine(args.jobs)
+
+
+def _progress_line(row: dict[str, Any]) -> str:
+    if "error" in row:
+        return f"run {row['index']:4d} {row['mode']:8s} FAILED: {row['error']}"
+    return (f"run {row['index']:4d} {row['mode']:8s} {row['agents']:2d} agents {row['aircraft']} aircraft  "
+            f"NMAC {row['nmac']}  collisions {row['collisions']}  cpu {row['cpu_time_s']:.1f} s "
+            f"wall {row['wall_time_s']:.1f} s")
+
+
+def _header(args: argparse.Namespace, provenance: prov.Provenance, rows: list[dict], compared: int,
+            elapsed: float, engine: str, n_jobs: int) -> str:
+    codes = sorted({r.get("code_hash", "unrecorded")[:12] for r in rows})
+    tree = "clean" if provenance.clean else f"DIRTY: {len(provenance.dirty)} uncommitted file(s)" \
+        if provenance.commit else "no commit known"
+    kind = "held-out seed (drawn after the code was frozen)" if args.holdout else \
+        "development seed" if args.seed < prov.FIRST_HOLDOUT_SEED else "seed given"
+    mixed = f"; ROWS FROM {len(codes)} CODE VERSIONS: {', '.join(codes)}" if len(codes) > 1 else ""
+    return (f"Safety campaign, seed {args.seed} ({kind}), runs {args.start}..{args.start + args.runs - 1}, "
+            f"{compared} compared in every mode ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
+            f"{elapsed:.0f} s wall on {engine}, {n_jobs} runs this invocation; commit "
+            f"{(provenance.commit or 'unknown')[:10]} ({provenance.commit_source}, {tree}), code "
+            f"{provenance.code_hash[:12]}{mixed})\n")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
+    args.argv = argv
     modes = []
     for m in args.modes:
         why = mode_available(m)
@@ -292,6 +402,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("uas-campaign: no mode can run", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
+    provenance = prov.provenance()
+    refused = _seed_and_manifest(args, provenance)
+    if refused is not None:
+        print(f"uas-campaign: refused: {refused}", file=sys.stderr)
+        return 2
+    if provenance.dirty:
+        print(f"uas-campaign: warning: {len(provenance.dirty)} uncommitted file(s) in the packages "
+              f"({', '.join(provenance.dirty[:3])}...): the result is flagged DIRTY", file=sys.stderr)
     runs_file = args.out / "runs.jsonl"
     rows = [r for r in _read_rows(runs_file) if r.get("seed") == args.seed] if args.resume or args.summary_only \
         else []
@@ -301,37 +419,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     jobs = [] if args.summary_only else [(args.seed, i, m, args.duration) for i in range(args.start,
                                                                                       args.start + args.runs)
                                          for m in modes if (i, m) not in done]
+    engine = _engine(args) if jobs else ProcessPoolEngine(1)
     print(f"uas-campaign: seed {args.seed}, runs {args.start}..{args.start + args.runs - 1}, modes {modes}, "
-          f"{len(jobs)} jobs on {args.jobs} worker(s) -> {args.out}", flush=True)
+          f"{len(jobs)} jobs on {engine.describe()} -> {args.out}", flush=True)
     started = time.perf_counter()
-    with runs_file.open("a" if args.resume or args.summary_only else "w") as out:
-        ctx = multiprocessing.get_context("fork")
-        with ctx.Pool(processes=max(1, min(args.jobs, len(jobs))), maxtasksperchild=20) as pool:
-            for n, row in enumerate(pool.imap_unordered(run_one, jobs), 1):
-                out.write(json.dumps(row) + "\n")
-                out.flush()
-                rows.append(row)
-                if "error" in row:
-                    print(f"[{n}/{len(jobs)}] run {row['index']:4d} {row['mode']:8s} FAILED: {row['error']}",
-                          flush=True)
-                    continue
-                print(f"[{n}/{len(jobs)}] run {row['index']:4d} {row['mode']:8s} {row['agents']:2d} agents "
-                      f"{row['aircraft']} aircraft  NMAC {row['nmac']}  collisions {row['collisions']}  "
-                      f"cpu {row['cpu_time_s']:.1f} s wall {row['wall_time_s']:.1f} s", flush=True)
+    with runs_file.open("a" if args.resume or args.summary_only else "w") as out, \
+            tqdm(total=len(jobs), unit="run", file=sys.stderr, disable=None, dynamic_ncols=True) as bar:
+        for n, row in enumerate(engine.map(run_one, jobs), 1):
+            out.write(json.dumps(row) + "\n")
+            out.flush()
+            rows.append(row)
+            bar.update(1)
+            bar.write(f"[{n}/{len(jobs)}] {_progress_line(row)}", file=sys.stdout)
+            sys.stdout.flush()
     elapsed = time.perf_counter() - started
-    summary = summarize(r for r in rows if r["mode"] in modes)
+    if isinstance(engine, RayEngine) and args.address is None:
+        engine.shutdown()
+    write_parquet(rows, args.out / "runs.parquet")
+    kept = [r for r in rows if r["mode"] in modes]
+    summary = summarize(kept)
     summary = {m: summary[m] for m in modes if m in summary}
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=Path(__file__).parent).stdout.strip() or "unknown"
     compared = next(iter(summary.values()))["runs"] + next(iter(summary.values()))["failed_runs"] if summary else 0
-    header = (f"Safety campaign, seed {args.seed}, runs {args.start}..{args.start + args.runs - 1}, "
-              f"{compared} compared in every mode "
-              f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {elapsed:.0f} s wall on {args.jobs} "
-              f"worker(s), {len(jobs)} runs this invocation, commit {commit})\n")
-    comparisons = compare(compared_rows(r for r in rows if r["mode"] in modes), modes)
+    comparisons = compare(compared_rows(kept), modes)
+    header = _header(args, provenance, compared_rows(kept), compared, elapsed, engine.describe(), len(jobs))
     text = summary_markdown(summary, header) + "\n" + comparisons_markdown(comparisons)
     (args.out / "summary.md").write_text(text)
-    (args.out / "summary.json").write_text(json.dumps({"modes": summary, "comparisons": comparisons}, indent=2))
+    (args.out / "summary.json").write_text(json.dumps(
+        {"seed": args.seed, "holdout": args.holdout, "provenance": provenance.as_dict(), "modes": summary,
+         "comparisons": comparisons}, indent=2))
     print(text)
     full = summary.get("full")
     return 1 if full is not None and (full["nmac"] or full["collisions"]) else 0
