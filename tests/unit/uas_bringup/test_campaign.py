@@ -8,6 +8,8 @@ import math
 import pytest
 
 from uas_bringup.campaign import (
+    DEFAULT_JOBS,
+    MAX_JOBS,
     _read_rows,
     compare,
     compared_rows,
@@ -82,8 +84,10 @@ def test_modes_are_compared_pairwise_on_the_same_runs():
 
 def test_arguments_are_checked():
     a = parse_args(["--runs", "3", "--modes", "no_reach,orca", "--out", "x"])
-    assert a.modes == ["no_reach", "orca"] and a.jobs == 2
-    for bad in (["--modes", "full,bogus"], ["--jobs", "3"], ["--runs", "0"]):
+    assert a.modes == ["no_reach", "orca"] and a.jobs == DEFAULT_JOBS and a.engine == "local" and a.seed is None
+    assert parse_args(["--address", "auto", "--out", "x"]).engine == "ray"
+    for bad in (["--modes", "full,bogus"], ["--jobs", str(MAX_JOBS + 1)], ["--jobs", "0"], ["--runs", "0"],
+                ["--holdout", "--seed", "5"], ["--engine", "local", "--address", "auto"], ["--seed", "-1"]):
         with pytest.raises(SystemExit):
             parse_args([*bad, "--out", "x"])
 
