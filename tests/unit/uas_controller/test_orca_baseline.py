@@ -9,12 +9,6 @@ from uas_controller.potential import Movers
 from uas_sim.vehicle import SimVehicle
 from uas_sim.vehicle_params import load_vehicle
 
-pytest.importorskip(
-    "rvo23d",
-    reason="optional ORCA solver absent (jt-pyrvo23d): .venv/bin/pip install -c requirements/python.txt "
-    "-r requirements/bench.txt",
-)
-
 ENV = load_vehicle()
 DT = 0.1  # control period [s]
 
