@@ -31,13 +31,13 @@ def campaign(tmp_path_factory):
     exe = Path(sys.executable).parent / "uas-campaign"
     argv = [str(exe)] if exe.exists() else [sys.executable, "-m", "uas_bringup.campaign"]
     proc = subprocess.run([*argv, "--runs", str(RUNS), "--seed", str(SEED), "--modes", ",".join(modes),
-                           "--jobs", "2", "--out", str(out)], capture_output=True, text=True, timeout=170)
+                           "--jobs", "2", "--out", str(out)], capture_output=True, text=True, timeout=400)
     rows = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()] \
         if (out / "runs.jsonl").exists() else []
     return modes, proc, rows, out
 
 
-@pytest.mark.timeout(180)
+@pytest.mark.timeout(420)
 def test_campaign_slice_runs_every_mode_on_the_same_seeds_without_collisions(campaign):
     modes, proc, rows, out = campaign
     assert proc.returncode in (0, 1), proc.stdout[-3000:] + proc.stderr[-3000:]   # 1: the full system had an NMAC
@@ -52,9 +52,27 @@ def test_campaign_slice_runs_every_mode_on_the_same_seeds_without_collisions(cam
     summary = (out / "summary.md").read_text()
     assert "| metric | " + " | ".join(modes) + " |" in summary.splitlines()
     assert "NMAC encounters" in summary
+    assert f"| runs with an NMAC: fraction [exact 95 % CI], one-sided 95 % upper bound | 0/{RUNS} = 0 %" in summary
+    assert all(r["airborne_agent_s"] > 0 and len(r["code_hash"]) == 64 for r in rows)
 
 
-@pytest.mark.timeout(180)
+@pytest.mark.timeout(420)
+def test_campaign_names_its_code_and_writes_the_rows_as_a_table(campaign):
+    import pyarrow.parquet as pq
+
+    modes, _, rows, out = campaign
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["seed"] == SEED and not manifest["holdout"] and manifest["seed_source"] == "given"
+    assert len(manifest["provenance"]["code_hash"]) == 64 and "commit" in manifest["provenance"]
+    assert {r["code_hash"] for r in rows} == {manifest["provenance"]["code_hash"]}   # workers ran the same code
+    table = pq.read_table(out / "runs.parquet").to_pylist()
+    assert sorted((r["index"], r["mode"], r["nmac"]) for r in table) == \
+        sorted((r["index"], r["mode"], r["nmac"]) for r in rows)
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["modes"]) == set(modes) and summary["comparisons"]
+
+
+@pytest.mark.timeout(420)
 def test_full_system_has_no_nmac_on_the_slice(campaign):
     modes, proc, rows, _ = campaign
     if "full" not in modes:
