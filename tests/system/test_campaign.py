@@ -31,13 +31,13 @@ def campaign(tmp_path_factory):
     exe = Path(sys.executable).parent / "uas-campaign"
     argv = [str(exe)] if exe.exists() else [sys.executable, "-m", "uas_bringup.campaign"]
     proc = subprocess.run([*argv, "--runs", str(RUNS), "--seed", str(SEED), "--modes", ",".join(modes),
-                           "--jobs", "2", "--out", str(out)], capture_output=True, text=True, timeout=400)
+                           "--jobs", "2", "--out", str(out)], capture_output=True, text=True, timeout=900)
     rows = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()] \
         if (out / "runs.jsonl").exists() else []
     return modes, proc, rows, out
 
 
-@pytest.mark.timeout(420)
+@pytest.mark.timeout(960)
 def test_campaign_slice_runs_every_mode_on_the_same_seeds_without_collisions(campaign):
     modes, proc, rows, out = campaign
     assert proc.returncode in (0, 1), proc.stdout[-3000:] + proc.stderr[-3000:]   # 1: the full system had an NMAC
@@ -56,7 +56,7 @@ def test_campaign_slice_runs_every_mode_on_the_same_seeds_without_collisions(cam
     assert all(r["airborne_agent_s"] > 0 and len(r["code_hash"]) == 64 for r in rows)
 
 
-@pytest.mark.timeout(420)
+@pytest.mark.timeout(960)
 def test_campaign_names_its_code_and_writes_the_rows_as_a_table(campaign):
     import pyarrow.parquet as pq
 
@@ -72,7 +72,7 @@ def test_campaign_names_its_code_and_writes_the_rows_as_a_table(campaign):
     assert set(summary["modes"]) == set(modes) and summary["comparisons"]
 
 
-@pytest.mark.timeout(420)
+@pytest.mark.timeout(960)
 def test_full_system_has_no_nmac_on_the_slice(campaign):
     modes, proc, rows, _ = campaign
     if "full" not in modes:

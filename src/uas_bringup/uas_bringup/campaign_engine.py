@@ -78,7 +78,16 @@ class RayEngine:
         self.address = address
         if not self.ray.is_initialized():
             kwargs = {"include_dashboard": False, "log_to_driver": False, **init_kwargs}
-            self.ray.init(address=address, **kwargs)
+            try:
+                self.ray.init(address=address, **kwargs)
+            except Exception as exc:
+                # A local Ray gives its raylet a fixed 30 s to register (ray/_private/node.py); on an overloaded
+                # machine that can pass. One more try, said out loud; a second failure is raised.
+                if address is not None or "timed out during startup" not in str(exc):
+                    raise
+                print(f"uas-campaign: Ray start-up timed out ({exc}); trying once more", file=sys.stderr)
+                self.ray.shutdown()
+                self.ray.init(address=address, **kwargs)
         self.workers = max(1, int(self.ray.cluster_resources().get("CPU", 1)))
 
     def describe(self) -> str:
