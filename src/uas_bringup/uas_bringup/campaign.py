@@ -336,10 +336,12 @@ def _seed_and_manifest(args: argparse.Namespace, provenance: prov.Provenance) ->
     path = args.out / "manifest.json"
     old = json.loads(path.read_text()) if path.exists() and (args.resume or args.summary_only) else None
     if old is not None:
+        if args.holdout and not old["holdout"]:
+            return f"the campaign in {args.out} is not held out (seed {old['seed']}, {old['seed_source']})"
         if args.seed is None:
             args.seed = old["seed"]
         args.holdout = args.holdout or (old["holdout"] and args.seed == old["seed"])
-    if args.holdout and not provenance.clean:
+    if args.holdout and not provenance.clean and not args.summary_only:   # summarizing runs nothing: allowed
         return (f"a held-out campaign needs committed code: commit {provenance.commit or 'unknown'}, "
                 f"uncommitted: {', '.join(provenance.dirty[:5]) or '-'}")
     if args.holdout and old is not None and old["provenance"]["code_hash"] != provenance.code_hash \

@@ -99,3 +99,11 @@ def test_a_held_out_campaign_records_its_drawn_seed_and_resumes_only_on_the_same
     fake(monkeypatch, code="b" * 64)   # the code changed since
     assert campaign.main([*argv, "--resume"]) == 2
     assert "ran code aaaaaaaaaaaa" in capsys.readouterr().err
+
+
+def test_a_development_campaign_cannot_be_resumed_as_held_out(monkeypatch, tmp_path, capsys):
+    fake(monkeypatch)
+    (tmp_path / "manifest.json").write_text(json.dumps(
+        {"seed": 1, "holdout": False, "seed_source": "given", "provenance": {"code_hash": "a" * 64}}))
+    assert campaign.main(["--holdout", "--resume", "--runs", "1", "--modes", "no_reach", "--out", str(tmp_path)]) == 2
+    assert "is not held out (seed 1" in capsys.readouterr().err
