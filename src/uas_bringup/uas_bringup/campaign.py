@@ -435,8 +435,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             bar.write(f"[{n}/{len(jobs)}] {_progress_line(row)}", file=sys.stdout)
             sys.stdout.flush()
     elapsed = time.perf_counter() - started
-    if isinstance(engine, RayEngine) and args.address is None:
-        engine.shutdown()
+    if isinstance(engine, RayEngine):
+        engine.shutdown()   # stops a local instance; on a cluster only disconnects this driver
     write_parquet(rows, args.out / "runs.parquet")
     kept = [r for r in rows if r["mode"] in modes]
     summary = summarize(kept)

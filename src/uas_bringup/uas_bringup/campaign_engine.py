@@ -69,8 +69,8 @@ def require_ray(install: bool = True) -> ModuleType:
 
 
 class RayEngine:
-    """Runs jobs as Ray tasks. address None: a local Ray instance (`ray.init()`), else `ray.init(address)`;
-    `init_kwargs` go to ray.init (the tests bind it to loopback with one CPU)."""
+    """Runs jobs as Ray tasks. address None: a local Ray instance (`ray.init()`, bound to 127.0.0.1), else
+    `ray.init(address)`; `init_kwargs` go to ray.init (e.g. `num_cpus`)."""
 
     def __init__(self, address: str | None = None, install: bool = True, **init_kwargs: Any) -> None:
         self.ray = require_ray(install)
@@ -78,6 +78,8 @@ class RayEngine:
         self.address = address
         if not self.ray.is_initialized():
             kwargs = {"include_dashboard": False, "log_to_driver": False, **init_kwargs}
+            if address is None:   # a local instance serves only this machine: bind it to loopback
+                kwargs.setdefault("_node_ip_address", "127.0.0.1")
             try:
                 self.ray.init(address=address, **kwargs)
             except Exception as exc:
