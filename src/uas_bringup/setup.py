@@ -15,6 +15,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/scenarios", glob(f"{PACKAGE}/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
@@ -26,6 +27,7 @@ setup(
             "uas-compose = uas_bringup.compose:main",
             "uas-campaign = uas_bringup.campaign:main",
             "uas-report = uas_bringup.report_figures:main",
+            "launch_plan = uas_bringup.ros_launch:main",
         ],
     },
 )

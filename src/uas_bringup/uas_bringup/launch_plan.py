@@ -25,6 +25,16 @@ EXECUTABLES = {
     "compose": "uas-compose",  # all nodes in one process (uas_bringup.compose)
 }
 
+# kind -> (ament package, executable in lib/<package>/): what `ros2 run` and launch_ros `Node` start
+ROS_EXECUTABLES = {
+    "traffic": ("uas_sim", "traffic_node"),
+    "planner": ("uas_planner", "planner_node"),
+    "reach": ("uas_reach", "reach_node"),
+    "agent": ("uas_controller", "agent_node"),
+    "clock": ("uas_sim", "clock_node"),
+    "recorder": ("uas_sim", "recorder_node"),
+}
+
 
 @dataclass(frozen=True)
 class ProcessSpec:
@@ -103,15 +113,26 @@ def plan_processes(scenario: Scenario, record: bool = True, without: frozenset[s
     return specs
 
 
+def clock_parameters_for_launch(specs: list[ProcessSpec], duration: float) -> dict[str, dict[str, Any]]:
+    """Extra clock parameters when every process starts at once (`ros2 launch`): hold time until the other nodes
+    are up (what uas-launch does by starting the clock last) and end at `duration` (what uas-launch does by
+    stopping the run)."""
+    clock = next(s for s in specs if s.kind == "clock")
+    others = " ".join(s.fqn for s in specs if s.kind != "clock")
+    return {clock.fqn: {"wait_for_nodes": others, "stop_time": float(duration)}}
+
+
 def params_document(scenario: Scenario, specs: list[ProcessSpec], recording: str = "",
-                    use_sim_time: bool = True) -> dict:
-    """One ROS params file for the whole run: shared `/**` defaults and one section per node."""
+                    use_sim_time: bool = True, extra: dict[str, dict[str, Any]] | None = None) -> dict:
+    """One ROS params file for the whole run: shared `/**` defaults and one section per node (`extra`: further
+    parameters per node fqn, applied last)."""
     doc: dict[str, Any] = {"/**": {"ros__parameters": {"use_sim_time": use_sim_time, "seed": scenario.seed}}}
     for spec in specs:
         params = node_parameters(scenario, spec, recording)
         params.update(scenario.nodes.get(spec.kind, {}))
         if spec.kind == "clock":
             params["use_sim_time"] = False  # the clock runs on the wall clock
+        params.update((extra or {}).get(spec.fqn, {}))
         if params:
             doc[spec.fqn] = {"ros__parameters": params}
     return doc

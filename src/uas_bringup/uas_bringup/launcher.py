@@ -113,11 +113,13 @@ class ProcessSet:
                 proc.popen.wait(timeout=5)
 
 
-def prepare_run_dir(scenario: Scenario, out: Path | None, specs: list[ProcessSpec]) -> tuple[Path, Path]:
+def prepare_run_dir(scenario: Scenario, out: Path | None, specs: list[ProcessSpec],
+                    extra: dict[str, dict] | None = None) -> tuple[Path, Path]:
+    """The run folder with its params.yaml (and scenario.yaml); `extra`: further parameters per node fqn."""
     run_dir = out or Path("runs") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     (run_dir / "logs").mkdir(parents=True, exist_ok=True)
     params_file = run_dir / "params.yaml"
-    doc = params_document(scenario, specs, recording=str((run_dir / "recording.mcap").resolve()))
+    doc = params_document(scenario, specs, recording=str((run_dir / "recording.mcap").resolve()), extra=extra)
     params_file.write_text(yaml.safe_dump(doc, sort_keys=False))
     if Path(scenario.source).is_file():  # the report reads its thresholds from it (a scenario built in memory has none)
         (run_dir / "scenario.yaml").write_text(Path(scenario.source).read_text())
