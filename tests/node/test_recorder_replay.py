@@ -8,13 +8,16 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 from foxglove_client import FoxgloveClient
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.highlevel import AnyReader
 
 from uas_msgs.msg import AgentState, CorridorMap, TubeAlert
 from uas_sim import qos
+from uas_sim.bag_metadata import write_metadata
 from uas_sim.recorder_node import RecorderNode, decoded
 from uas_sim.recording import McapRecorder, OfferedQos, channels, is_complete, read_messages
 from uas_sim.replay_node import ReplayNode
@@ -66,6 +69,16 @@ def test_recorder_records_every_topic_with_matching_qos(ros, tmp_path):
     assert ch["/planner/corridors"].offers[0].durability == "transient_local"
     assert ch["/reach/alerts"].offers[0].reliability == "best_effort"
     assert ch["/uav0/state"].offers[0].deadline_ns == 1_000_000_000
+    # the folder is a rosbag2 bag: rosbags reads it, and accepts rclpy's type hashes for the embedded definitions
+    meta = yaml.safe_load((tmp_path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    hashes = {t["topic_metadata"]["name"]: t["topic_metadata"]["type_description_hash"]
+              for t in meta["topics_with_message_count"]}
+    assert hashes["/uav0/state"].startswith("RIHS01_") and hashes["/planner/corridors"].startswith("RIHS01_")
+    with AnyReader([tmp_path]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections if c.msgcount}  # also channels without messages
+        assert counts == dict(rec.recorder.topic_counts)
+        assert [reader.deserialize(raw, c.msgtype).plan_revision for c, _, raw in reader.messages()
+                if c.topic == "/uav0/state"] == list(range(20))
 
 
 def test_recorder_serves_the_same_stream_live_to_foxglove(ros, tmp_path):
@@ -116,11 +129,12 @@ def _write_recording(path, n=30, dt=0.1):
 def test_replay_republishes_with_types_order_and_relative_timing(ros, tmp_path):
     path = tmp_path / "in.mcap"
     _write_recording(path)
+    write_metadata(tmp_path)   # replayed as a bag folder
     probe = ros.helper_node()
     got: list[tuple[float, int]] = []
     probe.create_subscription(AgentState, "/uav0/state", lambda m: got.append((time.monotonic(), m.plan_revision)),
                               qos.periodic())   # the run's profile: the replay must offer a compatible deadline
-    replay = ros.add(ReplayNode(**ros.node_kwargs(input=str(path), rate=2.0, exit_when_done=False, delay=1.0)))
+    replay = ros.add(ReplayNode(**ros.node_kwargs(input=str(tmp_path), rate=2.0, exit_when_done=False, delay=1.0)))
     ros.spin_until(lambda: replay.playback.finished and len(got) == 30, timeout=15.0, what="replayed states")
     assert [r for _, r in got] == list(range(30))
     span = got[-1][0] - got[0][0]

@@ -121,3 +121,14 @@ def test_a_foxglove_client_watches_the_run_live(airport_run):
     tracks = [deserialize_message(f.payload, TrafficTracks) for f in live["/traffic/tracks"]]
     assert all(s.agent_id == 0 for s in states) and tracks
     assert all(f.log_time_ns > 0 for f in live["/uav0/state"]) and max(live["times"]) > 0  # sim time
+
+
+def test_the_run_folder_is_a_rosbag2_bag(airport_run):
+    """`ros2 bag info <run folder>` / rosbags open it: metadata.yaml lists recording.mcap and its counts."""
+    from rosbags.highlevel import AnyReader
+
+    out, _, _ = airport_run
+    with AnyReader([out]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert reader.message_count == sum(counts.values()) > 0
+    assert counts["/uav0/state"] > 0 and counts["/traffic/tracks"] > 0

@@ -1,12 +1,13 @@
 """`uas-launch [scenario]`: run a scenario — every node its own OS process — and come back with a report.
 
 What it does, in order: validate the scenario; write the run folder (`runs/<name>-<time>/`: params.yaml, logs/,
-recording.mcap, report/); start the recorder, traffic, planner, reach and one agent process per vehicle, each in its
-own process group with LOCALHOST discovery, the run's domain id and the Fast DDS profile; wait until every node is in
-the graph; start the clock; show progress (sim time, coverage, closest approaches, alerts, modes) once a second;
-inject the scenario's faults; stop everything at the end or on Ctrl-C (SIGINT, then SIGKILL; no orphans); report a
-node that died with its last log lines; write the report from the recording. Exit code 0 on success, 1 when a node
-died or the run could not start, 2 for an invalid scenario, 130 on Ctrl-C.
+recording.mcap and metadata.yaml — the folder is a rosbag2 bag —, report/); start the recorder, traffic, planner,
+reach and one agent process per vehicle, each in its own process group with LOCALHOST discovery, the run's domain id
+and the Fast DDS profile; wait until every node is in the graph; start the clock; show progress (sim time, coverage,
+closest approaches, alerts, modes) once a second; inject the scenario's faults; stop everything at the end or on
+Ctrl-C (SIGINT, then SIGKILL; no orphans); report a node that died with its last log lines; write the report from
+the recording. Exit code 0 on success, 1 when a node died or the run could not start, 2 for an invalid scenario,
+130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import yaml
 
 from uas_bringup.launch_plan import EXECUTABLES, ProcessSpec, params_document, plan_processes
 from uas_bringup.scenario import Scenario, load_scenario
+from uas_sim.bag_metadata import METADATA, write_metadata
 from uas_sim.foxglove_live import DEFAULT_PORT
 from uas_sim.ros_env import ros_environment
 
@@ -211,6 +213,10 @@ def run(scenario: Scenario, out: Path | None = None, domain_id: int | None = Non
         result.exit_code = 1
     if interrupted:
         result.exit_code = 130
+    recording = run_dir / "recording.mcap"
+    if record and recording.exists() and not (run_dir / METADATA).exists():  # the recorder did not close it
+        write_metadata(run_dir, [recording])
+        say(f"[launch] the recorder did not close the bag: {METADATA} written from what the file holds")
     if record and report and result.exit_code in (0, 130):
         result.exit_code = _write_report(run_dir, scenario, say) or result.exit_code
     say(f"[launch] done: exit {result.exit_code}; run folder {run_dir}")

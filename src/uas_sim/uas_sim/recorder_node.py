@@ -27,6 +27,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.utilities import remove_ros_args
 
+from .bag_metadata import write_metadata
 from .foxglove_live import DEFAULT_PORT, FoxgloveLive
 from .node_main import run_node
 from .recording import McapRecorder, OfferedQos, RecordedMessage, RecorderConfig, read_messages, topic_list
@@ -72,6 +73,15 @@ def offered(info) -> OfferedQos:
         liveliness_lease_ns=_ns(q.liveliness_lease_duration))
 
 
+def type_hash(infos) -> str:
+    """The publishers' RIHS01 type hash ('' when rclpy reports none, e.g. version 0)."""
+    for info in infos:
+        text = str(getattr(info, "topic_type_hash", "") or "")
+        if text.startswith("RIHS01_"):
+            return text
+    return ""
+
+
 def matching_qos(offers: Sequence[OfferedQos]) -> QoSProfile:
     """The subscription QoS compatible with every offer: reliable / transient_local only if all offer it."""
     reliable = bool(offers) and all(o.reliability == "reliable" for o in offers)
@@ -94,7 +104,7 @@ class RecorderNode(Node):
             foxglove_port=self.declare_parameter("foxglove_port", defaults.foxglove_port).value,
             foxglove_host=self.declare_parameter("foxglove_host", defaults.foxglove_host).value,
         )
-        self.recorder = McapRecorder(self.config.output, chunk_size=self.config.chunk_size)
+        self.recorder = McapRecorder(self.config.mcap_path, chunk_size=self.config.chunk_size)
         self.live: FoxgloveLive | None = None
         if self.config.foxglove_port >= 0:
             self.live = FoxgloveLive(self.config.foxglove_host, self.config.foxglove_port)
@@ -110,7 +120,7 @@ class RecorderNode(Node):
         if self.live is not None:
             self.create_timer(LIVE_TIME_PERIOD, lambda: self.live.broadcast_time(self.get_clock().now().nanoseconds),
                               clock=steady)
-        self.get_logger().info(f"recording to {self.config.output}")
+        self.get_logger().info(f"recording to {self.config.mcap_path}")
         self.discover()
 
     @property
@@ -122,8 +132,9 @@ class RecorderNode(Node):
         for topic, types in self.get_topic_names_and_types():
             if not self.config.wants(topic) or topic in self._skipped or not types:
                 continue
-            offers = [offered(i) for i in self.get_publishers_info_by_topic(topic)
-                      if i.node_name != self.get_name() or i.node_namespace != self.get_namespace()]
+            infos = [i for i in self.get_publishers_info_by_topic(topic)
+                     if i.node_name != self.get_name() or i.node_namespace != self.get_namespace()]
+            offers = [offered(i) for i in infos]
             if not offers:
                 continue
             qos = matching_qos(offers)
@@ -138,7 +149,7 @@ class RecorderNode(Node):
                 continue
             if topic in self._subs:
                 self.destroy_subscription(self._subs[topic][0])
-            self.recorder.add_channel(topic, types[0], offers)
+            self.recorder.add_channel(topic, types[0], offers, type_hash=type_hash(infos))
             if self.live is not None:
                 self.live.add_channel(topic, types[0], self.recorder.definitions[types[0]])
             sub = self.create_subscription(cls, topic, lambda data, t=topic: self._on_message(t, data), qos,
@@ -167,6 +178,7 @@ class RecorderNode(Node):
 
     def destroy_node(self) -> None:
         self.recorder.close()
+        write_metadata(self.config.bag_dir, [self.config.mcap_path])  # the folder is now a rosbag2 bag
         if self.live is not None:
             self.live.close()
         missing = sorted(self.recorder.missing_definitions)
@@ -174,7 +186,7 @@ class RecorderNode(Node):
         say = self.get_logger().info if self.context.ok() else (lambda text: print(text, file=sys.stderr))
         if missing:
             say(f"no .msg definition found for {missing}: Foxglove cannot decode those")
-        say(f"closed {self.config.output}: {self.recorder.message_count} messages")
+        say(f"closed {self.config.mcap_path}: {self.recorder.message_count} messages (bag {self.config.bag_dir})")
         super().destroy_node()
 
 
@@ -182,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     """`uas-record [-o FILE] [TOPIC ...]` (plus any --ros-args)."""
     argv = sys.argv if argv is None else argv
     parser = argparse.ArgumentParser(prog="uas-record", description="Record topics of the graph into MCAP.")
-    parser.add_argument("-o", "--output", help="MCAP file (default: parameter 'output', run.mcap)")
+    parser.add_argument("-o", "--output", help="MCAP file (its folder becomes the bag) or bag folder "
+                        "(default: parameter 'output', run.mcap)")
     parser.add_argument("topics", nargs="*", help="topics to record (default: all)")
     parser.add_argument("--foxglove", type=int, nargs="?", const=DEFAULT_PORT, metavar="PORT",
                         help=f"also serve a live Foxglove WebSocket view on 127.0.0.1:PORT (default {DEFAULT_PORT})")

@@ -27,6 +27,8 @@ from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, SeekingReader
 from mcap.writer import CompressionType, Writer
 
+from .bag_metadata import bag_files
+
 PROFILE = "ros2"
 SCHEMA_ENCODING = "ros2msg"
 MESSAGE_ENCODING = "cdr"
@@ -179,7 +181,7 @@ def topic_list(text: str) -> tuple[str, ...]:
 class RecorderConfig:
     """Parameters of the recorder node (validated here so tests need no ROS)."""
 
-    output: str = "run.mcap"        # path of the MCAP file (parent directories are created)
+    output: str = "run.mcap"        # MCAP file (its folder becomes the bag), or a bag folder (no .mcap suffix)
     topics: tuple[str, ...] = ()    # record only these; empty = every topic in the graph
     poll_period: float = 1.0        # graph discovery period [s, wall clock]
     flush_period: float = 1.0       # close a chunk at least this often [s, wall clock]; bounds loss on SIGKILL
@@ -208,12 +210,23 @@ class RecorderConfig:
     def wants(self, topic: str) -> bool:
         return not self.topics or topic in self.topics
 
+    @property
+    def mcap_path(self) -> Path:
+        """`output` if it names an .mcap file, else `<output>/<name>_0.mcap` (rosbag2's file naming)."""
+        out = Path(self.output)
+        return out if out.suffix == ".mcap" else out / f"{out.name}_0.mcap"
+
+    @property
+    def bag_dir(self) -> Path:
+        """The folder that is the rosbag2 bag (metadata.yaml is written there at close): one recording per folder."""
+        return self.mcap_path.parent
+
 
 @dataclass(frozen=True)
 class ReplayConfig:
     """Parameters of the replay node."""
 
-    input: str = ""                 # MCAP file to replay
+    input: str = ""                 # MCAP file or rosbag2 bag folder (metadata.yaml + MCAP) to replay
     rate: float = 1.0               # playback speed factor (2 = twice as fast)
     loop: bool = False
     topics: tuple[str, ...] = ()    # replay only these; empty = all
@@ -225,9 +238,11 @@ class ReplayConfig:
 
     def __post_init__(self) -> None:
         if not self.input:
-            raise ValueError("replay.input: an MCAP file is required")
-        if not Path(self.input).is_file():
-            raise ValueError(f"replay.input: no such file {self.input!r}")
+            raise ValueError("replay.input: an MCAP file or bag folder is required")
+        try:
+            bag_files(self.input)
+        except ValueError as exc:
+            raise ValueError(f"replay.input: {exc}") from exc
         if not (self.rate > 0.0) or self.rate == float("inf"):
             raise ValueError(f"replay.rate: must be > 0 and finite, got {self.rate}")
         if not (self.delay >= 0.0):
@@ -259,8 +274,9 @@ class McapRecorder:
         self.topic_counts: Counter[str] = Counter()  # messages written per topic
         self._closed = False
 
-    def add_channel(self, topic: str, type_name: str, offers: Iterable[OfferedQos] = ()) -> int:
-        """Register `topic` (once) with its type's schema; returns the channel id."""
+    def add_channel(self, topic: str, type_name: str, offers: Iterable[OfferedQos] = (), type_hash: str = "") -> int:
+        """Register `topic` (once) with its type's schema; returns the channel id. `type_hash`: the publishers'
+        RIHS01 type hash, kept in the channel metadata `topic_type_hash` as rosbag2 Jazzy does."""
         if topic in self._channels:
             return self._channels[topic]
         if type_name not in self._schemas:
@@ -269,8 +285,11 @@ class McapRecorder:
             self.definitions[type_name] = definition.text
             self._schemas[type_name] = self._writer.register_schema(
                 type_name, SCHEMA_ENCODING, definition.text.encode())
+        metadata = {"offered_qos_profiles": qos_metadata(offers)}
+        if type_hash:
+            metadata["topic_type_hash"] = type_hash
         self._channels[topic] = self._writer.register_channel(
-            topic, MESSAGE_ENCODING, self._schemas[type_name], {"offered_qos_profiles": qos_metadata(offers)})
+            topic, MESSAGE_ENCODING, self._schemas[type_name], metadata)
         return self._channels[topic]
 
     def has_channel(self, topic: str) -> bool:

@@ -1,4 +1,6 @@
-"""Replay node (`uas-replay <file.mcap> [--rate R] [--loop] [--topics ...] [--wait-for ...]`, `replay_node`).
+"""Replay node (`uas-replay <file.mcap | bag folder> [--rate R] [--loop] [--topics ...] [--wait-for ...]`).
+
+Also `replay_node` (lib/uas_sim, for `ros2 run`).
 
 Republishes a recording with the original types and relative timing (recording.Playback) on a wall-clock timer —
 also /clock when it was recorded, so sim-time nodes follow the replayed time (leave it out with --topics when
@@ -21,6 +23,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
+from .bag_metadata import bag_files
 from .node_main import run_node
 from .recorder_node import message_type
 from .recording import OfferedQos, Playback, ReplayConfig, channels, read_messages, topic_list
@@ -58,10 +61,15 @@ class ReplayNode(Node):
             wait_for=topic_list(self.declare_parameter("wait_for", "").value),
         )
         wanted = list(self.config.topics) or None
-        self.playback = Playback(list(read_messages(self.config.input, wanted)), self.config.rate, self.config.loop)
+        files = bag_files(self.config.input)  # one MCAP, or every file of a bag folder
+        messages = sorted((m for f in files for m in read_messages(f, wanted)), key=lambda m: m.log_time_ns)
+        self.playback = Playback(messages, self.config.rate, self.config.loop)
         self._pubs = {}
         self.skipped: dict[str, str] = {}
-        for topic, info in channels(self.config.input).items():
+        recorded = {}
+        for f in reversed(files):
+            recorded.update(channels(f))
+        for topic, info in sorted(recorded.items()):
             if wanted is not None and topic not in wanted:
                 continue
             try:
@@ -101,7 +109,8 @@ class ReplayNode(Node):
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
     parser = argparse.ArgumentParser(prog="uas-replay", description="Republish an MCAP recording.")
-    parser.add_argument("file", nargs="?", help="MCAP recording (default: parameter 'input')")
+    parser.add_argument("file", nargs="?", help="MCAP recording or rosbag2 bag folder, e.g. a run folder "
+                        "(default: parameter 'input')")
     parser.add_argument("--rate", type=float, help="speed factor (default 1)")
     parser.add_argument("--loop", action="store_true", default=None, help="restart at the end")
     parser.add_argument("--topics", nargs="+", help="replay only these topics")
