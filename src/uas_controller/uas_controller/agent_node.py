@@ -11,14 +11,12 @@ import re
 import sys
 import time
 from collections import Counter
-from dataclasses import fields
 from functools import partial
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
@@ -30,10 +28,12 @@ from uas_msgs.msg import AgentState, Assignment, CorridorMap, ModeCommand, Reach
 from uas_msgs.srv import SetAgentMode
 from uas_sim import qos
 from uas_sim.node_main import run_node
+from uas_sim.parameters import declare_config
 from uas_sim.vehicle import make_vehicle
 from uas_sim.vehicle_params import load_vehicle
 
 STATE_TOPIC = re.compile(r"/uav(\d+)/state")
+RUNTIME_PARAMETERS = ("battery_endurance",)  # the node reads these at every use; the rest is fixed at start
 MAX_STEP = 0.5  # [s] a clock jump (or a stalled process) larger than this is not integrated in one go
 
 
@@ -75,13 +75,9 @@ class AgentNode(Node):
 
     # ---- setup -------------------------------------------------------------------------------------------------
     def _declare_config(self) -> AgentNodeConfig:
-        dynamic = ParameterDescriptor(dynamic_typing=True)
-        values = {}
-        for f in fields(AgentNodeConfig):
-            default = list(f.default) if isinstance(f.default, tuple) else f.default
-            values[f.name] = self.declare_parameter(f.name, default, dynamic).value
-        values["start"] = tuple(values["start"])
-        return AgentNodeConfig(**values)
+        """Every field read-only but battery_endurance (read at each use); docs/controller.md, "Parameters"."""
+        return declare_config(self, AgentNodeConfig, runtime=RUNTIME_PARAMETERS,
+                              on_change=lambda cfg: setattr(self, "cfg", cfg))
 
     def _make_vehicle(self, params):
         cfg = self.cfg

@@ -12,10 +12,8 @@ from __future__ import annotations
 import re
 import sys
 import time
-from dataclasses import fields
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
@@ -23,6 +21,7 @@ from visualization_msgs.msg import MarkerArray
 from uas_msgs.msg import AgentState, Assignment, CorridorMap, TrafficTracks
 from uas_msgs.srv import SetCoverageArea
 from uas_sim.node_main import run_node
+from uas_sim.parameters import declare_config, declare_fixed, declare_runtime
 from uas_sim.qos import latched, newest, periodic
 
 from . import conversions as conv
@@ -34,15 +33,22 @@ FUTURE_TOLERANCE_S = 1.0
 FRAMES = ("world", "")  # accepted header frames of inputs ('' = unspecified, world by convention)
 
 
+def _positive_save_period(value: float) -> float:
+    if not value > 0:
+        raise ValueError(f"planner.state_save_period: must be > 0, got {value}")
+    return value
+
+
 class PlannerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("planner", **kwargs)
-        dyn = ParameterDescriptor(dynamic_typing=True)
-        self.cfg = PlannerConfig(**{f.name: self.declare_parameter(f.name, getattr(PlannerConfig(), f.name), dyn).value
-                                    for f in fields(PlannerConfig)})
-        area_yaml = self.declare_parameter("area_yaml", "").value
-        self.state_file = self.declare_parameter("state_file", "").value
-        self.save_period = float(self.declare_parameter("state_save_period", 5.0, dyn).value)
+        self.cfg = declare_config(self, PlannerConfig)   # fixed: the planner's model is built from it at start
+        fixed = declare_fixed(self, {"area_yaml": "", "state_file": ""},
+                              {"area_yaml": "YAML of the coverage area (uas_planner.mission)",
+                               "state_file": "JSON file the planner state is saved to and recovered from"})
+        area_yaml, self.state_file = fixed["area_yaml"], fixed["state_file"]
+        self.save_period = declare_runtime(self, "state_save_period", 5.0, _positive_save_period,
+                                           lambda v: setattr(self, "save_period", v), "[s] between state saves")
         self.mission = load_mission(area_yaml, self.cfg)
         self.planner: Planner | None = None       # built at the first period, once the (sim) clock runs
         self.map_pub = self.create_publisher(CorridorMap, "corridors", latched())

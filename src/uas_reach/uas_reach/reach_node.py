@@ -11,15 +11,14 @@ from __future__ import annotations
 import re
 import sys
 import time
-from dataclasses import fields
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
 from uas_msgs.msg import AgentState, ReachTube, TrafficTracks, TubeAlert
 from uas_sim.node_main import run_node
+from uas_sim.parameters import declare_config
 from uas_sim.qos import events, newest, periodic
 from uas_sim.vehicle_params import load_vehicle
 
@@ -31,19 +30,15 @@ from .monitor import ReachMonitor
 STATE_TOPIC = re.compile(r"^/uav(\d+)/state$")
 FUTURE_TOLERANCE_S = 1.0
 TUBES_DEPTH = 200
+# read at every cycle, so a set takes effect at the next one; the rest (the safety model) is fixed at start
+RUNTIME_PARAMETERS = ("budget_fraction", "zonotope_order")
 
 
 class ReachNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("reach", **kwargs)
-        dyn = ParameterDescriptor(dynamic_typing=True)
-        defaults = ReachConfig()
-        self.cfg = ReachConfig(
-            **{
-                f.name: self.declare_parameter(f.name, getattr(defaults, f.name), dyn).value
-                for f in fields(ReachConfig)
-            }
-        )
+        self.cfg = declare_config(self, ReachConfig, runtime=RUNTIME_PARAMETERS,
+                                  on_change=lambda cfg: setattr(self, "cfg", cfg))
         v = load_vehicle(self.cfg.vehicle)
         env = KinematicEnvelope(v.max_speed, v.max_accel, v.max_accel, v.max_climb_rate, v.max_descent_rate)
         self.monitor = ReachMonitor(self.cfg, env, load_aircraft_model())

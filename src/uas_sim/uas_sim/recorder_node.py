@@ -30,6 +30,7 @@ from rclpy.utilities import remove_ros_args
 from .bag_metadata import write_metadata
 from .foxglove_live import DEFAULT_PORT, FoxgloveLive
 from .node_main import run_node
+from .parameters import declare_config, declare_fixed
 from .recording import McapRecorder, OfferedQos, RecordedMessage, RecorderConfig, read_messages, topic_list
 from .topic_tool import message_class
 
@@ -94,16 +95,9 @@ def matching_qos(offers: Sequence[OfferedQos]) -> QoSProfile:
 class RecorderNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("recorder", **kwargs)
-        defaults = RecorderConfig()
-        self.config = RecorderConfig(
-            output=self.declare_parameter("output", defaults.output).value,
-            topics=topic_list(self.declare_parameter("topics", "").value),
-            poll_period=self.declare_parameter("poll_period", defaults.poll_period).value,
-            flush_period=self.declare_parameter("flush_period", defaults.flush_period).value,
-            chunk_size=self.declare_parameter("chunk_size", defaults.chunk_size).value,
-            foxglove_port=self.declare_parameter("foxglove_port", defaults.foxglove_port).value,
-            foxglove_host=self.declare_parameter("foxglove_host", defaults.foxglove_host).value,
-        )
+        p = declare_config(self, RecorderConfig, exclude={"topics"})  # all fixed: file, timers and server are made once
+        self.config = RecorderConfig(**{**vars(p), "topics": topic_list(declare_fixed(self, {"topics": ""}, {
+            "topics": "absolute topic names to record, space separated ('' = every topic)"})["topics"])})
         self.recorder = McapRecorder(self.config.mcap_path, chunk_size=self.config.chunk_size)
         self.live: FoxgloveLive | None = None
         if self.config.foxglove_port >= 0:

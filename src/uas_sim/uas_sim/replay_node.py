@@ -25,10 +25,15 @@ from rclpy.utilities import remove_ros_args
 
 from .bag_metadata import bag_files
 from .node_main import run_node
+from .parameters import declare_fixed
 from .recorder_node import message_type
 from .recording import OfferedQos, Playback, ReplayConfig, channels, read_messages, topic_list
 
 TICK_S = 0.002   # timer period [s, wall clock]: the timing resolution of the replay
+REPLAY_PARAMETERS = {
+    "input": "MCAP file or rosbag2 bag folder", "rate": "playback speed factor", "loop": "restart at the end",
+    "topics": "replay only these (space separated; '' = all)", "exit_when_done": "exit after the last message",
+    "delay": "[s, wall] before the first message", "wait_for": "topics that must have a subscriber first"}
 
 
 def publisher_qos(offers: Sequence[OfferedQos]) -> QoSProfile:
@@ -51,15 +56,9 @@ def publisher_qos(offers: Sequence[OfferedQos]) -> QoSProfile:
 class ReplayNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("replay", **kwargs)
-        self.config = ReplayConfig(
-            input=self.declare_parameter("input", "").value,
-            rate=self.declare_parameter("rate", 1.0).value,
-            loop=self.declare_parameter("loop", False).value,
-            topics=topic_list(self.declare_parameter("topics", "").value),
-            exit_when_done=self.declare_parameter("exit_when_done", True).value,
-            delay=self.declare_parameter("delay", 1.0).value,
-            wait_for=topic_list(self.declare_parameter("wait_for", "").value),
-        )
+        p = declare_fixed(self, {"input": "", "rate": 1.0, "loop": False, "topics": "", "exit_when_done": True,
+                                 "delay": 1.0, "wait_for": ""}, REPLAY_PARAMETERS)   # all fixed: read at start
+        self.config = ReplayConfig(**{**p, "topics": topic_list(p["topics"]), "wait_for": topic_list(p["wait_for"])})
         wanted = list(self.config.topics) or None
         files = bag_files(self.config.input)  # one MCAP, or every file of a bag folder
         messages = sorted((m for f in files for m in read_messages(f, wanted)), key=lambda m: m.log_time_ns)

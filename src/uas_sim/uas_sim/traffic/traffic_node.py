@@ -19,6 +19,7 @@ from visualization_msgs.msg import MarkerArray
 from uas_msgs.msg import AgentState, TrafficTracks
 from uas_sim import qos
 from uas_sim.node_main import run_node
+from uas_sim.parameters import declare_fixed
 from uas_sim.traffic import conversions
 from uas_sim.traffic.config import DEFAULT_PARAMETERS, config_from_parameters
 from uas_sim.traffic.mavlink_adsb import AgentBroadcast, MavlinkAdsbPublisher
@@ -32,9 +33,7 @@ MARKERS_PERIOD_S = 1.0  # viewers need no more; markers cost as much as the trac
 class TrafficNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("traffic", **kwargs)
-        for name, default in DEFAULT_PARAMETERS.items():
-            self.declare_parameter(name, default)
-        cfg = config_from_parameters({n: self.get_parameter(n).value for n in DEFAULT_PARAMETERS})
+        cfg = config_from_parameters(declare_fixed(self, DEFAULT_PARAMETERS))  # all fixed: the service is built once
         self.service = TrafficService(cfg)
         # scenario time = ROS time under use_sim_time, else seconds since this node started
         self._offset = 0.0 if self.get_parameter("use_sim_time").value else time.time()
