@@ -69,7 +69,8 @@ def test_ros2_pkg_executables_lists_every_console_script_and_each_runs(package, 
     ran: set[str] = set()
     for path in paths:
         text = path.read_text()
-        assert text.splitlines()[0] == f"#!{PREFIX / 'bin' / 'python'}"  # the venv's interpreter, not the caller's
+        first = text.splitlines()[0]   # the venv's interpreter (not the caller's), SIGINT blocked until the try
+        assert first.startswith("#!") and first.endswith(f" {PREFIX / 'bin' / 'python'}"), first
         module, func = entry_points[path.name].split(":")
         assert f"from {module} import {func}" in text
         if entry_points[path.name] in ran or path.name in NO_HELP:  # a uas-* alias of a *_node: run once

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import yaml
 
-from uas_bringup.launch_plan import EXECUTABLES, ProcessSpec, params_document, plan_processes
+from uas_bringup.launch_plan import EXECUTABLES, ROS_EXECUTABLES, ProcessSpec, params_document, plan_processes
 from uas_bringup.scenario import Scenario, load_scenario
 from uas_sim.bag_metadata import METADATA, write_metadata
 from uas_sim.foxglove_live import DEFAULT_PORT
@@ -58,6 +58,12 @@ class RunResult:
 
 
 def _executable(kind: str) -> str:
+    """The node's `lib/<package>/` script in this prefix — the program `ros2 run` / `ros2 launch` start, quiet on a
+    SIGINT during start-up — else its console script in bin/, else the name on PATH."""
+    if kind in ROS_EXECUTABLES:
+        lib = Path(sys.prefix) / "lib" / ROS_EXECUTABLES[kind][0] / ROS_EXECUTABLES[kind][1]
+        if lib.exists():
+            return str(lib)
     exe = Path(sys.executable).parent / EXECUTABLES[kind]
     return str(exe) if exe.exists() else EXECUTABLES[kind]
 
