@@ -41,7 +41,7 @@ def _positive_save_period(value: float) -> float:
 
 class PlannerNode(Node):
     def __init__(self, **kwargs) -> None:
-        super().__init__("planner", **kwargs)
+        super().__init__("planner", **{"namespace": "/planner", **kwargs})  # bare `ros2 run`: the system's names
         self.cfg = declare_config(self, PlannerConfig)   # fixed: the planner's model is built from it at start
         fixed = declare_fixed(self, {"area_yaml": "", "state_file": ""},
                               {"area_yaml": "YAML of the coverage area (uas_planner.mission)",

@@ -36,7 +36,7 @@ RUNTIME_PARAMETERS = ("budget_fraction", "zonotope_order")
 
 class ReachNode(Node):
     def __init__(self, **kwargs) -> None:
-        super().__init__("reach", **kwargs)
+        super().__init__("reach", **{"namespace": "/reach", **kwargs})  # bare `ros2 run`: the system's names
         self.cfg = declare_config(self, ReachConfig, runtime=RUNTIME_PARAMETERS,
                                   on_change=lambda cfg: setattr(self, "cfg", cfg))
         v = load_vehicle(self.cfg.vehicle)

@@ -32,7 +32,7 @@ MARKERS_PERIOD_S = 1.0  # viewers need no more; markers cost as much as the trac
 
 class TrafficNode(Node):
     def __init__(self, **kwargs) -> None:
-        super().__init__("traffic", **kwargs)
+        super().__init__("traffic", **{"namespace": "/traffic", **kwargs})  # bare `ros2 run`: the system's names
         cfg = config_from_parameters(declare_fixed(self, DEFAULT_PARAMETERS))  # all fixed: the service is built once
         self.service = TrafficService(cfg)
         # scenario time = ROS time under use_sim_time, else seconds since this node started
