@@ -75,7 +75,7 @@ class AgentNode(Node):
 
     # ---- setup -------------------------------------------------------------------------------------------------
     def _declare_config(self) -> AgentNodeConfig:
-        """Every field read-only but battery_endurance (read at each use); docs/controller.md, "Parameters"."""
+        """Every field read-only but battery_endurance (read at each use); docs/development.md, run-time params."""
         return declare_config(self, AgentNodeConfig, runtime=RUNTIME_PARAMETERS,
                               on_change=lambda cfg: setattr(self, "cfg", cfg))
 
