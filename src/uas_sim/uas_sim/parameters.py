@@ -91,11 +91,12 @@ class NodeParameters:
 
     def __init__(self, node: Node) -> None:
         self.groups: list[_Group] = []
-        self.refused = 0
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._on_post_set)
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        for group in self.groups:   # a batch refused after this callback (by rclpy or another) leaves nothing behind
+            group.pending = None
         pending = []
         for group in self.groups:
             changes = {p.name: p.value for p in params if p.name in group.defaults}
@@ -105,7 +106,6 @@ class NodeParameters:
                 values = {k: coerce(k, v, group.defaults[k]) for k, v in changes.items()}
                 pending.append((group, group.build(group.current, values)))
             except (ValueError, TypeError) as exc:
-                self.refused += 1
                 return SetParametersResult(successful=False, reason=str(exc))
         for group, value in pending:
             group.pending = value
