@@ -1,12 +1,13 @@
 """`uas-launch [scenario]`: run a scenario — every node its own OS process — and come back with a report.
 
 What it does, in order: validate the scenario; write the run folder (`runs/<name>-<time>/`: params.yaml, logs/,
-recording.mcap, report/); start the recorder, traffic, planner, reach and one agent process per vehicle, each in its
-own process group with LOCALHOST discovery, the run's domain id and the Fast DDS profile; wait until every node is in
-the graph; start the clock; show progress (sim time, coverage, closest approaches, alerts, modes) once a second;
-inject the scenario's faults; stop everything at the end or on Ctrl-C (SIGINT, then SIGKILL; no orphans); report a
-node that died with its last log lines; write the report from the recording. Exit code 0 on success, 1 when a node
-died or the run could not start, 2 for an invalid scenario, 130 on Ctrl-C.
+recording.mcap and metadata.yaml — the folder is a rosbag2 bag —, report/); start the recorder, traffic, planner,
+reach and one agent process per vehicle, each in its own process group with LOCALHOST discovery, the run's domain id
+and the Fast DDS profile; wait until every node is in the graph; start the clock; show progress (sim time, coverage,
+closest approaches, alerts, modes) once a second; inject the scenario's faults; stop everything at the end or on
+Ctrl-C (SIGINT, then SIGKILL; no orphans); report a node that died with its last log lines; write the report from
+the recording. Exit code 0 on success, 1 when a node died or the run could not start, 2 for an invalid scenario,
+130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -25,8 +26,9 @@ from pathlib import Path
 
 import yaml
 
-from uas_bringup.launch_plan import EXECUTABLES, ProcessSpec, params_document, plan_processes
+from uas_bringup.launch_plan import EXECUTABLES, ROS_EXECUTABLES, ProcessSpec, params_document, plan_processes
 from uas_bringup.scenario import Scenario, load_scenario
+from uas_sim.bag_metadata import METADATA, write_metadata
 from uas_sim.foxglove_live import DEFAULT_PORT
 from uas_sim.ros_env import ros_environment
 
@@ -56,6 +58,12 @@ class RunResult:
 
 
 def _executable(kind: str) -> str:
+    """The node's `lib/<package>/` script in this prefix — the program `ros2 run` / `ros2 launch` start, quiet on a
+    SIGINT during start-up — else its console script in bin/, else the name on PATH."""
+    if kind in ROS_EXECUTABLES:
+        lib = Path(sys.prefix) / "lib" / ROS_EXECUTABLES[kind][0] / ROS_EXECUTABLES[kind][1]
+        if lib.exists():
+            return str(lib)
     exe = Path(sys.executable).parent / EXECUTABLES[kind]
     return str(exe) if exe.exists() else EXECUTABLES[kind]
 
@@ -113,11 +121,13 @@ class ProcessSet:
                 proc.popen.wait(timeout=5)
 
 
-def prepare_run_dir(scenario: Scenario, out: Path | None, specs: list[ProcessSpec]) -> tuple[Path, Path]:
+def prepare_run_dir(scenario: Scenario, out: Path | None, specs: list[ProcessSpec],
+                    extra: dict[str, dict] | None = None) -> tuple[Path, Path]:
+    """The run folder with its params.yaml (and scenario.yaml); `extra`: further parameters per node fqn."""
     run_dir = out or Path("runs") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     (run_dir / "logs").mkdir(parents=True, exist_ok=True)
     params_file = run_dir / "params.yaml"
-    doc = params_document(scenario, specs, recording=str((run_dir / "recording.mcap").resolve()))
+    doc = params_document(scenario, specs, recording=str((run_dir / "recording.mcap").resolve()), extra=extra)
     params_file.write_text(yaml.safe_dump(doc, sort_keys=False))
     if Path(scenario.source).is_file():  # the report reads its thresholds from it (a scenario built in memory has none)
         (run_dir / "scenario.yaml").write_text(Path(scenario.source).read_text())
@@ -209,6 +219,10 @@ def run(scenario: Scenario, out: Path | None = None, domain_id: int | None = Non
         result.exit_code = 1
     if interrupted:
         result.exit_code = 130
+    recording = run_dir / "recording.mcap"
+    if record and recording.exists() and not (run_dir / METADATA).exists():  # the recorder did not close it
+        write_metadata(run_dir, [recording])
+        say(f"[launch] the recorder did not close the bag: {METADATA} written from what the file holds")
     if record and report and result.exit_code in (0, 130):
         result.exit_code = _write_report(run_dir, scenario, say) or result.exit_code
     say(f"[launch] done: exit {result.exit_code}; run folder {run_dir}")
