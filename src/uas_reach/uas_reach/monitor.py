@@ -8,6 +8,11 @@ re-gridded to the new period and *grown*: each new interval takes the convex hul
 it; intervals beyond the cached horizon take the last cached set grown by the speed bound times the extra time
 (plus twice the tracking-error box for agents). Cached tubes remain sound: they enclose every motion from an older
 state, which includes the motion from the current one.
+
+Isolation (issue 18): each object's tube is computed on its own; if that raises (e.g. a parked aircraft whose
+stale velocity is beyond its category's envelope makes the speed box and the acceleration box disjoint), the
+object gets :func:`kinematic_hull_tube` instead — the acceleration bound around its own declared state, without
+the envelope's speed box, sound for any velocity — and the cause is counted in ``CycleResult.replaced``.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import numpy as np
 
 from uas_reach.collision import CollisionConfig, Conflict, Cylinder, check_all
 from uas_reach.config import ReachConfig
+from uas_reach.interval import Interval
 from uas_reach.models import (
     AgentSnapshot,
     AircraftModelConfig,
@@ -31,6 +37,7 @@ from uas_reach.models import (
     step_times,
 )
 from uas_reach.tube import ReachTube
+from uas_reach.zonotope import Zonotope
 
 
 def regrid_grown(tube: ReachTube, now: float, n_steps: int, dt: float, speed: np.ndarray, extra: np.ndarray):
@@ -49,6 +56,20 @@ def regrid_grown(tube: ReachTube, now: float, n_steps: int, dt: float, speed: np
     return ReachTube(step_times(n_steps, dt, offset=now), sets)
 
 
+def kinematic_hull_tube(p, p_half, v, v_half, accel: np.ndarray, now: float, age: float, n_steps: int,
+                        dt: float) -> ReachTube:
+    """Boxes ``p ⊕ P ⊕ v [t0, t1] ⊕ t1 V ⊕ ½ t1² A`` (no speed box): the conservative replacement tube."""
+    rel = step_times(n_steps, dt, offset=max(0.0, age))
+    p, v = np.asarray(p, dtype=float), np.asarray(v, dtype=float)
+    sets = []
+    for t0, t1 in rel:
+        half = np.abs(v) * 0.5 * (t1 - t0) + np.asarray(p_half) + np.asarray(v_half) * t1 + 0.5 * accel * t1 * t1
+        centre = p + v * 0.5 * (t0 + t1)
+        half = half * (1 + 1e-12) + 8 * np.finfo(float).eps * np.abs(centre) + np.finfo(float).tiny
+        sets.append(Zonotope.from_interval(Interval(centre - half, centre + half)))
+    return ReachTube(rel - max(0.0, age) + now, sets)
+
+
 @dataclass
 class CycleResult:
     now: float
@@ -59,6 +80,7 @@ class CycleResult:
     cleared: list[tuple[int, int, int]]  # (agent id, other id, other kind) whose conflict ended this period
     compute_time: float  # s (wall)
     overrun: bool  # the budget ran out (some tubes are fallbacks) or the whole cycle exceeded the period
+    replaced: dict[str, int] = field(default_factory=dict)  # cause -> objects whose tube raised (kinematic hull)
 
 
 @dataclass
@@ -66,6 +88,7 @@ class ReachMonitor:
     cfg: ReachConfig
     agent_envelope: KinematicEnvelope
     aircraft_model: AircraftModelConfig
+    tracking_error: TrackingErrorBound | None = None  # the certificate's bound; None: cfg.tracking_error_*
     agents: dict[int, AgentSnapshot] = field(default_factory=dict)
     tracks: dict[int, AircraftTrack] = field(default_factory=dict)
     _cache: dict[tuple[str, int], ReachTube] = field(default_factory=dict)
@@ -73,7 +96,7 @@ class ReachMonitor:
 
     def __post_init__(self) -> None:
         c = self.cfg
-        self.error = TrackingErrorBound(
+        self.error = self.tracking_error or TrackingErrorBound(
             c.tracking_error_horizontal, c.tracking_error_vertical, c.tracking_error_velocity, c.tracking_error_velocity
         )
         self.collision = CollisionConfig(
@@ -106,34 +129,47 @@ class ReachMonitor:
             self._cache.pop((kind, i), None)
         return gone
 
-    def cycle(self, now: float, deadline: float | None = None) -> CycleResult:
-        """All tubes on the grid starting at ``now`` and all pair checks; ``deadline`` is a perf_counter time."""
+    def snapshot(self, now: float) -> tuple[dict[int, AgentSnapshot], dict[int, AircraftTrack]]:
+        """Drop stale inputs and return copies of the rest: what a cycle running in another thread reads while
+        callbacks keep updating ``agents`` / ``tracks`` (the caller holds its lock around this call only)."""
+        self.drop_stale(now)
+        return dict(self.agents), dict(self.tracks)
+
+    def cycle(self, now: float, deadline: float | None = None, inputs: tuple[dict, dict] | None = None
+              ) -> CycleResult:
+        """All tubes on the grid starting at ``now`` and all pair checks; ``deadline`` is a perf_counter time.
+
+        ``inputs``: a :meth:`snapshot` taken by the caller (the node's worker thread); None: this monitor's own."""
         start = time.perf_counter()
         deadline = start + self.cfg.budget_fraction * self.cfg.period if deadline is None else deadline
-        self.drop_stale(now)
+        agents, tracks = self.snapshot(now) if inputs is None else inputs
         c, n = self.cfg, self.cfg.n_steps
         fallback: set[tuple[str, int]] = set()
+        replaced: dict[str, int] = {}
         a_tubes: dict[int, ReachTube] = {}
         c_tubes: dict[int, ReachTube] = {}
         env = self.agent_envelope
         a_speed = np.array([env.max_speed, env.max_speed, max(env.max_climb, env.max_descent)])
-        jobs = [("aircraft", i) for i in self.tracks] + [("agent", i) for i in self.agents]  # aircraft first
+        jobs = [("aircraft", i) for i in tracks] + [("agent", i) for i in agents]  # aircraft first
         for key in jobs:
             kind, i = key
             out = c_tubes if kind == "aircraft" else a_tubes
             if time.perf_counter() > deadline and key in self._cache:
                 if kind == "aircraft":
-                    e = self.aircraft_model.envelope(self.tracks[i].category)
+                    e = self.aircraft_model.envelope(tracks[i].category)
                     speed, extra = np.array([e.max_speed, e.max_speed, max(e.max_climb, e.max_descent)]), 0.0
                 else:
                     speed, extra = a_speed, 2 * self.error.position
                 out[i] = regrid_grown(self._cache[key], now, n, c.time_step, speed, np.zeros(3) + extra)
                 fallback.add(key)
                 continue
-            if kind == "aircraft":
-                tube = aircraft_tube(self.tracks[i], now, n, c.time_step, self.aircraft_model)
-            else:
-                tube = agent_tube(self.agents[i], env, self.error, now, n, c.time_step)
+            obj = tracks[i] if kind == "aircraft" else agents[i]
+            try:
+                tube = self._tube(obj, now)
+            except (ValueError, ArithmeticError) as exc:
+                cause = f"{kind}_tube: {str(exc).split(':')[0]}"
+                replaced[cause] = replaced.get(cause, 0) + 1
+                tube = self._hull_tube(obj, now)
             out[i] = tube
             self._cache[key] = tube
         conflicts = check_all(a_tubes, c_tubes, self.collision)
@@ -142,4 +178,29 @@ class ReachMonitor:
         self._active = active
         elapsed = time.perf_counter() - start
         overrun = bool(fallback) or elapsed > c.period
-        return CycleResult(now, a_tubes, c_tubes, fallback, conflicts, cleared, elapsed, overrun)
+        return CycleResult(now, a_tubes, c_tubes, fallback, conflicts, cleared, elapsed, overrun, replaced)
+
+    def _tube(self, obj: AircraftTrack | AgentSnapshot, now: float) -> ReachTube:
+        c = self.cfg
+        if isinstance(obj, AircraftTrack):
+            return aircraft_tube(obj, now, c.n_steps, c.time_step, self.aircraft_model)
+        return agent_tube(obj, self.agent_envelope, self.error, now, c.n_steps, c.time_step)
+
+    def _hull_tube(self, obj: AircraftTrack | AgentSnapshot, now: float) -> ReachTube:
+        """Sound replacement when the model's tube raised: acceleration bound only (module docstring)."""
+        c = self.cfg
+        if isinstance(obj, AircraftTrack):
+            t = obj
+            e = self.aircraft_model.envelope(t.category)
+            p_half, v_half = t.position_bound, t.velocity_bound
+            if t.radar_only:
+                p_half = np.maximum(p_half, self.aircraft_model.radar_min_position_bound)
+                v_half = np.maximum(v_half, self.aircraft_model.radar_min_velocity_bound)
+            accel = np.array([e.max_accel, e.max_accel, e.max_vertical_accel])
+            return kinematic_hull_tube(t.position, p_half, t.velocity, v_half, accel, now, now - t.stamp,
+                                       c.n_steps, c.time_step)
+        s, env, err = obj, self.agent_envelope, self.error
+        accel = np.array([env.max_accel, env.max_accel, env.max_vertical_accel])
+        tube = kinematic_hull_tube(s.position, s.position_noise + err.position, s.velocity,
+                                   s.velocity_noise + err.velocity, accel, now, now - s.stamp, c.n_steps, c.time_step)
+        return ReachTube(tube.times, [z.add_box(err.position) for z in tube.sets])

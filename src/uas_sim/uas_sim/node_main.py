@@ -2,7 +2,9 @@
 
 Why here: rclpy 7.1 (Jazzy) `rclpy.init()` is not a context manager, and every node needs the same handling of
 KeyboardInterrupt / ExternalShutdownException and of a configuration error at start (exit code 2 with a message
-naming the field, instead of a traceback).
+naming the field, instead of a traceback). Only a ValueError raised while the node is built is a configuration
+error; one raised later, in a callback, is a bug and exits 1 with its traceback (issue 18: a reach-cycle failure
+was reported as "configuration error").
 """
 
 from __future__ import annotations
@@ -34,10 +36,14 @@ def run_node(make_node: Callable[[], Node], argv: list[str] | None = None) -> in
     node: Node | None = None
     code = 0
     try:
-        node = make_node()
+        try:
+            node = make_node()
+        except ValueError as exc:  # invalid configuration, at start only: the message names the field
+            print(f"configuration error: {exc}", file=sys.stderr)
+            return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        executor.spin()  # a ValueError from a callback is a runtime error: traceback, exit 1 (not "configuration")
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -46,9 +52,6 @@ def run_node(make_node: Callable[[], Node], argv: list[str] | None = None) -> in
         # that is the requested shutdown, anything else is a real error
         if rclpy.ok():
             raise
-    except ValueError as exc:  # invalid configuration: the message names the field
-        print(f"configuration error: {exc}", file=sys.stderr)
-        code = 2
     finally:
         if node is not None:
             node.destroy_node()

@@ -72,3 +72,35 @@ def test_config_validation_names_the_field():
         ReachConfig(time_step=5.0)
     with pytest.raises(ValueError, match=r"reach\.vehicle"):
         ReachConfig(vehicle="")
+
+
+def test_a_track_whose_tube_raises_gets_a_sound_hull_and_the_cycle_goes_on():
+    """Issue 18: a parked aircraft with a stale velocity beyond its envelope (240 m/s, -72 m/s on the ground)
+    made aircraft_tube raise and killed the node; now that track gets the acceleration-only hull, counted."""
+    from uas_reach.models import AircraftTrack, aircraft_tube
+
+    cfg = ReachConfig()
+    m = ReachMonitor(cfg, ENV, load_aircraft_model())
+    bad = AircraftTrack(9, [200.0, 0.0, 0.0], [240.8, 0.0, -72.2], [10.0, 10.0, 10.0], [5.0, 5.0, 5.0], stamp=0.0)
+    with pytest.raises(ValueError):
+        aircraft_tube(bad, 0.5, cfg.n_steps, cfg.time_step, m.aircraft_model)
+    m.update_tracks([bad])
+    m.update_agent(snap(1, [0, 0, 30], [0, 0, 0], 0.5))
+    r = m.cycle(0.5)
+    assert sum(r.replaced.values()) == 1 and next(iter(r.replaced)).startswith("aircraft_tube")
+    tube = r.aircraft_tubes[9]
+    assert tube.t_start == pytest.approx(0.5) and len(tube) == cfg.n_steps
+    # the hull holds every motion with the declared state bounds and the envelope's acceleration, any speed
+    env = m.aircraft_model.envelope(0)
+    rng = np.random.default_rng(1)
+    p = bad.position + rng.choice([-1, 1], (300, 3)) * bad.position_bound
+    v = bad.velocity + rng.choice([-1, 1], (300, 3)) * bad.velocity_bound
+    dt = 0.01
+    for step in range(int((0.5 + cfg.horizon) / dt)):
+        a = rng.choice([-1, 1], (300, 3)) * np.array([env.max_accel, env.max_accel, env.max_vertical_accel])
+        p, v = p + v * dt + 0.5 * a * dt * dt, v + a * dt
+        t = (step + 1) * dt
+        if t > 0.5 + 1e-9:
+            for k in tube.indices_covering(t):
+                assert tube.sets[k].contains_points(p).all()
+    assert 1 in r.agent_tubes  # the agent's tube was computed in the same cycle

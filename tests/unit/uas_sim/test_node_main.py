@@ -36,3 +36,22 @@ def test_an_explicit_discovery_range_is_kept(monkeypatch, chosen):
         raise ValueError("node.x: stop here")
 
     assert node_main.run_node(make_node, ["uas-x"]) == 2
+
+
+def test_a_value_error_in_a_callback_is_not_a_configuration_error(monkeypatch, capsys):
+    """Issue 18: the reach node's cycle raised a ValueError and the process reported "configuration error" (2)."""
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
+    from rclpy.node import Node
+
+    def make_node():
+        node = Node("node_main_test")
+
+        def tick():
+            raise ValueError("interval: lower bound must be <= upper bound")
+
+        node.create_timer(0.01, tick)
+        return node
+
+    with pytest.raises(ValueError, match="interval"):
+        node_main.run_node(make_node, ["uas-x"])
+    assert "configuration error" not in capsys.readouterr().err
