@@ -2,7 +2,9 @@
 
 1. per-agent tube time vs horizon (online envelope tube; LTI engine vs horizon and zonotope order; nonlinear engine)
 2. all-pairs check time vs number of agents and aircraft (up to 50 + 50)
-3. the node's period target: 20 agents (3 s horizon) + 20 aircraft + all pair checks, with where the time goes
+3. the node's period target: 20 agents (3 s horizon) + 20 aircraft + all pair checks, with where the time goes;
+   3b. at the scenarios' 8 s horizon (agent-agent pairs over the first 3 s, as configured): 20 + 20 and 50 + 50,
+   CPU time (process_time) of ReachMonitor.cycle, median / max over repeats
 4. soundness / tightness figures: Monte Carlo escapes and tube area / sample bounding box
 """
 
@@ -136,6 +138,29 @@ def section_target():
     print(f"  of which tubes {t_tubes * 1e3:.1f} ms (40 objects), pair checks {t_check * 1e3:.1f} ms")
 
 
+def section_target_8s(repeat: int):
+    print("== 3b. node cycle at the scenarios' 8 s horizon (step 0.1 s, agent pairs 3 s): CPU ms, one core")
+    print("agents + aircraft | cycle median | max | tubes | pair checks | conflicts")
+    for na, nc in ((20, 20), (50, 50)):
+        cfg = ReachConfig(horizon=8.0, agent_horizon=3.0)
+        mon = ReachMonitor(cfg, ENV, load_aircraft_model())
+        for s in agents(na).values():
+            mon.update_agent(s)
+        mon.update_tracks(list(tracks(nc).values()))
+        times = []
+        for _ in range(repeat):
+            t = time.process_time()
+            res = mon.cycle(0.0, deadline=float("inf"))
+            times.append(time.process_time() - t)
+        t = time.process_time()
+        for _ in range(repeat):
+            check_all(res.agent_tubes, res.aircraft_tubes, mon.collision)
+        t_check = (time.process_time() - t) / repeat
+        med = float(np.median(times))
+        print(f"{na:7d} + {nc:<7d} | {med * 1e3:12.1f} | {max(times) * 1e3:5.1f} | {(med - t_check) * 1e3:5.1f} | "
+              f"{t_check * 1e3:11.1f} | {len(res.conflicts)}")
+
+
 def _rk4(f, x, w, dt):
     k1 = f(x, w)
     k2 = f(x + dt / 2 * k1, w)
@@ -203,4 +228,5 @@ if __name__ == "__main__":
     section_tubes(quick)
     section_pairs()
     section_target()
+    section_target_8s(3 if quick else 10)
     section_tightness(200 if quick else 1000)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 
 from uas_msgs.msg import AgentState, ReachTube, TrafficTrack, TrafficTracks, TubeAlert
@@ -15,6 +16,7 @@ from uas_sim import qos
 
 class World:
     def __init__(self, ros, **params):
+        params.setdefault("uncertified", True)  # the shipped vehicle has no valid certificate (test_certificate.py)
         self.ros = ros
         self.probe = ros.helper_node("reach_probe")
         self.pos = {1: [0.0, 0.0, 30.0], 2: [12.0, 0.0, 30.0]}
@@ -107,3 +109,21 @@ def test_budget_overrun_publishes_grown_cached_tubes(ros):
     assert status.level == status.WARN and "overrun" in status.message
     fb = next(t for t in w.tubes if t.conservative_fallback)
     assert len(fb.sets) == 30
+
+
+def test_refuses_to_start_without_a_valid_certificate_naming_the_vehicle(ros):
+    """The packaged Hummingbird certificate is `not_certified` (the adversarial search did not converge), so the
+    node must not start unless told to run uncertified."""
+    with pytest.raises(ValueError, match=r"reach\.vehicle: vehicle 'hummingbird'.*uncertified:=true"):
+        ReachNode(**ros.node_kwargs(namespace="reach"))
+    with pytest.raises(ValueError, match=r"no tracking-error certificate for vehicle 'hummingbird'"):
+        ReachNode(**ros.node_kwargs(namespace="reach", certificate="/nonexistent/cert.yaml"))
+
+
+def test_uncertified_run_says_so_in_diagnostics(ros):
+    w = World(ros)
+    w.run(lambda: bool(w.diags), what="diagnostics")
+    status = w.diags[-1].status[0]
+    values = {v.key: v.value for v in status.values}
+    assert status.level == status.WARN and "UNCERTIFIED" in status.message
+    assert values["tracking_error_bound"].startswith("uncertified")

@@ -24,8 +24,11 @@ class ReachConfig:
     nmac_horizontal: float = 152.0  # m
     nmac_vertical: float = 30.0  # m
     vehicle: str = "hummingbird"  # vehicle YAML (flight envelope of the agents' references)
-    tracking_error_horizontal: float = 1.0  # m, bound of |p - p_ref| horizontally (models.DEFAULT_TRACKING_ERROR)
-    tracking_error_vertical: float = 1.5  # m
+    certificate: str = ""  # tracking-error certificate file ("" = the packaged one of `vehicle`; uas-certify)
+    uncertified: bool = False  # True: run without a valid certificate, with the tracking_error_* bounds below
+    #                            (tubes and /diagnostics then say "uncertified")
+    tracking_error_horizontal: float = 1.0  # m, bound of |p - p_ref| horizontally; used only when uncertified
+    tracking_error_vertical: float = 1.5  # m (models.DEFAULT_TRACKING_ERROR, an older hand-set value)
     tracking_error_velocity: float = 1.5  # m/s
     sigma_to_bound: float = 3.0  # declared noise bound = this x the published 1-sigma (clip of uas_sim's noise)
     state_timeout: float = 1.0  # s, an agent state older than this is dropped (liveliness lease is 1 s)
@@ -36,9 +39,14 @@ class ReachConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "vehicle":
-                if not isinstance(v, str) or not v:
-                    raise ValueError(f"reach.vehicle: must be a non-empty string, got {v!r}")
+            if f.name in ("vehicle", "certificate"):
+                if not isinstance(v, str) or (f.name == "vehicle" and not v):
+                    raise ValueError(f"reach.{f.name}: must be a {'non-empty ' * (f.name == 'vehicle')}string, "
+                                     f"got {v!r}")
+                continue
+            if f.name == "uncertified":
+                if not isinstance(v, bool):
+                    raise ValueError(f"reach.uncertified: must be true or false, got {v!r}")
                 continue
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise ValueError(f"reach.{f.name}: must be a finite number, got {v!r}")

@@ -7,6 +7,7 @@ mostly extreme (bang-bang) accelerations, under bang-bang wind at its bound and 
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +27,20 @@ class ClosedLoopScenario:
     hold_range: tuple[float, float] = (0.05, 0.6)  # s, duration of each constant input
 
 
+@dataclass(frozen=True)
+class LoopStep:
+    """One physics step of all samples: time after it, and what acted during it (for the certificate's checks)."""
+
+    t: float  # s, at the end of the step
+    x: np.ndarray  # (n, 12) true state at t
+    ref_pos: np.ndarray  # (n, 3) reference position at t
+    ref_vel: np.ndarray  # (n, 3) reference velocity at t
+    x_start: np.ndarray  # (n, 12) true state at the start of the step
+    ref_acc: np.ndarray  # (n, 3) reference acceleration held over the step
+    noise: np.ndarray  # (n, 12) estimation error the controller saw over the step
+    u: np.ndarray  # (n, 4) applied input (after tilt limit and rotor saturation)
+
+
 def _bang_bang_accel(rng: np.random.Generator, n: int, amax: float) -> np.ndarray:
     """Directions mostly on the sphere's axes/diagonals (extreme), magnitude amax (80 %) or uniform in the ball."""
     d = rng.choice([-1.0, 0.0, 1.0], size=(n, 3))
@@ -33,6 +48,82 @@ def _bang_bang_accel(rng: np.random.Generator, n: int, amax: float) -> np.ndarra
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     mag = np.where(rng.uniform(size=n) < 0.8, amax, amax * rng.uniform(size=n) ** (1 / 3))
     return d * mag[:, None]
+
+
+def _limit_speed(v: np.ndarray, scn: ClosedLoopScenario) -> np.ndarray:
+    v = v.copy()
+    h = np.linalg.norm(v[:, :2], axis=1, keepdims=True)
+    v[:, :2] *= np.minimum(1.0, scn.max_speed / np.maximum(h, 1e-12))
+    v[:, 2] = np.clip(v[:, 2], -scn.max_descent, scn.max_climb)
+    return v
+
+
+def simulate_steps(
+    scn: ClosedLoopScenario,
+    params,
+    tracker,
+    x_meas: np.ndarray,
+    n: int,
+    horizon: float,
+    dt: float,
+    rng: np.random.Generator,
+    e0: np.ndarray | None = None,
+    reference_period: float | None = None,
+    consistent_speed_limit: bool = False,
+) -> Iterator[LoopStep]:
+    """Generator of a :class:`LoopStep` after every physics step of ``dt`` [s] up to ``horizon``.
+
+    All samples share one measurement ``x_meas`` (12,) — what a reach node receives — and differ in what it leaves
+    open: the estimation error (true state = measured - noise), the tracking error (reference = true - error, within
+    ``initial_error``, or exactly ``e0`` (n, 12) when given; angles and rates are absolute) and the future
+    reference, wind and noise.
+
+    ``reference_period`` T: the vehicle receives the reference sampled every T and holds it (position, velocity,
+    acceleration constant in between), as ``uas_sim.SimVehicle`` holds what the agent sends at its control rate;
+    errors are still measured against the continuous reference. ``consistent_speed_limit``: where the speed limit
+    cuts the reference acceleration, the feed-forward is the acceleration the reference really has (as the
+    agent's generator does), not the chosen one.
+    """
+    from uas_sim.quadrotor import rk4_step_batch
+
+    def extreme(half):
+        sgn = rng.choice([-1.0, 1.0], (n, half.size))
+        return np.where(rng.uniform(size=(n, half.size)) < 0.7, sgn, rng.uniform(-1, 1, (n, half.size))) * half
+
+    x = x_meas - extreme(scn.noise_bound)
+    e0 = extreme(scn.initial_error) if e0 is None else np.asarray(e0, dtype=float)
+    p_r = x[:, 0:3] - e0[:, 0:3]
+    v_r = x[:, 3:6] - e0[:, 3:6]
+    x[:, 6:12] = e0[:, 6:12]
+    a_r = _bang_bang_accel(rng, n, scn.max_accel)
+    wind = rng.choice([-1.0, 1.0], (n, 3)) * scn.wind_bound
+    next_switch = rng.uniform(*scn.hold_range, n)
+    t = 0.0
+    every = None if reference_period is None else max(1, round(reference_period / dt))
+    held = None
+    for k in range(round(horizon / dt)):
+        due = next_switch <= t
+        if due.any():
+            a_r[due] = _bang_bang_accel(rng, int(due.sum()), scn.max_accel)
+            wind[due] = rng.choice([-1.0, 1.0], (int(due.sum()), 3)) * scn.wind_bound
+            next_switch[due] = t + rng.uniform(*scn.hold_range, int(due.sum()))
+        a_eff = a_r
+        if consistent_speed_limit:
+            v_new = _limit_speed(v_r + a_r * dt, scn)
+            a_eff = (v_new - v_r) / dt
+        refs = np.concatenate([p_r, v_r, a_eff, np.zeros((n, 2))], axis=1)
+        if every is not None:
+            if k % every == 0:
+                held = refs
+            refs = held
+        noise = rng.choice([-1.0, 1.0], (n, 12)) * scn.noise_bound
+        u = tracker.control_batch(x + noise, refs)
+        x_start = x
+        x = rk4_step_batch(x, u, params, dt, wind)
+        p_r = p_r + v_r * dt + 0.5 * a_eff * dt * dt
+        v_r = _limit_speed(v_r + a_eff * dt, scn)  # envelope: speed saturates
+        t += dt
+        yield LoopStep(t, x, p_r, v_r, x_start, np.array(a_eff), noise, u)
 
 
 def simulate(
@@ -44,42 +135,8 @@ def simulate(
     horizon: float,
     dt: float,
     rng: np.random.Generator,
+    e0: np.ndarray | None = None,
 ):
-    """Generator of ``(t, x_true (n, 12), ref_pos (n, 3))`` after every physics step of ``dt`` [s] up to ``horizon``.
-
-    All samples share one measurement ``x_meas`` (12,) — what a reach node receives — and differ in what it leaves
-    open: the estimation error (true state = measured - noise), the tracking error (reference = true - error, within
-    ``initial_error``; angles and rates are absolute) and the future reference, wind and noise.
-    """
-    from uas_sim.quadrotor import rk4_step_batch
-
-    def extreme(half):
-        sgn = rng.choice([-1.0, 1.0], (n, half.size))
-        return np.where(rng.uniform(size=(n, half.size)) < 0.7, sgn, rng.uniform(-1, 1, (n, half.size))) * half
-
-    x = x_meas - extreme(scn.noise_bound)
-    e0 = extreme(scn.initial_error)
-    p_r = x[:, 0:3] - e0[:, 0:3]
-    v_r = x[:, 3:6] - e0[:, 3:6]
-    x[:, 6:12] = e0[:, 6:12]
-    a_r = _bang_bang_accel(rng, n, scn.max_accel)
-    wind = rng.choice([-1.0, 1.0], (n, 3)) * scn.wind_bound
-    next_switch = rng.uniform(*scn.hold_range, n)
-    t = 0.0
-    for _ in range(round(horizon / dt)):
-        due = next_switch <= t
-        if due.any():
-            a_r[due] = _bang_bang_accel(rng, int(due.sum()), scn.max_accel)
-            wind[due] = rng.choice([-1.0, 1.0], (int(due.sum()), 3)) * scn.wind_bound
-            next_switch[due] = t + rng.uniform(*scn.hold_range, int(due.sum()))
-        refs = np.concatenate([p_r, v_r, a_r, np.zeros((n, 2))], axis=1)
-        noise = rng.choice([-1.0, 1.0], (n, 12)) * scn.noise_bound
-        u = tracker.control_batch(x + noise, refs)
-        x = rk4_step_batch(x, u, params, dt, wind)
-        p_r = p_r + v_r * dt + 0.5 * a_r * dt * dt
-        v_r = v_r + a_r * dt
-        h = np.linalg.norm(v_r[:, :2], axis=1, keepdims=True)
-        v_r[:, :2] *= np.minimum(1.0, scn.max_speed / np.maximum(h, 1e-12))  # envelope: speed saturates
-        v_r[:, 2] = np.clip(v_r[:, 2], -scn.max_descent, scn.max_climb)
-        t += dt
-        yield t, x, p_r
+    """Generator of ``(t, x_true (n, 12), ref_pos (n, 3))`` after every physics step (see :func:`simulate_steps`)."""
+    for s in simulate_steps(scn, params, tracker, x_meas, n, horizon, dt, rng, e0):
+        yield s.t, s.x, s.ref_pos

@@ -3,13 +3,19 @@
 Topics (node ``reach`` in namespace ``/reach``): subscribes every ``/uavN/state`` (agents discovered at run time by
 polling the graph) and ``/traffic/tracks``; publishes ``tubes`` (one ReachTube per owner), ``alerts`` (every
 TubeAlert) and ``/uavN/alert`` (the agent's own), ``~/markers`` and ``/diagnostics`` (compute time, overruns,
-fallbacks, rejected inputs). Bad input is rejected, counted and logged once per cause.
+fallbacks, rejected inputs, tracking-error certificate). Bad input is rejected, counted and logged once per cause.
+
+At start the node needs the tracking-error certificate of its vehicle + gain set (``certificate.py``; packaged
+``config/certificates/<vehicle>.yaml`` or ``certificate``): without a valid one it refuses to start (configuration
+error naming the vehicle) unless ``uncertified`` is true; then it uses ``tracking_error_*`` and says so in the log
+and in every /diagnostics message.
 """
 
 from __future__ import annotations
 
 import re
 import sys
+import threading
 import time
 from dataclasses import fields
 
@@ -21,9 +27,11 @@ from visualization_msgs.msg import MarkerArray
 from uas_msgs.msg import AgentState, ReachTube, TrafficTracks, TubeAlert
 from uas_sim.node_main import run_node
 from uas_sim.qos import events, newest, periodic
+from uas_sim.tracking import load_gains
 from uas_sim.vehicle_params import load_vehicle
 
 from . import conversions as conv
+from .certificate import require_certificate
 from .config import ReachConfig
 from .models import KinematicEnvelope, load_aircraft_model
 from .monitor import ReachMonitor
@@ -46,7 +54,21 @@ class ReachNode(Node):
         )
         v = load_vehicle(self.cfg.vehicle)
         env = KinematicEnvelope(v.max_speed, v.max_accel, v.max_accel, v.max_climb_rate, v.max_descent_rate)
-        self.monitor = ReachMonitor(self.cfg, env, load_aircraft_model())
+        self.certificate = None
+        if self.cfg.uncertified:
+            self.get_logger().warning(
+                f"UNCERTIFIED: vehicle {v.name!r} runs with the configured tracking-error bound "
+                f"({self.cfg.tracking_error_horizontal} m / {self.cfg.tracking_error_vertical} m), not a certificate"
+            )
+        else:
+            self.certificate = require_certificate(v, load_gains(), self.cfg.certificate or None)
+            b = self.certificate.bound
+            self.get_logger().info(
+                f"tracking-error certificate of {v.name!r} ({self.certificate.status}, key "
+                f"{self.certificate.key[:12]}): E = {b.horizontal} m horizontal, {b.vertical} m vertical"
+            )
+        bound = None if self.certificate is None else self.certificate.bound
+        self.monitor = ReachMonitor(self.cfg, env, load_aircraft_model(), tracking_error=bound)
         tubes_qos = newest()
         tubes_qos.depth = TUBES_DEPTH  # one message per owner each period: keep a whole period's worth
         self.tube_pub = self.create_publisher(ReachTube, "tubes", tubes_qos)
@@ -56,9 +78,22 @@ class ReachNode(Node):
         self.create_subscription(TrafficTracks, "/traffic/tracks", self._on_tracks, periodic())
         self.agents: dict[int, tuple] = {}  # id -> (state subscription, alert publisher)
         self.rejected: dict[str, int] = {}
+        self._count_lock = threading.Lock()
         self.overruns = 0
+        self.outside_certificate: set[int] = set()  # agents whose declared noise the certificate does not cover
         self.fallback_periods = 0
-        self.create_timer(self.cfg.period, self._cycle)
+        # the period's computation (tubes and pair checks) runs in its own thread, so that the executor keeps
+        # serving state and track callbacks meanwhile; the timer only requests a cycle. _lock guards the monitor's
+        # inputs (callbacks write them, the worker copies them once per cycle)
+        self._lock = threading.Lock()
+        self._wake = threading.Condition(self._lock)
+        self._requested: float | None = None
+        self._stopping = False
+        self.skipped_periods = 0  # timer ticks that found the previous cycle still running
+        self._skipped_unreported = 0
+        self._worker = threading.Thread(target=self._work, name="reach-cycle", daemon=True)
+        self._worker.start()
+        self.create_timer(self.cfg.period, self._request_cycle)
         self.create_timer(1.0, self._discover)
         self._discover()
 
@@ -66,8 +101,9 @@ class ReachNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _reject(self, cause: str) -> None:
-        self.rejected[cause] = self.rejected.get(cause, 0) + 1
-        if self.rejected[cause] == 1:
+        with self._count_lock:  # called from callbacks and from the cycle's thread
+            self.rejected[cause] = first = self.rejected.get(cause, 0) + 1
+        if first == 1:
             self.get_logger().warning(f"rejected input: {cause} (logged once; counted in diagnostics)")
 
     def _discover(self) -> None:
@@ -88,7 +124,12 @@ class ReachNode(Node):
             return self._reject("agent_state.agent_id: does not match its topic")
         if snap.stamp > self._now() + FUTURE_TOLERANCE_S:
             return self._reject("agent_state.header.stamp: in the future")
-        if not self.monitor.update_agent(snap):
+        if self.certificate is not None and not self.certificate.covers_noise(snap.position_noise, snap.velocity_noise):
+            self._reject("agent_state.sigma: noise bound beyond the tracking-error certificate's (tube uncertified)")
+            self.outside_certificate.add(snap.agent_id)
+        with self._lock:
+            fresh = self.monitor.update_agent(snap)
+        if not fresh:
             self._reject("agent_state.header.stamp: older than the last state")
 
     def _on_tracks(self, msg: TrafficTracks) -> None:
@@ -102,18 +143,55 @@ class ReachNode(Node):
                 good.append(conv.aircraft_track(t, self.cfg.sigma_to_bound, stamp))
             except ValueError as e:
                 self._reject(str(e).split(":")[0])
-        self.monitor.update_tracks(good)
+        with self._lock:
+            self.monitor.update_tracks(good)
 
-    def _cycle(self) -> None:
-        now = self._now()
-        res = self.monitor.cycle(now, deadline=time.perf_counter() + self.cfg.budget_fraction * self.cfg.period)
+    def _request_cycle(self) -> None:
+        with self._lock:
+            if self._requested is not None:
+                self.skipped_periods += 1  # the worker has not started the last request: it is replaced
+                self._skipped_unreported += 1
+            self._requested = self._now()
+            self._wake.notify()
+
+    def _work(self) -> None:
+        while True:
+            with self._lock:
+                while self._requested is None and not self._stopping:
+                    self._wake.wait()
+                if self._stopping:
+                    return
+                now, self._requested = self._requested, None
+                deadline = time.perf_counter() + self.cfg.budget_fraction * self.cfg.period
+                inputs = self.monitor.snapshot(now)
+            try:
+                self._cycle(now, deadline, inputs)
+            except Exception as exc:
+                self._reject(f"cycle: {type(exc).__name__}: {str(exc).split(':')[0]}")
+
+    def destroy_node(self) -> None:
+        with self._lock:
+            self._stopping = True
+            self._wake.notify()
+        if self._worker.is_alive() and threading.current_thread() is not self._worker:
+            self._worker.join(timeout=5.0)
+        super().destroy_node()
+
+    def _cycle(self, now: float, deadline: float, inputs) -> None:
+        res = self.monitor.cycle(now, deadline=deadline, inputs=inputs)
         stamp = conv.to_time(now)
         if res.fallback:
             self.fallback_periods += 1
             self.get_logger().warning(
                 f"period did not finish in budget: {len(res.fallback)} cached tubes grown and published", once=True
             )
+        with self._lock:
+            skipped, self._skipped_unreported = self._skipped_unreported, 0
+        res.overrun = res.overrun or skipped > 0  # ticks with no cycle of their own are overruns too
         self.overruns += int(res.overrun)
+        for cause, count in res.replaced.items():
+            for _ in range(count):
+                self._reject(f"{cause} (replaced by the acceleration-only hull)")
         in_conflict = {c.agent_id for c in res.conflicts}
         markers = MarkerArray()
         for kind, tubes in ((ReachTube.OWNER_AGENT, res.agent_tubes), (ReachTube.OWNER_AIRCRAFT, res.aircraft_tubes)):
@@ -135,8 +213,21 @@ class ReachNode(Node):
         if msg.agent_id in self.agents:
             self.agents[msg.agent_id][1].publish(msg)
 
+    def _rejected_copy(self) -> dict[str, int]:
+        with self._count_lock:
+            return dict(self.rejected)
+
+    def _bound_status(self) -> str:
+        """What the agent tubes' tracking-error bound rests on (README: proven vs measured)."""
+        if self.certificate is None:
+            return "uncertified (configured tracking_error_*)"
+        c = self.certificate
+        out = f" except agents {sorted(self.outside_certificate)}" if self.outside_certificate else ""
+        return f"certificate {c.key[:12]} ({c.status}){out}"
+
     def _diagnostics(self, res, stamp) -> None:
-        level = DiagnosticStatus.WARN if res.overrun else DiagnosticStatus.OK
+        uncertified = self.certificate is None
+        level = DiagnosticStatus.WARN if res.overrun or uncertified else DiagnosticStatus.OK
         values = {
             "compute_time_ms": f"{res.compute_time * 1e3:.2f}",
             "period_ms": f"{self.cfg.period * 1e3:.0f}",
@@ -144,16 +235,21 @@ class ReachNode(Node):
             "overruns_total": str(self.overruns),
             "fallback_tubes": str(len(res.fallback)),
             "fallback_periods_total": str(self.fallback_periods),
+            "skipped_periods_total": str(self.skipped_periods),
             "agents": str(len(res.agent_tubes)),
             "aircraft": str(len(res.aircraft_tubes)),
             "conflicts": str(len(res.conflicts)),
-            **{f"rejected[{k}]": str(v) for k, v in self.rejected.items()},
+            "tracking_error_bound": self._bound_status(),
+            **{f"rejected[{k}]": str(v) for k, v in self._rejected_copy().items()},
         }
         status = DiagnosticStatus(
             level=level,
             name="reach",
             hardware_id="uas_reach",
-            message="deadline overrun: cached tubes used" if res.overrun else "ok",
+            message="; ".join(
+                (["deadline overrun: cached tubes used"] if res.overrun else [])
+                + (["UNCERTIFIED tracking-error bound"] if uncertified else [])
+            ) or "ok",
             values=[KeyValue(key=k, value=v) for k, v in values.items()],
         )
         self.diag_pub.publish(DiagnosticArray(header=conv.header(stamp), status=[status]))

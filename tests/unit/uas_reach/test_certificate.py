@@ -1,0 +1,127 @@
+"""Tracking-error certificates: keyed by everything the bound depends on, re-verified against the shipped vehicle,
+and the Monte Carlo from the boundary of the bound that the hand-set E of the online tube fails (issue 16)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from uas_reach.certificate import (
+    VALID_STATUSES,
+    CertificationEnvelope,
+    TrackingCertificate,
+    boundary_starts,
+    certificate_key,
+    certified_inputs,
+    compute_certificate,
+    load_certificate,
+    measure,
+    require_certificate,
+)
+from uas_reach.models import DEFAULT_TRACKING_ERROR
+from uas_sim.tracking import load_gains
+from uas_sim.vehicle_params import load_vehicle
+
+HORIZON = 8.0  # s, the scenarios' tube horizon
+
+
+def shipped():
+    params, gains = load_vehicle(), load_gains()
+    cert = load_certificate(None, params.name)
+    assert cert is not None, "the packaged vehicle's certificate file is missing (run uas-certify hummingbird)"
+    return params, gains, cert
+
+
+def test_the_key_changes_with_every_input_and_survives_the_file():
+    params, gains = load_vehicle(), load_gains()
+    env = CertificationEnvelope()
+    key = certificate_key(certified_inputs(params, gains, env))
+    changed = [
+        certified_inputs(dataclasses.replace(params, mass=0.51), gains, env),
+        certified_inputs(dataclasses.replace(params, max_accel=2.5), gains, env),
+        certified_inputs(dataclasses.replace(params, max_tilt=0.7), gains, env),
+        certified_inputs(params, dataclasses.replace(gains, kp_xy=6.0), env),
+        certified_inputs(params, dataclasses.replace(gains, k_att=(300.0, 300.0, 64.0)), env),
+        certified_inputs(params, gains, dataclasses.replace(env, wind_bound=(1.0, 1.0, 0.3))),
+        certified_inputs(params, gains, dataclasses.replace(env, noise_bound=(0.1,) * 12)),
+        certified_inputs(params, gains, dataclasses.replace(env, reference_period=0.05)),
+    ]
+    assert len({key, *(certificate_key(c) for c in changed)}) == len(changed) + 1
+    tiny = compute_certificate(params, gains, dataclasses.replace(env, samples=4, horizon=0.2, rounds=1, extremes=1,
+                                                                       boundary_samples=4))
+    back = TrackingCertificate.from_yaml(tiny.to_yaml())
+    assert back.key == key == certificate_key(back.inputs) and back.bound == tiny.bound
+
+
+def test_shipped_certificate_matches_the_shipped_vehicle_and_gains():
+    """CI's cheap re-verification: the packaged file's key is recomputed from the packaged vehicle, gains and the
+    file's envelope; a vehicle or gain change without a new `uas-certify` run fails here."""
+    params, gains, cert = shipped()
+    env = CertificationEnvelope(
+        wind_bound=tuple(cert.inputs["disturbances"]["wind_bound"]),
+        noise_bound=tuple(cert.inputs["disturbances"]["noise_bound"]),
+        hold_range=tuple(cert.inputs["reference"]["hold_range"]),
+        reference_period=cert.inputs["reference"]["sample_and_hold"],
+    )
+    assert cert.key == certificate_key(certified_inputs(params, gains, env)) == certificate_key(cert.inputs)
+    assert cert.vehicle == params.name
+    if cert.status in VALID_STATUSES:
+        assert require_certificate(params, gains).bound == cert.bound
+    else:  # the file holds the evidence of why not, and nothing may use it as a bound
+        rounds, tol = np.array(cert.measured["rounds"]), cert.method["growth_tolerance"]
+        grew = (rounds[-2:] > (1 + tol) * rounds[-3:-1]).any()
+        b = cert.bound
+        left = (np.array(cert.measured["from_boundary"])
+                > [b.horizontal, b.vertical, b.horizontal_velocity, b.vertical_velocity]).any()
+        assert grew == (not cert.measured["converged"]) and left == (not cert.measured["box_invariant"])
+        assert grew or left
+        with pytest.raises(ValueError, match=r"vehicle 'hummingbird' has no tracking-error bound"):
+            require_certificate(params, gains)
+
+
+def test_a_gain_change_invalidates_the_certificate():
+    params, gains, _ = shipped()
+    with pytest.raises(ValueError, match=r"vehicle 'hummingbird'.*does not match"):
+        require_certificate(params, dataclasses.replace(gains, kd_xy=4.0))
+
+
+def worst_from_boundary(bound, n, seed, attitude=None, rates=None):
+    params, gains = load_vehicle(), load_gains()
+    rng = np.random.default_rng(seed)
+    zero = np.zeros(3)
+    e0 = boundary_starts(bound, zero if attitude is None else attitude, zero if rates is None else rates, n, rng)
+    ref_vel = rng.uniform(-1, 1, (n, 3)) * np.array([3.0, 3.0, 1.0])  # reference already moving
+    worst, _ = measure(params, gains, CertificationEnvelope(), n, HORIZON, e0, rng, ref_vel=ref_vel)
+    return worst
+
+
+def test_the_hand_set_bound_is_not_invariant_so_tubes_built_on_it_are_uncertified():
+    """Issue 16's finding, as a test: started on the boundary of the hand-set E (1.0 m / 1.5 m / 1.5 m/s) under
+    bang-bang reference, wind and noise at their bounds, the error leaves E within the 8 s horizon. That is why the
+    reach node refuses to use E as proven and runs it only when started uncertified."""
+    worst = worst_from_boundary(DEFAULT_TRACKING_ERROR, 200, seed=11)
+    e = DEFAULT_TRACKING_ERROR
+    limits = np.array([e.horizontal, e.vertical, e.horizontal_velocity, e.vertical_velocity])
+    assert (worst[:4] > limits).any(), f"error stayed inside E: {worst[:4]} <= {limits}"
+
+
+def check_certified_boundary(n: int, seed: int) -> None:
+    """With a valid certificate, every start on the boundary of its bound stays inside for the full horizon."""
+    params, gains, cert = shipped()
+    if cert.status not in VALID_STATUSES:
+        with pytest.raises(ValueError):
+            require_certificate(params, gains)
+        return
+    b = cert.bound
+    worst = worst_from_boundary(b, n, seed, np.array(cert.attitude_bound), np.array(cert.rate_bound))
+    limits = np.array([b.horizontal, b.vertical, b.horizontal_velocity, b.vertical_velocity])
+    assert (worst[:4] <= limits).all(), f"left the certified bound: {worst[:4]} > {limits}"
+
+
+def test_boundary_of_the_certified_bound_fast():
+    check_certified_boundary(200, seed=21)
+
+
+@pytest.mark.slow
+def test_boundary_of_the_certified_bound_slow():
+    check_certified_boundary(2000, seed=22)
