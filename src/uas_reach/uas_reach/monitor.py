@@ -78,7 +78,7 @@ class CycleResult:
     fallback: set[tuple[str, int]]  # ("agent" | "aircraft", id) whose tube is a grown cached one
     conflicts: list[Conflict]
     cleared: list[tuple[int, int, int]]  # (agent id, other id, other kind) whose conflict ended this period
-    compute_time: float  # s (wall)
+    compute_time: float  # s (wall), the whole cycle
     overrun: bool  # the budget ran out (some tubes are fallbacks) or the whole cycle exceeded the period
     replaced: dict[str, int] = field(default_factory=dict)  # cause -> objects whose tube raised (kinematic hull)
 
@@ -93,6 +93,7 @@ class ReachMonitor:
     tracks: dict[int, AircraftTrack] = field(default_factory=dict)
     _cache: dict[tuple[str, int], ReachTube] = field(default_factory=dict)
     _active: set[tuple[int, int, int]] = field(default_factory=set)
+    _check_time: float = 0.0  # s, how long the last period's pair checks took (reserved in the next budget)
 
     def __post_init__(self) -> None:
         c = self.cfg
@@ -139,10 +140,14 @@ class ReachMonitor:
               ) -> CycleResult:
         """All tubes on the grid starting at ``now`` and all pair checks; ``deadline`` is a perf_counter time.
 
+        The pair checks must fit in the budget too: tube construction stops (cached tubes, grown) at the deadline
+        minus the time the last period's checks took, so that the checks after it end near the deadline.
+
         ``inputs``: a :meth:`snapshot` taken by the caller (the node's worker thread); None: this monitor's own."""
         start = time.perf_counter()
         deadline = start + self.cfg.budget_fraction * self.cfg.period if deadline is None else deadline
         agents, tracks = self.snapshot(now) if inputs is None else inputs
+        tube_deadline = deadline - self._check_time
         c, n = self.cfg, self.cfg.n_steps
         fallback: set[tuple[str, int]] = set()
         replaced: dict[str, int] = {}
@@ -154,7 +159,7 @@ class ReachMonitor:
         for key in jobs:
             kind, i = key
             out = c_tubes if kind == "aircraft" else a_tubes
-            if time.perf_counter() > deadline and key in self._cache:
+            if time.perf_counter() > tube_deadline and key in self._cache:
                 if kind == "aircraft":
                     e = self.aircraft_model.envelope(tracks[i].category)
                     speed, extra = np.array([e.max_speed, e.max_speed, max(e.max_climb, e.max_descent)]), 0.0
@@ -172,7 +177,9 @@ class ReachMonitor:
                 tube = self._hull_tube(obj, now)
             out[i] = tube
             self._cache[key] = tube
+        t_check = time.perf_counter()
         conflicts = check_all(a_tubes, c_tubes, self.collision)
+        self._check_time = time.perf_counter() - t_check
         active = {(cf.agent_id, cf.other_id, int(cf.other_kind)) for cf in conflicts}
         cleared = sorted(self._active - active)
         self._active = active

@@ -1,5 +1,7 @@
 """ReachMonitor: staleness, conflict bookkeeping, and soundness of the grown cached (fallback) tubes."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -104,3 +106,16 @@ def test_a_track_whose_tube_raises_gets_a_sound_hull_and_the_cycle_goes_on():
             for k in tube.indices_covering(t):
                 assert tube.sets[k].contains_points(p).all()
     assert 1 in r.agent_tubes  # the agent's tube was computed in the same cycle
+
+
+def test_the_budget_reserves_the_last_periods_pair_check_time():
+    """Checks run after the tubes; the tubes stop early by the time the checks took last period, so the cycle
+    as a whole fits the budget (the skipped tubes are grown cached ones)."""
+    m = ReachMonitor(ReachConfig(), ENV, load_aircraft_model())
+    for i in range(6):
+        m.update_agent(snap(i, [3.0 * i, 0, 30], [1, 0, 0], 0.0))
+    m.cycle(0.0, deadline=float("inf"))
+    assert m._check_time > 0
+    m._check_time = 1e6  # pretend the checks take "forever": no time is left for tubes at all
+    r = m.cycle(0.1, deadline=time.perf_counter() + 10.0)
+    assert r.fallback == {("agent", i) for i in range(6)} and r.overrun
