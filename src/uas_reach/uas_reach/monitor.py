@@ -141,13 +141,15 @@ class ReachMonitor:
         """All tubes on the grid starting at ``now`` and all pair checks; ``deadline`` is a perf_counter time.
 
         The pair checks must fit in the budget too: tube construction stops (cached tubes, grown) at the deadline
-        minus the time the last period's checks took, so that the checks after it end near the deadline.
+        minus the time the last period's checks took (at most half the budget), so that the checks after it end
+        near the deadline. Objects are computed oldest-cached-tube first, so none is starved.
 
         ``inputs``: a :meth:`snapshot` taken by the caller (the node's worker thread); None: this monitor's own."""
         start = time.perf_counter()
         deadline = start + self.cfg.budget_fraction * self.cfg.period if deadline is None else deadline
         agents, tracks = self.snapshot(now) if inputs is None else inputs
-        tube_deadline = deadline - self._check_time
+        # at most half the budget is reserved, so that tubes always get some time
+        tube_deadline = deadline - min(self._check_time, 0.5 * self.cfg.budget_fraction * self.cfg.period)
         c, n = self.cfg, self.cfg.n_steps
         fallback: set[tuple[str, int]] = set()
         replaced: dict[str, int] = {}
@@ -155,7 +157,10 @@ class ReachMonitor:
         c_tubes: dict[int, ReachTube] = {}
         env = self.agent_envelope
         a_speed = np.array([env.max_speed, env.max_speed, max(env.max_climb, env.max_descent)])
-        jobs = [("aircraft", i) for i in tracks] + [("agent", i) for i in agents]  # aircraft first
+        jobs = [("aircraft", i) for i in tracks] + [("agent", i) for i in agents]
+        # new objects first, then the oldest cached tube: every object's tube is recomputed within a few periods
+        # even when the budget never suffices for all (otherwise a grown cached tube could be grown forever)
+        jobs.sort(key=lambda k: self._cache[k].t_start if k in self._cache else -math.inf)
         for key in jobs:
             kind, i = key
             out = c_tubes if kind == "aircraft" else a_tubes

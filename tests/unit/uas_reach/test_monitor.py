@@ -116,6 +116,28 @@ def test_the_budget_reserves_the_last_periods_pair_check_time():
         m.update_agent(snap(i, [3.0 * i, 0, 30], [1, 0, 0], 0.0))
     m.cycle(0.0, deadline=float("inf"))
     assert m._check_time > 0
-    m._check_time = 1e6  # pretend the checks take "forever": no time is left for tubes at all
-    r = m.cycle(0.1, deadline=time.perf_counter() + 10.0)
+    budget = m.cfg.budget_fraction * m.cfg.period
+    m._check_time = 1e6  # pretend the checks take "forever": half the budget is reserved, never more
+    r = m.cycle(0.1, deadline=time.perf_counter() + 0.5 * budget - 1e-3)  # less than the reserve remains
     assert r.fallback == {("agent", i) for i in range(6)} and r.overrun
+    r = m.cycle(0.2, deadline=time.perf_counter() + budget)  # the other half is for tubes
+    assert not r.fallback
+
+
+def test_no_object_is_starved_of_fresh_tubes():
+    """With a budget that lets only a few tubes through per period, the oldest cached tubes go first: within as
+    many periods as objects, every object got a fresh tube (in insertion order the last ones never would)."""
+    m = ReachMonitor(ReachConfig(), ENV, load_aircraft_model())
+    n = 6
+    for i in range(n):
+        m.update_agent(snap(i, [30.0 * i, 0, 30], [1, 0, 0], 0.0))
+    m.cycle(0.0, deadline=float("inf"))
+    fresh = set()
+    for k in range(1, n + 1):
+        m._check_time = 0.0
+        for i in range(n):
+            m.update_agent(snap(i, [30.0 * i, 0, 30], [1, 0, 0], 0.1 * k))
+        r = m.cycle(0.1 * k, deadline=time.perf_counter() + 1e-3)
+        assert r.fallback, "the budget was meant to be too short for all tubes"
+        fresh |= {i for i in range(n) if ("agent", i) not in r.fallback}
+    assert fresh == set(range(n))
