@@ -379,7 +379,7 @@ def main(argv: list[str] | None = None) -> int:
         params, gains = load_vehicle(args.vehicle), load_gains(args.gains)
         env = CertificationEnvelope(wind_bound=tuple(args.wind), samples=args.samples, horizon=args.horizon,
                                     seed=args.seed, rounds=args.rounds)
-    except ValueError as exc:
+    except (ValueError, OSError) as exc:
         print(f"uas-certify: {exc}", file=sys.stderr)
         return 2
     cert = compute_certificate(params, gains, env)

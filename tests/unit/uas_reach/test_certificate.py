@@ -125,3 +125,19 @@ def test_boundary_of_the_certified_bound_fast():
 @pytest.mark.slow
 def test_boundary_of_the_certified_bound_slow():
     check_certified_boundary(2000, seed=22)
+
+
+def test_the_command_writes_a_file_the_node_can_check(tmp_path, capsys):
+    from uas_reach.certificate import main
+
+    out = tmp_path / "cert.yaml"
+    code = main(["hummingbird", "--samples", "3", "--horizon", "0.1", "--rounds", "2", "--out", str(out)])
+    cert = TrackingCertificate.from_yaml(out.read_text())
+    assert code == (0 if cert.status in VALID_STATUSES else 1)
+    params, gains = load_vehicle(), load_gains()
+    if cert.status in VALID_STATUSES:
+        assert require_certificate(params, gains, out).key == cert.key
+    else:
+        with pytest.raises(ValueError, match="hummingbird"):
+            require_certificate(params, gains, out)
+    assert main([str(tmp_path / "missing.yaml")]) == 2 and "missing.yaml" in capsys.readouterr().err
