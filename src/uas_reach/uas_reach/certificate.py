@@ -12,9 +12,9 @@ wind per axis within ``wind_bound`` switching arbitrarily, estimation noise with
 rotor saturation active as the vehicle flies them. S is forward invariant by construction (a trajectory from a
 state of S continues one from 0), so "e(t) ∈ S for all t" holds whenever it held at take-off and the envelope held
 since. What is *not* proven is that the box E encloses S: E is the largest error seen in a Monte Carlo of the
-simulator's loop (``montecarlo.simulate_steps``) times ``margin``. A tried Lyapunov/cascade proof does not close
-with these gains (docs/reachability.md): the thrust-vector error after a reference-acceleration jump (rotor
-saturation, tilt limit) reaches 8 m/s^2, and its worst-case bound gives no contraction.
+simulator's loop (``montecarlo.simulate_steps``) times ``margin``. No proof closes with these gains
+(docs/reachability.md, "Agent tubes": the thrust-vector error after a reference-acceleration jump — rotor
+saturation, tilt limit — reaches 8 m/s^2, and its worst-case bound gives no contraction).
 
 The MC measures E over ``horizon`` seconds from e = 0; tests then start the loop *on* the boundary of S (the most
 extreme states seen) and check the error stays in E for the full tube horizon (``test_certificate.py``).
