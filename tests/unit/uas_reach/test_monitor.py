@@ -1,5 +1,7 @@
 """ReachMonitor: staleness, conflict bookkeeping, and soundness of the grown cached (fallback) tubes."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -72,3 +74,70 @@ def test_config_validation_names_the_field():
         ReachConfig(time_step=5.0)
     with pytest.raises(ValueError, match=r"reach\.vehicle"):
         ReachConfig(vehicle="")
+
+
+def test_a_track_whose_tube_raises_gets_a_sound_hull_and_the_cycle_goes_on():
+    """Issue 18: a parked aircraft with a stale velocity beyond its envelope (240 m/s, -72 m/s on the ground)
+    made aircraft_tube raise and killed the node; now that track gets the acceleration-only hull, counted."""
+    from uas_reach.models import AircraftTrack, aircraft_tube
+
+    cfg = ReachConfig()
+    m = ReachMonitor(cfg, ENV, load_aircraft_model())
+    bad = AircraftTrack(9, [200.0, 0.0, 0.0], [240.8, 0.0, -72.2], [10.0, 10.0, 10.0], [5.0, 5.0, 5.0], stamp=0.0)
+    with pytest.raises(ValueError):
+        aircraft_tube(bad, 0.5, cfg.n_steps, cfg.time_step, m.aircraft_model)
+    m.update_tracks([bad])
+    m.update_agent(snap(1, [0, 0, 30], [0, 0, 0], 0.5))
+    r = m.cycle(0.5)
+    assert sum(r.replaced.values()) == 1 and next(iter(r.replaced)).startswith("aircraft_tube")
+    tube = r.aircraft_tubes[9]
+    assert tube.t_start == pytest.approx(0.5) and len(tube) == cfg.n_steps
+    # the hull holds every motion with the declared state bounds and the envelope's acceleration, any speed
+    env = m.aircraft_model.envelope(0)
+    rng = np.random.default_rng(1)
+    p = bad.position + rng.choice([-1, 1], (300, 3)) * bad.position_bound
+    v = bad.velocity + rng.choice([-1, 1], (300, 3)) * bad.velocity_bound
+    dt = 0.01
+    for step in range(int((0.5 + cfg.horizon) / dt)):
+        a = rng.choice([-1, 1], (300, 3)) * np.array([env.max_accel, env.max_accel, env.max_vertical_accel])
+        p, v = p + v * dt + 0.5 * a * dt * dt, v + a * dt
+        t = (step + 1) * dt
+        if t > 0.5 + 1e-9:
+            for k in tube.indices_covering(t):
+                assert tube.sets[k].contains_points(p).all()
+    assert 1 in r.agent_tubes  # the agent's tube was computed in the same cycle
+
+
+def test_the_budget_reserves_the_last_periods_pair_check_time():
+    """Checks run after the tubes; the tubes stop early by the time the checks took last period, so the cycle
+    as a whole fits the budget (the skipped tubes are grown cached ones)."""
+    m = ReachMonitor(ReachConfig(), ENV, load_aircraft_model())
+    for i in range(6):
+        m.update_agent(snap(i, [3.0 * i, 0, 30], [1, 0, 0], 0.0))
+    m.cycle(0.0, deadline=float("inf"))
+    assert m._check_time > 0
+    budget = m.cfg.budget_fraction * m.cfg.period
+    m._check_time = 1e6  # pretend the checks take "forever": half the budget is reserved, never more
+    r = m.cycle(0.1, deadline=time.perf_counter() + 0.5 * budget - 1e-3)  # less than the reserve remains
+    assert r.fallback == {("agent", i) for i in range(6)} and r.overrun
+    r = m.cycle(0.2, deadline=time.perf_counter() + budget)  # the other half is for tubes
+    assert not r.fallback
+
+
+def test_no_object_is_starved_of_fresh_tubes():
+    """With a budget that lets only a few tubes through per period, the oldest cached tubes go first: within as
+    many periods as objects, every object got a fresh tube (in insertion order the last ones never would)."""
+    m = ReachMonitor(ReachConfig(), ENV, load_aircraft_model())
+    n = 6
+    for i in range(n):
+        m.update_agent(snap(i, [30.0 * i, 0, 30], [1, 0, 0], 0.0))
+    m.cycle(0.0, deadline=float("inf"))
+    fresh = set()
+    for k in range(1, n + 1):
+        m._check_time = 0.0
+        for i in range(n):
+            m.update_agent(snap(i, [30.0 * i, 0, 30], [1, 0, 0], 0.1 * k))
+        r = m.cycle(0.1 * k, deadline=time.perf_counter() + 1e-3)
+        assert r.fallback, "the budget was meant to be too short for all tubes"
+        fresh |= {i for i in range(n) if ("agent", i) not in r.fallback}
+    assert fresh == set(range(n))
