@@ -6,6 +6,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from rclpy.parameter import Parameter
+
 from uas_planner.planner_node import PlannerNode
 from uas_reach.reach_node import ReachNode
 from uas_sim.traffic.traffic_node import TrafficNode
@@ -18,7 +20,10 @@ def test_nodes_built_without_a_namespace_use_the_system_names(ros):
                 PlannerNode: ("/planner/planner", {"/planner/corridors"}),
                 ReachNode: ("/reach/reach", {"/reach/tubes", "/reach/alerts"})}
     for cls, (fqn, topics) in expected.items():
-        node = cls(context=ros.context)   # what `ros2 run` builds: no namespace argument, no remap
+        # what `ros2 run` builds: no namespace argument, no remap (the reach node told that the shipped vehicle
+        # has no valid tracking-error certificate, or it refuses to start)
+        overrides = [Parameter("uncertified", value=True)] if cls is ReachNode else []
+        node = cls(context=ros.context, parameter_overrides=overrides)
         try:
             assert node.get_fully_qualified_name() == fqn
             published = {name for name, _ in node.get_publisher_names_and_types_by_node(node.get_name(),

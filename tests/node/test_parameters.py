@@ -62,7 +62,7 @@ def test_agent_fixed_parameters_are_refused_and_battery_endurance_applies(make):
 
 
 def test_reach_safety_model_is_fixed_and_the_budget_is_validated(make):
-    reach = make(ReachNode)
+    reach = make(ReachNode, uncertified=True)   # the shipped vehicle has no valid tracking-error certificate
     assert not _set(reach, "sigma_to_bound", 1.0).successful
     assert not _set(reach, "horizon", 10.0).successful
     too_big = _set(reach, "budget_fraction", 1.5)
@@ -81,7 +81,7 @@ def test_planner_save_period_is_validated(make):
 
 @pytest.mark.parametrize(("cls", "params", "runtime"), [
     (AgentNode, {}, {"battery_endurance"}),
-    (ReachNode, {}, {"budget_fraction", "zonotope_order"}),
+    (ReachNode, {"uncertified": True}, {"budget_fraction", "zonotope_order"}),
     (PlannerNode, {}, {"state_save_period"}),
     (TrafficNode, {}, set()),
     (ClockNode, {}, {"real_time_factor"}),

@@ -50,6 +50,7 @@ def scenario_data(name: str, *, duration: float = 40.0, flights: list | None = N
                  "orientation_deg": 90.0, "decay_time": 60.0, "patrol_altitude": 8.0},
         "agents": {"count": 3, "start_line": [[-62, -24], [62, -24]]},
         "traffic": {"runways": [FAR_RUNWAY], "flights": flights or []},
+        "safety": {"uncertified": True},  # the Hummingbird has no valid tracking-error certificate
         "faults": faults or [], "nodes": nodes or {},
     }
 

@@ -71,6 +71,7 @@ def scenario_data() -> dict:
         "traffic": {"runways": [{"name": "09", "threshold": [2500, 600, 0], "course_deg": 90.0, "length": 2000.0}],
                     "flights": [{"kind": "departure", "runway": "09", "start_time": 0.0, "category": "small",
                                  "icao": 0x4CA2D1, "callsign": "EXS41K"}]},
+        "safety": {"uncertified": True},  # the Hummingbird has no valid tracking-error certificate
     }
 
 

@@ -38,6 +38,8 @@ def _argv(exe: str, tmp_path: Path) -> list[str]:
         recording = tmp_path / "in.mcap"
         McapRecorder(recording).close()
         argv += [str(recording), "--ros-args", "-p", "exit_when_done:=false"]
+    if exe == "reach_node":   # the Hummingbird has no valid tracking-error certificate: say so, or it refuses to start
+        argv += ["--ros-args", "-p", "uncertified:=true"]
     return argv
 
 

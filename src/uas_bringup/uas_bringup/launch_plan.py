@@ -79,7 +79,8 @@ def node_parameters(scenario: Scenario, spec: ProcessSpec, recording: str = "") 
                 "well_clear_horizontal": safety.well_clear_horizontal,
                 "well_clear_vertical": safety.well_clear_vertical,
                 "nmac_horizontal": safety.nmac_horizontal, "nmac_vertical": safety.nmac_vertical,
-                "horizon": safety.reach_horizon, "time_step": safety.reach_time_step}
+                "horizon": safety.reach_horizon, "time_step": safety.reach_time_step,
+                "uncertified": safety.uncertified}
     if spec.kind == "agent":
         agent = next(a for a in s.agents if a.agent_id == spec.ident)
         return {"agent_id": agent.agent_id, "start": list(agent.start), "vehicle": agent.vehicle,

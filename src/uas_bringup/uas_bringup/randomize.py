@@ -309,7 +309,7 @@ def random_scenario_data(seed: int, index: int, config: RandomizeConfig | None =
                  "decay_time": round(float(rng.uniform(*cfg.decay_time)), 0), "patrol_altitude": patrol_altitude},
         "agents": {"vehicle": "hummingbird", "backend": "sim", "list": agents},
         "traffic": {"runways": runways, "flights": flights},
-        "safety": {"agent_separation": cfg.agent_separation},
+        "safety": {"agent_separation": cfg.agent_separation, "uncertified": True},
         "nodes": {"agent": {"wind_yaml": yaml.safe_dump(wind)}},
     }
 

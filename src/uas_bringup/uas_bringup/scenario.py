@@ -32,6 +32,8 @@ Schema (version 1; units SI, positions ENU [m], angles in degrees):
       agent_separation: m (default 5)
       well_clear: {horizontal: 610, vertical: 76}     NMAC: {horizontal: 152, vertical: 30}
       reach_horizon: s (default 8)                    reach_time_step: s (default 0.2)
+      uncertified: bool (default false) — run the reach layer although the vehicle's tracking-error bound has no
+                   valid certificate (uas-certify); its tubes and /diagnostics then say UNCERTIFIED
     faults: [{at: s, kill: agent|planner|reach|traffic, id: N}]   (optional fault injection)
     nodes: {traffic|planner|reach|agent|clock: {param: value}}   (optional ROS parameter overrides, verbatim)
 """
@@ -208,6 +210,9 @@ class Safety:
     # volume (safety campaign: 3 s -> 8 s took the worst analysed runs from 6-11 NMAC encounters to 0).
     reach_horizon: float = 8.0
     reach_time_step: float = 0.2
+    # The reach node refuses a vehicle without a valid tracking-error certificate unless told so explicitly
+    # (docs/reachability.md, "Agent tubes"); the shipped Hummingbird has none, so the shipped scenarios say so.
+    uncertified: bool = False
 
 
 @dataclass(frozen=True)
@@ -338,7 +343,8 @@ def _safety(f: _Fields) -> Safety:
     safety = Safety(positive(f, "agent_separation", 5.0),
                     positive(wc, "horizontal", 610.0), positive(wc, "vertical", 76.0),
                     positive(nmac, "horizontal", 152.0), positive(nmac, "vertical", 30.0),
-                    positive(f, "reach_horizon", 8.0), positive(f, "reach_time_step", 0.2))
+                    positive(f, "reach_horizon", 8.0), positive(f, "reach_time_step", 0.2),
+                    f.flag("uncertified", False))
     if safety.reach_time_step > safety.reach_horizon:
         raise ValueError(f"{f.path}.reach_time_step: must be <= reach_horizon ({safety.reach_horizon})")
     if safety.nmac_horizontal > safety.well_clear_horizontal or safety.nmac_vertical > safety.well_clear_vertical:
@@ -386,7 +392,7 @@ def parse_scenario(data: Any, source: str = "<memory>") -> Scenario:
         agents=agents,
         traffic=_traffic(top.section("traffic", ("runways", "flights", "replay", "mavlink"))),
         safety=_safety(top.section("safety", ("agent_separation", "well_clear", "nmac", "reach_horizon",
-                                              "reach_time_step"))),
+                                              "reach_time_step", "uncertified"))),
         faults=faults,
         nodes={k: dict(v) for k, v in nodes.items()},
         source=source,

@@ -25,3 +25,7 @@ traffic:
     - {kind: departure, runway: "27", start_time: 30.0, category: small, icao: 0x4CA2D1, callsign: EXS41K}
 faults:
   - {at: 60.0, kill: agent, id: 2}
+safety:
+  # The Hummingbird's tracking-error bound has no valid certificate (uas-certify: not_certified, docs/
+  # reachability.md): the reach layer runs with the hand-set bound and says UNCERTIFIED.
+  uncertified: true

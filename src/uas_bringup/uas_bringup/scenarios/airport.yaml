@@ -34,6 +34,9 @@ traffic:
     - {kind: helicopter, start_time: 5.0, category: rotorcraft, cooperative: false, callsign: "",
        start: [-1500, -1250, 0], waypoints: [[1500, -1150]], height: 70.0}
 safety:
+  # The Hummingbird's tracking-error bound has no valid certificate (uas-certify: not_certified, docs/
+  # reachability.md): the reach layer runs with the hand-set bound and says UNCERTIFIED.
+  uncertified: true
   agent_separation: 5.0
   well_clear: {horizontal: 610.0, vertical: 76.0}
   nmac: {horizontal: 152.0, vertical: 30.0}

@@ -36,3 +36,7 @@ traffic:
        start: [-1200, -900, 0], waypoints: [[1200, -300]], height: 70.0}
     - {kind: helicopter, start_time: 120.0, category: rotorcraft, icao: 0x3C4DD2, callsign: CHX33,
        start: [1500, -1200, 0], waypoints: [[0, -550], [-1500, -200]], height: 90.0}
+safety:
+  # The Hummingbird's tracking-error bound has no valid certificate (uas-certify: not_certified, docs/
+  # reachability.md): the reach layer runs with the hand-set bound and says UNCERTIFIED.
+  uncertified: true

@@ -22,3 +22,7 @@ traffic:
   flights:
     - {kind: crossing, start_time: 30.0, category: light, icao: 0x484F6B, callsign: PHVMA,
        start: [-3000, -2500, 250], course_deg: 45.0, duration: 150.0}
+safety:
+  # The Hummingbird's tracking-error bound has no valid certificate (uas-certify: not_certified, docs/
+  # reachability.md): the reach layer runs with the hand-set bound and says UNCERTIFIED.
+  uncertified: true
