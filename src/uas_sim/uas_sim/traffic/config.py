@@ -47,6 +47,13 @@ class TrafficConfig:
         for s in self.sensors:
             if s not in SENSOR_KINDS:
                 raise ValueError(f"traffic.sensors: unknown sensor {s!r}; use {list(SENSOR_KINDS)}")
+        if "radar" in self.sensors and self.tracker.radar_revisit > 0.5 * self.radar.scan_period:
+            # one aircraft's consecutive plots are a little less than a scan apart when its azimuth moves against
+            # the beam; a revisit that long refuses them to the track and starts a duplicate track instead
+            raise ValueError(
+                f"tracker_yaml.radar_revisit: must be <= half the radar scan period "
+                f"(radar_yaml.scan_period {self.radar.scan_period} s), got {self.tracker.radar_revisit}"
+            )
 
     @property
     def runway_map(self) -> dict[str, Runway]:
@@ -164,14 +171,17 @@ def config_from_parameters(p: dict[str, Any]) -> TrafficConfig:
         except (TypeError, ValueError):
             raise ValueError(f"radar_yaml.site: must be [e, n, u] in m, got {radar_map['site']!r}") from None
     mavlink_out, agents = _mavlink_out(p["mavlink_out_yaml"], "mavlink_out_yaml")
+    radar = _dataclass(RadarConfig, {"seed": 1000 * seed + 2, **radar_map}, "radar_yaml")
+    # one plot per track per half revolution (the radar model's own once-per-revolution guard) unless set
+    tracker_map = {"radar_revisit": 0.5 * radar.scan_period, **_yaml_typed(p["tracker_yaml"], "tracker_yaml", dict)}
     return TrafficConfig(
         origin=ltp,
         runways=tuple(runways),
         flights=tuple(flights),
         sensors=tuple(s for s in p["sensors"] if s),
         adsb=_dataclass(AdsbConfig, {"seed": 1000 * seed + 1, **adsb_map}, "adsb_yaml", quality=quality),
-        radar=_dataclass(RadarConfig, {"seed": 1000 * seed + 2, **radar_map}, "radar_yaml"),
-        tracker=_dataclass(TrackerConfig, _yaml_typed(p["tracker_yaml"], "tracker_yaml", dict), "tracker_yaml"),
+        radar=radar,
+        tracker=_dataclass(TrackerConfig, tracker_map, "tracker_yaml"),
         replay=tuple(replay),
         mavlink_in=mavlink_in,
         sbs_feeds=sbs_feeds,

@@ -40,7 +40,7 @@ class TrackerConfig:
     radar_timeout: float = 20.0  # [s] 5 scans of a 4 s radar: P(5 misses | Pd 0.85) < 1e-4
     coop_source_window: float = 3.0  # [s] a track is ADSB/MAVLINK/FUSED while its last ICAO report is this recent
     radar_source_window: float = 10.0  # [s] ... and RADAR/FUSED while its last plot is this recent
-    radar_revisit: float = 1.0  # [s] minimum time between two plots on one track (one per scan)
+    radar_revisit: float = 1.0  # [s] min time between two plots on one track; < 1 scan (traffic node: scan / 2)
     confirm_hits: int = 2
     new_track_vel_sigma: float = 100.0  # [m/s] velocity sigma of a track started from a radar plot
     duplicate_window: float = 5.0  # [s] a far report consistent with the previous far one within this window
