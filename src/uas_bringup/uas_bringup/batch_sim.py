@@ -23,8 +23,10 @@ launcher gives the nodes (`launch_plan.node_parameters`), and replaces only the 
 
 Every run records the simulated TRUTH (vehicle true states, aircraft truth trajectories) at every control step;
 `RunResult.metrics` computes the safety metrics with uas_bringup.safety_metrics and coverage/idleness with
-uas_planner.metrics on a coverage grid swept by the true positions. Differences from the multi-process system (no
-transport latency, states delivered at the control rate, one clock) are listed in docs/campaign.md.
+uas_planner.metrics on a coverage grid swept by the true positions (uas_bringup.coverage_sweep, as the report), and
+the patrol efficiency η (coverage fraction / ideal-sweep fraction at the planner's speed over the run).
+Differences from the multi-process system (no transport latency, states delivered at the control rate, one clock)
+are listed in docs/campaign.md.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from uas_bringup.coverage_sweep import FootprintSweep
 from uas_bringup.launch_plan import ProcessSpec, node_parameters
 from uas_bringup.safety_metrics import PairSeries, closest, in_cylinder, in_sphere, violations
 from uas_bringup.scenario import Scenario
@@ -47,7 +50,7 @@ from uas_controller.potential import Evaluation, Movers
 from uas_planner.config import PlannerConfig, load_mission
 from uas_planner.coverage import CoverageGrid
 from uas_planner.keepout import Track as PlannerTrack
-from uas_planner.metrics import coverage_fraction, idleness
+from uas_planner.metrics import coverage_fraction, ideal_sweep_fraction, idleness
 from uas_planner.planner import AgentObservation, Planner
 from uas_sim.traffic.config import DEFAULT_PARAMETERS as TRAFFIC_DEFAULTS
 from uas_sim.traffic.config import config_from_parameters
@@ -288,8 +291,7 @@ class BatchRun:
         refs = {}
         truth_grid = CoverageGrid(self.planner.static_free, self.planner.grid.cell, 0.0,
                                   self.planner.config.redundancy_window)
-        radius, jump = 0.5 * self.planner.mission.sensor_range, 3.0 * self.planner.mission.sensor_range
-        last_sensed: dict[int, np.ndarray] = {}
+        truth_sweep = FootprintSweep(truth_grid, self.planner.mission.sensor_range)
         cov_t, cov_avg, cov_worst = [], [], []
         alerts: Counter = Counter()
         causes: Counter = Counter()
@@ -369,12 +371,7 @@ class BatchRun:
                 records[a].pos.append(p)
                 mode = self.agents[a].modes.mode
                 records[a].mode.append(mode)
-                if mode in SENSING:
-                    p0 = last_sensed.get(a, p)
-                    truth_grid.sweep(a, (p0 if np.linalg.norm(p[:2] - p0[:2]) <= jump else p)[:2], p[:2], t, radius)
-                    last_sensed[a] = p
-                else:
-                    last_sensed.pop(a, None)
+                truth_sweep.observe(a, t, p[:2], mode in SENSING)
             for c, ac in enumerate(aircraft):
                 s = ac.state(t)
                 if s is not None and not s.on_ground:
@@ -387,8 +384,14 @@ class BatchRun:
         wall, cpu = time.perf_counter() - started, time.process_time() - cpu_started
         end = float(times[-1]) if steps else 0.0
         decay = self.planner.mission.refresh_time
+        speed = self.planner.config.speed
         coverage = {"coverage_fraction": coverage_fraction(truth_grid),
                     "coverage_fraction_within_decay": coverage_fraction(truth_grid, end, decay),
+                    # η against the ideal sweep of the team at the planner's commanded speed over the run
+                    "patrol_efficiency": truth_sweep.efficiency(len(ids), speed, end),
+                    "ideal_sweep_fraction": (ideal_sweep_fraction(truth_grid.free_area, len(ids),
+                                                                  truth_sweep.sensor_range, speed, end)
+                                             if ids else None),
                     "idleness_average_s": float(np.mean(cov_avg)) if cov_avg else 0.0,
                     "idleness_worst_s": float(np.max(cov_worst)) if cov_worst else 0.0,
                     "idleness_final_average_s": float(cov_avg[-1]) if cov_avg else 0.0}

@@ -1,6 +1,8 @@
 """The launcher's live view of a run: a node in the launcher's process that watches states, tracks, the corridor map
 and alerts, and keeps the few figures the progress line shows. (The full accounting is the report's, from the
-recording; these figures are for the operator watching the terminal.)"""
+recording; these figures are for the operator watching the terminal.) The coverage is the report's own: the same
+FootprintSweep (uas_bringup.coverage_sweep) on the same grid (report.coverage_sweep) fed the same AgentStates, so
+the last progress line and metrics.json agree (up to states the recorder saw and this node did not)."""
 
 from __future__ import annotations
 
@@ -15,11 +17,14 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from uas_bringup.coverage_sweep import FootprintSweep
+from uas_bringup.report import SENSING_MODES, ReportOptions, coverage_sweep, map_info
 from uas_bringup.scenario import Scenario
 from uas_msgs.msg import AgentState, CorridorMap, TrafficTracks, TubeAlert
 from uas_sim import qos
 
 MODE_NAMES = {v: k[len("MODE_"):].lower() for k, v in vars(AgentState).items() if k.startswith("MODE_")}
+SENSING = frozenset(getattr(AgentState, f"MODE_{name}") for name in SENSING_MODES)
 
 
 class RunMonitor:
@@ -33,7 +38,7 @@ class RunMonitor:
         self.positions: dict[int, np.ndarray] = {}
         self.modes: dict[int, int] = {}
         self.aircraft: dict[int, np.ndarray] = {}
-        self.coverage = 0.0
+        self.sweep: FootprintSweep | None = None   # built from the first CorridorMap with an area
         self.alerts = 0
         self.min_agent_agent = math.inf
         self.min_agent_aircraft = math.inf
@@ -55,6 +60,9 @@ class RunMonitor:
             return
         self.positions[msg.agent_id] = p
         self.modes[msg.agent_id] = msg.mode
+        if self.sweep is not None:
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            self.sweep.observe(int(msg.agent_id), stamp or self.sim_time, p[:2], msg.mode in SENSING)
         others = [q for i, q in self.positions.items() if i != msg.agent_id]
         airborne = msg.mode not in (AgentState.MODE_IDLE, AgentState.MODE_DISABLED)
         if others and airborne:
@@ -67,9 +75,13 @@ class RunMonitor:
         self.aircraft = {t.track_id: np.array([t.position.x, t.position.y, t.position.z]) for t in msg.tracks}
 
     def _on_map(self, msg: CorridorMap) -> None:
-        if msg.corridors:
-            covered = sum(c.status == c.STATUS_COVERED for c in msg.corridors)
-            self.coverage = covered / len(msg.corridors)
+        if self.sweep is None:
+            self.sweep = coverage_sweep(map_info(msg), ReportOptions(), self.sim_time)
+
+    @property
+    def coverage(self) -> float:
+        """Fraction of the free area covered so far (the report's `coverage.final_fraction` at the end)."""
+        return 0.0 if self.sweep is None else self.sweep.fraction()
 
     def _on_alert(self, msg: TubeAlert) -> None:
         if msg.severity != TubeAlert.SEVERITY_CLEAR:

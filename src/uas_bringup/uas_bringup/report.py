@@ -14,13 +14,17 @@ episodes and closest approach are uas_bringup.safety_metrics (shared with the ba
   (horizontal < 610 m AND vertical < 76 m), NMAC (152 m / 30 m), agent–agent separation (3-D < agent_separation).
   Only airborne agents count (mode not IDLE / DISABLED: an agent parked on the ground is not in the airspace);
 - alerts per severity (from /reach/alerts; from the per-agent /uavN/alert copies only when that is absent);
-- alert-to-EMERGENCY latency per agent: first TubeAlert with severity >= SEPARATION for the agent -> first
-  AgentState of that agent in MODE_EMERGENCY_AVOID at or after it (header stamps: includes the reach computation);
+- alert-to-EMERGENCY latency per agent and per class of alert: first TubeAlert of the class for the agent -> first
+  AgentState of that agent in MODE_EMERGENCY_AVOID at or after it (header stamps: includes the reach computation).
+  Classes: `nmac` (NMAC severity: demands EMERGENCY_AVOID), `separation` (agent–agent: demands it too) and
+  `caution` (WELL_CLEAR severity: by design the agent only slows down, so a latency there is not a reaction time);
 - time in each mode per agent (zero-order hold between states);
 - coverage fraction over time and average / worst idleness (Machado et al. 2002) with the planner's own
-  CoverageGrid and metrics (uas_planner.coverage / .metrics): the free area of the last CorridorMap, a sensor
-  footprint of radius sensor_range / 2 swept between consecutive states in PATROL or EMERGENCY_AVOID (the
-  planner's sensing modes);
+  CoverageGrid and metrics (uas_planner.coverage / .metrics) on the free area of the last CorridorMap, swept by
+  uas_bringup.coverage_sweep (the one definition the launcher's progress line and the batch simulation share);
+  the patrol efficiency η = final fraction / ideal-sweep fraction (uas_planner.metrics) of the agents at the
+  planner's commanded sweep speed (the largest waypoint speed of a corridor leg in the recorded Assignments) over
+  the coverage series' span;
 - reach compute time p50 / p99 and overruns from /diagnostics: KeyValue `compute_time_ms` per computation and the
   cumulative counter `overruns_total` (the largest value seen is reported), as the reach node publishes them.
 """
@@ -36,9 +40,10 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from uas_bringup.coverage_sweep import FootprintSweep
 from uas_bringup.safety_metrics import PairSeries, closest, in_cylinder, in_sphere, violations
 from uas_planner.coverage import CoverageGrid
-from uas_planner.metrics import coverage_fraction, idleness
+from uas_planner.metrics import coverage_fraction, ideal_sweep_fraction, idleness
 from uas_reach.zonotope import Zonotope
 
 GROUND_MODES = ("IDLE", "DISABLED")
@@ -72,6 +77,7 @@ class ReportOptions:
     coverage_dt: float = 1.0         # [s] sampling of the coverage series
     max_track_gap: float = 5.0       # [s] no interpolation of a track across a longer gap
     max_tubes: int = 6               # tubes kept for the map (the last one of each of this many owners)
+    sweep_speed: float = 0.0         # [m/s] speed of the ideal sweep for η; 0 = from the recorded Assignments
 
     def __post_init__(self) -> None:
         if self.coverage_cell < 0.0:
@@ -80,6 +86,8 @@ class ReportOptions:
             raise ValueError(f"coverage_dt: must be > 0, got {self.coverage_dt}")
         if not (self.max_track_gap > 0.0):
             raise ValueError(f"max_track_gap: must be > 0, got {self.max_track_gap}")
+        if not (self.sweep_speed >= 0.0 and math.isfinite(self.sweep_speed)):
+            raise ValueError(f"sweep_speed: must be >= 0, got {self.sweep_speed}")
 
 
 # ---------------------------------------------------------------------------------------------------- extraction
@@ -109,6 +117,21 @@ class MapInfo:
         return free
 
 
+def map_info(msg: Any) -> MapInfo:
+    """MapInfo of a decoded CorridorMap."""
+    return MapInfo([(p.x, p.y) for p in msg.area.points], [[(p.x, p.y) for p in o.footprint.points]
+                                                           for o in msg.obstacles],
+                   [((c.start.x, c.start.y), (c.end.x, c.end.y), c.width) for c in msg.corridors],
+                   float(msg.sensor_range), float(msg.decay_time))
+
+
+def coverage_sweep(m: MapInfo, options: ReportOptions, t0: float) -> FootprintSweep | None:
+    """The run's coverage sweep on the map's free area (None for a map without area or sensor range)."""
+    if len(m.area) < 3 or not m.sensor_range > 0.0:
+        return None
+    return FootprintSweep(CoverageGrid(m.free(), options.coverage_cell or m.sensor_range / 4.0, t0), m.sensor_range)
+
+
 @dataclass
 class Alert:
     t: float
@@ -133,6 +156,7 @@ class RunData:
     severity_names: dict[int, str] = field(default_factory=dict)
     t_start: float = math.nan
     t_end: float = math.nan
+    sweep_speed: float | None = None   # [m/s] largest commanded speed of a corridor leg in the Assignments
 
     def mode_value(self, name: str) -> int | None:
         return next((v for v, n in self.mode_names.items() if n == name), None)
@@ -195,10 +219,11 @@ def extract(messages: Iterable[tuple[str, float, Any]], options: ReportOptions =
             a = Alert(t, int(msg.agent_id), int(msg.other_id), int(msg.other_kind), int(msg.severity))
             (data.alerts if topic == "/reach/alerts" else per_agent_alerts).append(a)
         elif kind == "CorridorMap":
-            data.map = MapInfo([(p.x, p.y) for p in msg.area.points],
-                               [[(p.x, p.y) for p in o.footprint.points] for o in msg.obstacles],
-                               [((c.start.x, c.start.y), (c.end.x, c.end.y), c.width) for c in msg.corridors],
-                               float(msg.sensor_range), float(msg.decay_time))
+            data.map = map_info(msg)
+        elif kind == "Assignment":
+            speeds = [float(w.speed) for w in msg.waypoints if w.corridor_id >= 0 and math.isfinite(w.speed)]
+            if speeds and max(speeds) > 0.0:
+                data.sweep_speed = max(data.sweep_speed or 0.0, max(speeds))
         elif kind == "ReachTube":
             owner = ("aircraft" if msg.owner_kind == type(msg).OWNER_AIRCRAFT else "agent", int(msg.owner_id))
             tubes.pop(owner, None)
@@ -276,18 +301,31 @@ class CoverageResult:
     average_idleness: np.ndarray    # [s]
     worst_idleness: np.ndarray      # [s]
     grid: CoverageGrid
+    efficiency: dict[str, float | None] | None = None   # η and its parts (see `efficiency`)
+
+
+def efficiency(sweep: FootprintSweep, n_agents: int, speed: float | None, elapsed: float) -> dict | None:
+    """η = achieved / ideal-sweep fraction over `elapsed` [s] with its parts; None without a sweep speed."""
+    if speed is None or n_agents < 1:
+        return None
+    g = sweep.grid
+    return {"patrol_efficiency": sweep.efficiency(n_agents, speed, elapsed),
+            "ideal_sweep_fraction": ideal_sweep_fraction(g.free_area, n_agents, sweep.sensor_range, speed, elapsed),
+            "sweep_speed_mps": speed, "swath_m": sweep.sensor_range, "free_area_m2": g.free_area,
+            "elapsed_s": elapsed}
 
 
 def coverage(data: RunData, options: ReportOptions) -> CoverageResult | None:
     """Coverage and idleness over time from agent positions (see module docstring). None without a map."""
-    if data.map is None or len(data.map.area) < 3 or not data.agents or data.map.sensor_range <= 0.0:
+    if data.map is None or not data.agents:
         return None
     m = data.map
     sensing = [v for v in (data.mode_value(n) for n in SENSING_MODES) if v is not None]
     events = sorted((t, a, i) for a, tr in data.agents.items() for i, t in enumerate(tr.t))
     t0 = events[0][0]
-    grid = CoverageGrid(m.free(), options.coverage_cell or m.sensor_range / 4.0, t0)
-    radius, jump = 0.5 * m.sensor_range, 3.0 * m.sensor_range
+    if (sweep := coverage_sweep(m, options, t0)) is None:
+        return None
+    grid = sweep.grid
     samples: list[tuple[float, float, float, float, float]] = []
     next_sample = t0
 
@@ -303,16 +341,12 @@ def coverage(data: RunData, options: ReportOptions) -> CoverageResult | None:
             sample(next_sample)
             next_sample += options.coverage_dt
         tr = data.agents[a]
-        if tr.mode[i] not in sensing:
-            continue
-        p1 = tr.p[i, :2]
-        p0 = tr.p[i - 1, :2] if i > 0 and tr.mode[i - 1] in sensing else p1
-        if np.linalg.norm(p1 - p0) > jump:   # a gap in the states: no swept swath
-            p0 = p1
-        grid.sweep(a, p0, p1, float(t), radius)
+        sweep.observe(a, float(t), tr.p[i, :2], tr.mode[i] in sensing)
     sample(events[-1][0])
     s = np.array(samples)
-    return CoverageResult(s[:, 0], s[:, 1], s[:, 2], s[:, 3], s[:, 4], grid)
+    speed = options.sweep_speed or data.sweep_speed
+    return CoverageResult(s[:, 0], s[:, 1], s[:, 2], s[:, 3], s[:, 4], grid,
+                          efficiency(sweep, len(data.agents), speed, float(s[-1, 0] - s[0, 0])))
 
 
 # ---------------------------------------------------------------------------------------------------- metrics
@@ -328,12 +362,21 @@ def time_in_modes(data: RunData) -> dict[str, dict[str, float]]:
     return out
 
 
-def alert_latency(data: RunData) -> dict[str, Any]:
-    sep = next((v for v, n in data.severity_names.items() if n == "SEPARATION"), 1)
+ALERT_CLASSES = {"nmac": "NMAC", "separation": "SEPARATION", "caution": "WELL_CLEAR"}   # class -> severity name
+
+
+def alert_latency(data: RunData) -> dict[str, dict[str, Any]]:
+    """Per alert class (ALERT_CLASSES): the latency from an agent's first alert of the class to EMERGENCY_AVOID."""
+    return {name: _latency(data, severity) for name, severity in ALERT_CLASSES.items()}
+
+
+def _latency(data: RunData, severity_name: str) -> dict[str, Any]:
+    severity = next((v for v, n in data.severity_names.items() if n == severity_name), None)
     emergency = data.mode_value("EMERGENCY_AVOID")
+    alerts = [al for al in data.alerts if al.severity == severity]
     per: dict[str, float | None] = {}
-    for a in sorted({al.agent_id for al in data.alerts if al.severity >= sep}):
-        t_alert = min(al.t for al in data.alerts if al.agent_id == a and al.severity >= sep)
+    for a in sorted({al.agent_id for al in alerts}):
+        t_alert = min(al.t for al in alerts if al.agent_id == a)
         tr = data.agents.get(a)
         later = [] if tr is None or emergency is None else tr.t[(tr.t >= t_alert) & (tr.mode == emergency)]
         per[str(a)] = float(later[0] - t_alert) if len(later) else None
@@ -373,6 +416,7 @@ def compute_report(data: RunData, thresholds: Thresholds = Thresholds(),
             "final_fraction": float(cov.fraction[-1]), "final_fraction_within_decay": float(cov.fraction_recent[-1]),
             "average_idleness_s": float(cov.average_idleness.mean()), "worst_idleness_s": float(
                 cov.worst_idleness.max()), "cell_m": cov.grid.cell,
+            **(cov.efficiency or {"patrol_efficiency": None}),
             "series": {"t": cov.t.tolist(), "fraction": cov.fraction.tolist(),
                        "fraction_within_decay": cov.fraction_recent.tolist(),
                        "average_idleness_s": cov.average_idleness.tolist()}},

@@ -4,7 +4,10 @@
 - idleness of a cell: time since it was last covered; average, worst and standard deviation over free cells;
 - redundant coverage: area covered by a second agent within `redundancy_window` of the first, over the free area;
 - time to first full coverage, and its lower bound T_lb = A_free / (N · w · v): N agents sweeping swaths of width w
-  at speed v cannot cover the free area faster, whatever the path.
+  at speed v cannot cover the free area faster, whatever the path;
+- the ideal-sweep fraction after a time t, min(1, N · w · v · t / A_free) = min(1, t / T_lb): the most any patrol can
+  have covered by then, and the patrol efficiency η = coverage fraction achieved / ideal-sweep fraction over the
+  same time (1: no time lost to transit, overlap, take-off, avoidance or waiting; issue #17).
 """
 
 from __future__ import annotations
@@ -55,6 +58,21 @@ def coverage_lower_bound(free_area: float, n_agents: int, sensor_width: float, s
     if n_agents < 1 or sensor_width <= 0 or speed <= 0:
         raise ValueError("n_agents, sensor_width, speed: must be positive")
     return free_area / (n_agents * sensor_width * speed)
+
+
+def ideal_sweep_fraction(free_area: float, n_agents: int, sensor_width: float, speed: float, elapsed: float
+                         ) -> float:
+    """min(1, N · w · v · t / A_free): the coverage fraction of an ideal sweep after `elapsed` [s] (t / T_lb)."""
+    if elapsed < 0.0 or not np.isfinite(elapsed):
+        raise ValueError(f"elapsed: must be finite and >= 0, got {elapsed}")
+    return min(1.0, elapsed / coverage_lower_bound(free_area, n_agents, sensor_width, speed))
+
+
+def patrol_efficiency(achieved: float, free_area: float, n_agents: int, sensor_width: float, speed: float,
+                      elapsed: float) -> float | None:
+    """η = achieved coverage fraction / ideal_sweep_fraction over the same `elapsed` time (None when t = 0)."""
+    ideal = ideal_sweep_fraction(free_area, n_agents, sensor_width, speed, elapsed)
+    return achieved / ideal if ideal > 0.0 else None
 
 
 def first_full_coverage(times: list[float], fractions: list[float], threshold: float = 1.0) -> float | None:

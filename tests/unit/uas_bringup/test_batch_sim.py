@@ -40,6 +40,11 @@ def test_agents_take_off_and_patrol(result):
     assert m["collisions"] == 0 and m["nmac"] == 0 and m["coverage_fraction"] > 0.0
     assert m["closest_agent_agent"]["distance"] > 5.0
     assert not m["errors"] and not m["faults"]
+    # η: 2 agents, 40 m swath, the planner's 5 m/s over 30 s against the 200 x 160 m area less the 10 x 10 m mast
+    ideal = 2 * 40.0 * 5.0 * 30.0 / (200.0 * 160.0 - 100.0)
+    assert m["ideal_sweep_fraction"] == pytest.approx(ideal, rel=0.02)
+    assert m["patrol_efficiency"] == pytest.approx(m["coverage_fraction"] / m["ideal_sweep_fraction"])
+    assert 0.0 < m["patrol_efficiency"] < 1.0   # take-off and transit are not sweeping
 
 
 def test_runs_are_deterministic(result):

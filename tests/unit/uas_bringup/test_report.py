@@ -26,13 +26,25 @@ from shapely.geometry import Polygon as SPolygon
 from uas_bringup.report import ReportOptions, Thresholds, Track, compute_report, extract, interpolate
 from uas_bringup.report_figures import main as report_main
 from uas_bringup.report_figures import write_report
-from uas_msgs.msg import AgentState, CorridorMap, Obstacle, ReachTube, TrafficTrack, TrafficTracks, TubeAlert, Zonotope
+from uas_msgs.msg import (
+    AgentState,
+    Assignment,
+    CorridorMap,
+    Obstacle,
+    ReachTube,
+    TrafficTrack,
+    TrafficTracks,
+    TubeAlert,
+    Waypoint,
+    Zonotope,
+)
 from uas_sim.recording import McapRecorder
 
 T0_NS = 1000 * 10**9
 AREA = [(0, -20), (100, -20), (100, 20), (0, 20)]
 HANGAR = [(80, 10), (90, 10), (90, 20), (80, 20)]
 SENSOR = 10.0
+SWEEP_SPEED = 5.0
 
 
 def _time(ns: int) -> Time:
@@ -60,6 +72,12 @@ def scene_messages() -> list[tuple[str, int, object]]:
     cmap.obstacles = [Obstacle(name="hangar", kind=Obstacle.KIND_HANGAR, height=8.0,
                                footprint=Polygon(points=[Point32(x=float(x), y=float(y)) for x, y in HANGAR]))]
     out.append(("/planner/corridors", T0_NS, cmap))
+    # the commanded sweep speed (corridor legs) sets the ideal sweep of η; the transit leg's faster speed does not
+    asg = Assignment(agent_id=0, waypoints=[Waypoint(position=Point(x=0.0, y=0.0, z=10.0), speed=9.0, corridor_id=-1),
+                                            Waypoint(position=Point(x=100.0, y=0.0, z=10.0), speed=SWEEP_SPEED,
+                                                     corridor_id=0)])
+    asg.header.stamp = _time(T0_NS)
+    out.append(("/uav0/assignment", T0_NS, asg))
     for k in range(101):
         ns = T0_NS + k * 10**8
         t = k / 10
@@ -152,8 +170,10 @@ def test_alerts_and_latency(metrics):
     assert metrics["alerts"]["total"] == 4
     assert metrics["alerts"]["by_severity"] == {"clear": 1, "separation": 1, "well_clear": 1, "nmac": 1}
     lat = metrics["alert_to_emergency_latency_s"]
-    assert lat["per_agent"]["0"] == pytest.approx(0.3)         # alert at 4.0 s, EMERGENCY from 4.3 s
-    assert lat["per_agent"]["1"] is None and lat["agents_without_emergency"] == ["1"]
+    assert lat["nmac"]["per_agent"] == {"0": pytest.approx(0.2)}   # NMAC alert at 4.1 s, EMERGENCY from 4.3 s
+    assert lat["caution"]["per_agent"] == {"0": pytest.approx(0.3)}   # the well-clear caution came at 4.0 s
+    assert lat["separation"]["per_agent"] == {"1": None} and lat["separation"]["agents_without_emergency"] == ["1"]
+    assert lat["nmac"]["max"] == pytest.approx(0.2) and lat["separation"]["max"] is None
 
 
 def test_run_span_is_taken_from_stamps(metrics):
@@ -172,6 +192,11 @@ def test_coverage_against_exact_geometry(metrics):
     exact = seen.intersection(free).area / free.area
     cov = metrics["coverage"]
     assert cov["final_fraction"] == pytest.approx(exact, abs=0.01)
+    # η: 3 airborne-or-not agents (the report counts the agents it saw) at 5 m/s with a 10 m swath over the 10 s run
+    ideal = min(1.0, 3 * SENSOR * SWEEP_SPEED * 10.0 / cov["free_area_m2"])
+    assert cov["free_area_m2"] == pytest.approx(free.area, rel=0.02) and cov["elapsed_s"] == pytest.approx(10.0)
+    assert cov["sweep_speed_mps"] == SWEEP_SPEED and cov["ideal_sweep_fraction"] == pytest.approx(ideal)
+    assert cov["patrol_efficiency"] == pytest.approx(cov["final_fraction"] / ideal)
     assert cov["worst_idleness_s"] == pytest.approx(10.0)      # never-covered cells at the last state
     assert cov["series"]["t"][0] == pytest.approx(1000.0) and len(cov["series"]["t"]) == 12
     assert np.all(np.diff(cov["series"]["fraction"]) >= 0)
