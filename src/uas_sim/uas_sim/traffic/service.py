@@ -117,8 +117,10 @@ class TrafficService:
 
     def diagnostics(self) -> dict[str, dict[str, int]]:
         """Counters per component: the service, the tracker's rejections, every source."""
-        out = {"service": dict(self.counters), "tracker_rejected": dict(self.tracker.rejected)}
-        out["tracker"] = {"created": self.tracker.created, "dropped": self.tracker.dropped}
+        out = {"service": dict(self.counters), "tracker_rejected": dict(self.tracker.rejected),
+               "tracker_corrected": dict(self.tracker.corrected)}
+        out["tracker"] = {"created": self.tracker.created, "dropped": self.tracker.dropped,
+                          "resumed": self.tracker.resumed}
         out.update({name: dict(src.counters) for name, src in self.sources.items()})
         return out
 

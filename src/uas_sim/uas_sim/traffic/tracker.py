@@ -12,20 +12,34 @@
 - Rejected reports are counted per cause (`rejected`): nonfinite, impossible_speed, bad_time, out_of_order,
   jump (far outside the gate of its own ICAO track), duplicate_icao (a second, self-consistent position stream
   under the same address).
+- Data quality of cooperative reports (real ADS-B carries stale and inconsistent fields), counted per cause in
+  `corrected` (the report is used with the field replaced): ground_altitude (on the ground but far from the field,
+  world z = 0: the altitude becomes the field's with the tolerance as its bound), ground_vertical_rate (on the
+  ground yet climbing / descending: vz becomes 0 +- max_ground_vertical_speed), ground_speed (on the ground faster
+  than max_ground_speed: velocity dropped), stale_velocity (the reported velocity cannot be the aircraft's given its
+  own last positions, their bounds and max_accel: velocity dropped).
+- Aircraft on the ground: the velocity of a position-only report is bounded by the ground envelope (max_ground_speed,
+  max_ground_vertical_speed) instead of max_speed, and for every position-only cooperative stream by the
+  differences of its last positions (as radar plots).
+- Identity continuity: a cooperative track dropped after coop_timeout gives its id back to its ICAO address when it
+  reappears within identity_memory (`resumed`); ids are never given to another aircraft.
 - Hard bounds (set membership, docs/traffic.md "Declared bounds"): with sensor errors inside the reports'
-  bounds and |acceleration| <= max_accel, |p_hat - p| <= pos_bound and |v_hat - v| <= vel_bound per axis.
+  bounds and |acceleration| <= max_accel, |p_hat - p| <= pos_bound and |v_hat - v| <= vel_bound per axis (and an
+  aircraft reported on the ground within the ground envelope at that report's time).
 """
 
 from __future__ import annotations
 
 import math
 from collections import Counter, deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from uas_sim.traffic import kalman
 from uas_sim.traffic.track import EmitterCategory, Report, Source, Track
+
+MAX_KEPT = 40  # positions kept per track at most: 10 s of ADS-B at 2 Hz, twice over (bounds the check's cost)
 
 
 @dataclass(frozen=True)
@@ -47,6 +61,14 @@ class TrackerConfig:
     max_future: float = 1.0  # [s] reports stamped further ahead of `now` are rejected
     max_lag: float = 1.0  # [s] a report at most this much older than its track still updates it (out of sequence)
     plot_history: int = 6  # radar plots kept per radar-only track for its velocity bound
+    # ground envelope: Vr of the heaviest jets <= ~180 kt (93 m/s); runway slope <= 2 % (ICAO Annex 14) at 100 m/s
+    max_ground_speed: float = 100.0  # [m/s]
+    max_ground_vertical_speed: float = 2.0  # [m/s]
+    # on-ground altitude vs the field (world z = 0, the origin at field elevation): uncorrected pressure altitude is
+    # off by ~8.3 m/hPa x (QNH - 1013.25); +-300 m covers QNH 977-1049 hPa (LSZH ground rows: -89..+124 m, #18)
+    ground_altitude_tolerance: float = 300.0  # [m]
+    identity_memory: float = 600.0  # [s] a dropped cooperative track's id waits this long for its ICAO
+    consistency_window: float = 10.0  # [s] positions kept per cooperative track to check its reported velocities
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -75,6 +97,7 @@ class _State:
     last_radar: float = -math.inf
     hits: int = 1
     plots: deque = field(default_factory=deque)  # (t, z, bound) of the last radar plots (radar-only tracks)
+    positions: deque = field(default_factory=deque)  # (t, z, bound, reported vel | None, vel bound | None)
 
 
 class _Stack:
@@ -115,10 +138,13 @@ class TrackManager:
         self._tracks: dict[int, _State] = {}
         self._by_icao: dict[int, int] = {}
         self._ghost: dict[int, Report] = {}  # last rejected far report per ICAO (duplicate detection)
+        self._retired: dict[int, tuple[int, float]] = {}  # ICAO -> (id, drop time) of its dropped track
         self._next_id = 1
         self.rejected: Counter[str] = Counter()
+        self.corrected: Counter[str] = Counter()
         self.created = 0
         self.dropped = 0
+        self.resumed = 0
 
     # -- public ------------------------------------------------------------------------------------------------
     def update(self, reports: list[Report], now: float) -> None:
@@ -160,9 +186,10 @@ class TrackManager:
 
     # -- cooperative reports ---------------------------------------------------------------------------------------
     def _cooperative(self, r: Report) -> None:
+        r = self._ground_checks(r) if r.on_ground else r
         tid = self._by_icao.get(r.icao)
         if tid is None:
-            s = self._adopt_radar_track(r) or self._new_track(r)
+            s = self._adopt_radar_track(r) or self._new_track(r, self._resumed_id(r))
             self._by_icao[r.icao] = s.track_id
             s.icao = r.icao
             s.plots.clear()
@@ -174,11 +201,88 @@ class TrackManager:
             if not self._fits(s, r):
                 self._classify_far_report(s, r)
                 return
+        reported = (r.time, r.pos, r.pos_bound, r.vel, r.vel_bound)  # kept as reported: a stale run stays visible
+        if tid is not None and r.vel is not None and not self._velocity_consistent(s, r):
+            self.corrected["stale_velocity"] += 1
+            r = replace(r, vel=None, vel_cov=None, vel_bound=None)
+            self._forget_velocity(s, r)
         self._apply(s, r)
+        s.positions.append(reported)
+        while s.positions[0][0] < r.time - self.config.consistency_window or len(s.positions) > MAX_KEPT:
+            s.positions.popleft()
+        if r.vel is None:
+            s.vel_bound = np.minimum(s.vel_bound, self._difference_velocity_bound(s, s.positions))
         s.callsign = r.callsign or s.callsign
         s.category = r.category if r.category != EmitterCategory.NO_INFO else s.category
         s.on_ground, s.coop_source, s.last_coop = r.on_ground, r.source, r.time
         s.hits = max(s.hits, self.config.confirm_hits)
+
+    def _ground_checks(self, r: Report) -> Report:
+        """An on-ground report's altitude, vertical rate and speed against the ground envelope; fields that the
+        on-ground flag contradicts are replaced by what it supports (counted in `corrected`)."""
+        cfg = self.config
+        pos, cov, bound = r.pos, r.pos_cov, r.pos_bound
+        if abs(pos[2]) > cfg.ground_altitude_tolerance:
+            self.corrected["ground_altitude"] += 1
+            pos, cov, bound = pos.copy(), cov.copy(), bound.copy()
+            pos[2], bound[2] = 0.0, cfg.ground_altitude_tolerance
+            cov[2, :] = cov[:, 2] = 0.0
+            cov[2, 2] = (cfg.ground_altitude_tolerance / 3.0) ** 2
+        vel, vel_cov, vel_bound = r.vel, r.vel_cov, r.vel_bound
+        if vel is not None and math.hypot(vel[0], vel[1]) > cfg.max_ground_speed:
+            self.corrected["ground_speed"] += 1
+            vel = vel_cov = vel_bound = None
+        elif vel is not None and abs(vel[2]) > cfg.max_ground_vertical_speed:
+            self.corrected["ground_vertical_rate"] += 1
+            vel, vel_cov, vel_bound = vel.copy(), vel_cov.copy(), vel_bound.copy()
+            vel[2], vel_bound[2] = 0.0, cfg.max_ground_vertical_speed
+            vel_cov[2, :] = vel_cov[:, 2] = 0.0
+            vel_cov[2, 2] = (cfg.max_ground_vertical_speed / 3.0) ** 2
+        if pos is r.pos and vel is r.vel:
+            return r
+        return replace(r, pos=pos, pos_cov=cov, pos_bound=bound, vel=vel, vel_cov=vel_cov, vel_bound=vel_bound)
+
+    def _velocity_consistent(self, s: _State, r: Report) -> bool:
+        """Whether the reported velocities can be the aircraft's, given its positions: over the window from an
+        earlier report (t_i, z_i) to r, (z - z_i)/T is the true mean velocity within (b + b_i)/T, and the trapezoid
+        of the reported velocities is within their bound + max_accel h / 2 of it (h: the longest gap; a function of
+        slope <= a departs from its chord by <= 2 a min(t - t_k, t_k+1 - t)). Windows with a position-only report
+        are skipped."""
+        window = [*s.positions, (r.time, r.pos, r.pos_bound, r.vel, r.vel_bound)]
+        for i, (ti, zi, bi, _, _) in enumerate(window[:-1]):
+            span = r.time - ti
+            part = window[i:]
+            if span <= 0.0 or any(w[3] is None for w in part):
+                continue
+            ts = np.array([w[0] for w in part])
+            if np.any(np.diff(ts) <= 0.0):  # out-of-sequence reports in the window
+                continue
+            vs = np.array([w[3] for w in part])
+            mean_reported = np.sum(0.5 * (vs[1:] + vs[:-1]) * np.diff(ts)[:, None], axis=0) / span
+            tol = ((r.pos_bound + bi) / span + np.max([w[4] for w in part], axis=0)
+                   + 0.5 * self.config.max_accel * float(np.max(np.diff(ts))))
+            if np.any(np.abs(mean_reported - (r.pos - zi) / span) > tol):
+                return False
+        return True
+
+    def _forget_velocity(self, s: _State, r: Report) -> None:
+        """The track has absorbed stale velocities: its velocity restarts from the positions (variance and bound of
+        a new track) and its position bound from this report's (the old bounds rested on those velocities)."""
+        sigma2 = self.config.new_track_vel_sigma**2
+        s.p[3:, :], s.p[:, 3:] = 0.0, 0.0
+        s.p[3:, 3:] = np.eye(3) * sigma2
+        s.vel_bound = np.abs(s.x[3:]) + self._speed_limit(r)
+        s.pos_bound = np.full(3, np.inf)
+
+    def _resumed_id(self, r: Report) -> int | None:
+        """The id of this ICAO's dropped track if it was dropped within identity_memory (identity continuity)."""
+        for icao in [i for i, (_, t) in self._retired.items() if r.time - t > self.config.identity_memory]:
+            del self._retired[icao]
+        retired = self._retired.pop(r.icao, None)
+        if retired is None:
+            return None
+        self.resumed += 1
+        return retired[0]
 
     def _fits(self, s: _State, r: Report) -> bool:
         """Inside the jump gate of its own track, or consistent with the track's and the report's hard bounds."""
@@ -235,7 +339,7 @@ class TrackManager:
                     s.plots.append((r.time, r.pos, r.pos_bound))
                     while len(s.plots) > self.config.plot_history:
                         s.plots.popleft()
-                    s.vel_bound = np.minimum(s.vel_bound, self._plot_velocity_bound(s))
+                    s.vel_bound = np.minimum(s.vel_bound, self._difference_velocity_bound(s, s.plots))
                 stack.refresh(k)
                 return
         s = self._new_track(r)
@@ -260,11 +364,14 @@ class TrackManager:
             return int(np.flatnonzero(consistent)[np.argmin(d2[consistent])])
         return None
 
-    def _plot_velocity_bound(self, s: _State) -> np.ndarray:
-        """|v_hat - v| from plot differences: v(t_n) in (z_n - z_i)/T +- (b_n + b_i)/T +- max_accel T / 2."""
-        tn, zn, bn = s.plots[-1]
+    def _difference_velocity_bound(self, s: _State, positions: deque) -> np.ndarray:
+        """|v_hat - v| from position differences (radar plots, position-only reports):
+        v(t_n) in (z_n - z_i)/T +- (b_n + b_i)/T +- max_accel T / 2."""
+        tn, zn, bn = positions[-1][:3]
         best = np.full(3, np.inf)
-        for ti, zi, bi in list(s.plots)[:-1]:
+        for ti, zi, bi, *_ in list(positions)[:-1]:
+            if tn - ti <= 0.0:
+                continue
             span = tn - ti
             mean_v = (zn - zi) / span
             b = (bn + bi) / span + self.config.max_accel * span / 2
@@ -272,16 +379,26 @@ class TrackManager:
         return best
 
     # -- filter ------------------------------------------------------------------------------------------------------
-    def _new_track(self, r: Report) -> _State:
+    def _speed_limit(self, r: Report) -> np.ndarray:
+        """Per-axis bound on |v| of the aircraft a report is from: the ground envelope on the ground."""
+        cfg = self.config
+        if r.on_ground:
+            return np.array([cfg.max_ground_speed, cfg.max_ground_speed, cfg.max_ground_vertical_speed])
+        return np.full(3, cfg.max_speed)
+
+    def _new_track(self, r: Report, track_id: int | None = None) -> _State:
+        """A track started from r, with a new id unless `track_id` (a resumed identity) is given."""
         cfg = self.config
         vel = np.zeros(3) if r.vel is None else r.vel
         vel_cov = np.eye(3) * cfg.new_track_vel_sigma**2 if r.vel is None else r.vel_cov
-        vel_bound = np.full(3, cfg.max_speed) if r.vel is None else r.vel_bound.copy()
+        vel_bound = self._speed_limit(r) if r.vel is None else r.vel_bound.copy()
         p = np.zeros((6, 6))
         p[:3, :3], p[3:, 3:] = r.pos_cov, vel_cov
-        s = _State(self._next_id, np.concatenate([r.pos, vel]), p, r.time, r.pos_bound.copy(), vel_bound)
+        if track_id is None:
+            track_id = self._next_id
+            self._next_id += 1
+        s = _State(track_id, np.concatenate([r.pos, vel]), p, r.time, r.pos_bound.copy(), vel_bound)
         self._tracks[s.track_id] = s
-        self._next_id += 1
         self.created += 1
         return s
 
@@ -314,8 +431,8 @@ class TrackManager:
         if r.vel is not None:
             meas_vel = np.abs(s.x[3:] - r.vel) + r.vel_bound + cfg.max_accel * lag
             s.vel_bound = np.minimum(vel_from_old, meas_vel)
-        else:
-            s.vel_bound = np.minimum(vel_from_old, np.abs(s.x[3:]) + cfg.max_speed)
+        else:  # |v_hat - v| <= |v_hat| + |v|
+            s.vel_bound = np.minimum(vel_from_old, np.abs(s.x[3:]) + self._speed_limit(r))
 
     def _coast(self, s: _State, t: float) -> None:
         dt = t - s.t
@@ -334,13 +451,14 @@ class TrackManager:
             if s.icao is not None:
                 self._by_icao.pop(s.icao, None)
                 self._ghost.pop(s.icao, None)
+                self._retired[s.icao] = (s.track_id, now)
             self.dropped += 1
 
     def _timeout(self, s: _State) -> float:
         return self.config.coop_timeout if s.icao is not None else self.config.radar_timeout
 
     def _publish(self, s: _State, now: float) -> Track:
-        coasted = _State(**{**vars(s), "plots": deque()})
+        coasted = _State(**{**vars(s), "plots": deque(), "positions": deque()})
         if now > s.t:
             self._coast(coasted, now)
         coop_recent = now - s.last_coop <= self.config.coop_source_window

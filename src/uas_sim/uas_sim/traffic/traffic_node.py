@@ -76,6 +76,9 @@ class TrafficNode(Node):
         if now - self._last_diag >= DIAGNOSTICS_PERIOD_S:
             self._last_diag = now
             counters = self.service.diagnostics()
+            for kind in ("tracker_rejected", "tracker_corrected"):
+                for cause in counters[kind]:
+                    self._log_once(f"{kind}:{cause}", f"{kind.replace('_', ' ')}: {cause} (counted in /diagnostics)")
             counters["node"] = {
                 "deadline_missed": self.deadline_missed,
                 "tick_ms_max": round(1e3 * self.tick_seconds_max),

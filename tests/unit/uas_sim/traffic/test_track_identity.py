@@ -46,6 +46,8 @@ def _picture(scenario):
         for i, (a, s) in enumerate(states):
             seen = a.cooperative or (radar is not None and radar.in_coverage(s.pos)) if s is not None else False
             visible[i] += bool(seen and not s.on_ground)
+    # simulated sensors report inside their bounds: the data-quality checks must never fire on them
+    assert not svc.tracker.corrected and not svc.tracker.rejected, (svc.tracker.corrected, svc.tracker.rejected)
     return ids, tracked, visible
 
 
