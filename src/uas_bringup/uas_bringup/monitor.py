@@ -2,7 +2,8 @@
 and alerts, and keeps the few figures the progress line shows. (The full accounting is the report's, from the
 recording; these figures are for the operator watching the terminal.) The coverage is the report's own: the same
 FootprintSweep (uas_bringup.coverage_sweep) on the same grid (report.coverage_sweep) fed the same AgentStates, so
-the last progress line and metrics.json agree (up to states the recorder saw and this node did not)."""
+the last progress line and metrics.json agree (up to states the recorder saw and this node did not, and a coverage
+area changed during the run: this view keeps the first map's free area, the report takes the last one)."""
 
 from __future__ import annotations
 
