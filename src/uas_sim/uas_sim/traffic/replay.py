@@ -11,6 +11,11 @@ Formats (documented in docs/traffic.md, "Replay formats"):
   A position (types 2, 3) becomes an observation with the aircraft's last velocity (type 4, if at most
   velocity_max_age old) and callsign (type 1). Other lines only update that per-aircraft memory.
 Malformed lines raise ParseError inside the parsers; the loader skips them and counts the cause, never raises.
+Files: UTF-8 with or without a byte-order mark, LF or CRLF, plain or gzip (`.gz`); an empty file is counted
+(`empty_file`). Times: observations more than `max_time_gap` from the file's main block of times (a junk row dated
+decades away, which would otherwise become the first time and shift the whole file) are dropped and counted
+(`time_jump`). Rows whose chosen altitude is missing and which fall back to the other one are counted
+(`altitude_fallback`: pressure and GNSS altitude differ by tens of metres).
 Playback: a recording time t_r plays at sim time (t_r - t_first) + time_offset; with loop, again every
 (t_last - t_first + loop_gap) s. loop_gap defaults above the tracker's coop_timeout so the previous lap's tracks
 are dropped before the aircraft reappear at their start positions.
@@ -22,6 +27,8 @@ import bisect
 import calendar
 import csv
 import dataclasses
+import gzip
+import itertools
 import math
 import time as _time
 from collections import Counter
@@ -101,6 +108,7 @@ class OpenSkyCsvParser:
         if altitude not in ("baro", "geo"):
             raise ValueError(f"replay.altitude: must be 'baro' or 'geo', got {altitude!r}")
         self.altitude_order = ("baroaltitude", "geoaltitude") if altitude == "baro" else ("geoaltitude", "baroaltitude")
+        self.fallbacks = 0  # rows that carried only the other altitude
 
     def parse(self, line: str) -> AdsbObservation:
         cells = _split_csv(line)
@@ -117,6 +125,7 @@ class OpenSkyCsvParser:
         alt = None
         for key in self.altitude_order:
             if (alt := _float(cell(key), key)) is not None:
+                self.fallbacks += key != self.altitude_order[0]
                 break
         return check_observation(
             AdsbObservation(
@@ -256,15 +265,20 @@ class Recording:
     fmt: str = ""
 
 
-def load_recording(lines: Iterable[str], fmt: str = "auto", altitude: str = "baro") -> Recording:
+# [s] a silence longer than any recording has (receivers log continuously); a junk row's date is years away
+MAX_TIME_GAP = 3600.0
+
+
+def load_recording(lines: Iterable[str], fmt: str = "auto", altitude: str = "baro",
+                   max_time_gap: float = MAX_TIME_GAP) -> Recording:
     """Parse a whole recording ('opensky', 'sbs' or 'auto' by the first non-empty line); never raises on content."""
     if fmt not in ("auto", "opensky", "sbs"):
         raise ValueError(f"replay.format: must be auto, opensky or sbs, got {fmt!r}")
     out, skipped = [], Counter()
-    it = (ln for ln in lines if ln.strip())
+    it = (ln.lstrip("\ufeff") for ln in lines if ln.strip("\ufeff \t\r\n"))
     first = next(it, None)
     if first is None:
-        return Recording([], skipped, fmt)
+        return Recording([], Counter({"empty_file": 1}), fmt)
     if fmt == "auto":
         fmt = "sbs" if first.lstrip().startswith(("MSG", "SEL", "ID,", "AIR", "STA", "CLK")) else "opensky"
     if fmt == "sbs":
@@ -295,8 +309,25 @@ def load_recording(lines: Iterable[str], fmt: str = "auto", altitude: str = "bar
                 continue
             last_time[obs.icao] = obs.time
             out.append(obs)
+        if parser.fallbacks:
+            skipped["altitude_fallback"] += parser.fallbacks   # used, but counted: the other altitude reference
+        if not out and not skipped:
+            skipped["empty_file"] += 1   # a header and nothing else
     out.sort(key=lambda o: o.time)
-    return Recording(out, skipped, fmt)
+    kept = _main_block(out, max_time_gap)
+    if len(kept) < len(out):
+        skipped["time_jump"] += len(out) - len(kept)
+    return Recording(kept, skipped, fmt)
+
+
+def _main_block(obs: list[AdsbObservation], max_gap: float) -> list[AdsbObservation]:
+    """The largest run of time-sorted observations without a gap longer than max_gap [s]."""
+    if not obs:
+        return obs
+    times = [o.time for o in obs]
+    cuts = [0] + [k for k in range(1, len(times)) if times[k] - times[k - 1] > max_gap] + [len(times)]
+    lo, hi = max(itertools.pairwise(cuts), key=lambda c: c[1] - c[0])
+    return obs[lo:hi]
 
 
 def _chain(first: str, rest: Iterable[str]) -> Iterable[str]:
@@ -312,6 +343,7 @@ class ReplayConfig:
     time_offset: float = 0.0  # [s] sim time at which the first observation plays
     loop: bool = False
     loop_gap: float = 20.0  # [s] pause between laps (> tracker coop_timeout)
+    max_time_gap: float = MAX_TIME_GAP  # [s] observations further from the file's main block are dropped
     quality: AdsbQuality = field(default_factory=AdsbQuality)
 
     def __post_init__(self) -> None:
@@ -321,6 +353,8 @@ class ReplayConfig:
             raise ValueError(f"replay.altitude: must be 'baro' or 'geo', got {self.altitude!r}")
         if not self.loop_gap > 0:
             raise ValueError(f"replay.loop_gap: must be > 0, got {self.loop_gap}")
+        if not self.max_time_gap > 0:
+            raise ValueError(f"replay.max_time_gap: must be > 0, got {self.max_time_gap}")
 
 
 class ReplaySource:
@@ -347,8 +381,13 @@ class ReplaySource:
 
     @classmethod
     def from_file(cls, ltp: LocalTangentPlane, config: ReplayConfig) -> ReplaySource:
-        with open(config.path, encoding="utf-8", errors="replace") as fh:
-            return cls(load_recording(fh, config.format, config.altitude), ltp, config)
+        """Read config.path (gzip when it ends in .gz; a byte-order mark is dropped); OSError when unreadable."""
+        opener = gzip.open if str(config.path).endswith(".gz") else open
+        try:
+            with opener(config.path, "rt", encoding="utf-8-sig", errors="replace") as fh:
+                return cls(load_recording(fh, config.format, config.altitude, config.max_time_gap), ltp, config)
+        except (EOFError, gzip.BadGzipFile) as exc:   # a truncated or mislabelled .gz: unreadable, as a missing file
+            raise OSError(0, f"not a complete gzip file ({exc})") from None
 
     def step(self, t0: float, t1: float) -> list[Report]:
         """Reports with sim time in (t0, t1]."""

@@ -129,10 +129,62 @@ def test_playback_offset_half_open_interval_and_loop():
 
 
 def test_empty_and_headerless_files_are_counted():
-    assert load_recording([]).observations == []
+    assert load_recording([]).observations == [] and load_recording([]).skipped == {"empty_file": 1}
     rec = load_recording(["foo,bar", "1,2"])
     assert rec.observations == [] and rec.skipped == {"header": 1, "row": 1}
     assert ReplaySource(rec, LTP).step(0, 10) == []
+
+
+OPENSKY_HEADER = "time,icao24,lat,lon,velocity,heading,vertrate,callsign,onground,baroaltitude,geoaltitude"
+
+
+def _opensky_rows(n=5, t0=1_700_000_000):
+    lat, lon = _point(90.0, 2000.0)
+    return [f"{t0 + k},4b1801,{lat:.6f},{lon:.6f},50.0,90.0,0.0,SWR1,False,600.0,650.0" for k in range(n)]
+
+
+@pytest.mark.parametrize("encode", ["plain", "bom_crlf", "gzip"])
+def test_files_with_a_byte_order_mark_crlf_or_gzip_read_as_plain_ones(tmp_path, encode):
+    import gzip
+
+    text = "\n".join([OPENSKY_HEADER, *_opensky_rows()]) + "\n"
+    path = tmp_path / ("rec.csv.gz" if encode == "gzip" else "rec.csv")
+    if encode == "gzip":
+        path.write_bytes(gzip.compress(text.encode()))
+    elif encode == "bom_crlf":
+        path.write_bytes(b"\xef\xbb\xbf" + text.replace("\n", "\r\n").encode())
+    else:
+        path.write_text(text)
+    src = ReplaySource.from_file(LTP, ReplayConfig(path=str(path)))
+    assert len(src.step(-1.0, 10.0)) == 5 and not src.skipped
+
+
+def test_a_truncated_gzip_is_an_os_error(tmp_path):
+    import gzip
+
+    path = tmp_path / "rec.csv.gz"
+    path.write_bytes(gzip.compress(("\n".join([OPENSKY_HEADER, *_opensky_rows()]) + "\n").encode())[:30])
+    with pytest.raises(OSError, match="gzip"):
+        ReplaySource.from_file(LTP, ReplayConfig(path=str(path)))
+
+
+def test_a_junk_row_decades_away_does_not_shift_the_file():
+    """One parseable row dated 1970 must not become the file's first time (the real rows would play ~50 years late)."""
+    lat, lon = _point(0.0, 5_000_000.0)
+    junk = f"12,4b1802,{lat:.6f},{lon:.6f},50.0,90.0,0.0,JUNK,False,600.0,650.0"
+    rec = load_recording([OPENSKY_HEADER, junk, *_opensky_rows()])
+    assert len(rec.observations) == 5 and rec.skipped == {"time_jump": 1}
+    assert [r.time for r in ReplaySource(rec, LTP).step(-1.0, 10.0)] == [0, 1, 2, 3, 4]
+
+
+def test_empty_files_and_altitude_fallbacks_are_counted():
+    assert load_recording([]).skipped == {"empty_file": 1}
+    assert load_recording(["\ufeff", ""]).skipped == {"empty_file": 1}
+    assert load_recording([OPENSKY_HEADER]).skipped == {"empty_file": 1}
+    geo_only = [r.replace(",600.0,650.0", ",,650.0") for r in _opensky_rows(3)]
+    rec = load_recording([OPENSKY_HEADER, *geo_only])
+    assert len(rec.observations) == 3 and rec.skipped == {"altitude_fallback": 3}
+    assert {o.alt for o in rec.observations} == {650.0}
 
 
 def test_invalid_config_names_field():
@@ -140,6 +192,8 @@ def test_invalid_config_names_field():
         ReplayConfig(format="json")
     with pytest.raises(ValueError, match=r"replay\.loop_gap"):
         ReplayConfig(loop_gap=0.0)
+    with pytest.raises(ValueError, match=r"replay\.max_time_gap"):
+        ReplayConfig(max_time_gap=-1.0)
 
 
 # ---- fuzzing: every parser either returns its result type or raises ParseError ---------------------------------
