@@ -217,22 +217,26 @@ class _SbsAircraft:
     velocity: tuple[float, float, float | None] | None = None  # (gs, track, vrate)
     velocity_time: float = -math.inf
     alt: float | None = None
+    alt_time: float = -math.inf
     on_ground: bool = False
 
 
 class SbsAssembler:
-    """Combines SBS lines per aircraft into AdsbObservations (one per position message)."""
+    """Combines SBS lines per aircraft into AdsbObservations (one per position message). A position without its
+    own altitude takes the aircraft's last one if at most velocity_max_age old (counted `altitude_reused`), else
+    none (an airborne position without altitude is then skipped as `alt`)."""
 
     def __init__(self, velocity_max_age: float = 5.0) -> None:
         self.velocity_max_age = velocity_max_age
         self._aircraft: dict[int, _SbsAircraft] = {}
+        self.counters: Counter[str] = Counter()
 
     def feed(self, msg: SbsMessage) -> AdsbObservation | None:
         ac = self._aircraft.setdefault(msg.icao, _SbsAircraft())
         if msg.callsign:
             ac.callsign = msg.callsign
         if msg.alt is not None:
-            ac.alt = msg.alt
+            ac.alt, ac.alt_time = msg.alt, msg.time
         if msg.on_ground is not None:
             ac.on_ground = msg.on_ground
         if msg.ground_speed is not None and msg.track is not None:
@@ -240,13 +244,17 @@ class SbsAssembler:
         if msg.lat is None or msg.lon is None:
             return None
         vel = ac.velocity if msg.time - ac.velocity_time <= self.velocity_max_age else None
+        alt = msg.alt
+        if alt is None and ac.alt is not None and msg.time - ac.alt_time <= self.velocity_max_age:
+            alt = ac.alt
+            self.counters["altitude_reused"] += 1
         return check_observation(
             AdsbObservation(
                 time=msg.time,
                 icao=msg.icao,
                 lat=msg.lat,
                 lon=msg.lon,
-                alt=msg.alt if msg.alt is not None else ac.alt,
+                alt=alt,
                 ground_speed=None if vel is None else vel[0],
                 track=None if vel is None else vel[1],
                 vertical_rate=None if vel is None else vel[2],
@@ -291,6 +299,7 @@ def load_recording(lines: Iterable[str], fmt: str = "auto", altitude: str = "bar
                 continue
             if obs is not None:
                 out.append(obs)
+        skipped.update(assembler.counters)
     else:
         try:
             parser = OpenSkyCsvParser(first, altitude)

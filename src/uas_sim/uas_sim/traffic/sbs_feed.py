@@ -65,6 +65,8 @@ class SbsFeedSource:
                     self.counters["observations"] += 1
             except ParseError as exc:
                 self.counters[str(exc).split(":")[0]] += 1
+        for cause, count in self._assembler.counters.items():   # cumulative in the assembler: copied, not added
+            self.counters[cause] = count
         return out
 
     def _connect(self, now: float) -> None:

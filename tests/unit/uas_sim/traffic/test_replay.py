@@ -187,6 +187,22 @@ def test_empty_files_and_altitude_fallbacks_are_counted():
     assert {o.alt for o in rec.observations} == {650.0}
 
 
+def test_sbs_position_without_altitude_reuses_only_a_recent_one_and_counts_it():
+    lat, lon = _point(45.0, 3000.0)
+
+    def msg(tx, clock, alt="", pos=True):
+        where = f"{lat:.5f},{lon:.5f}" if pos else ","
+        return f"MSG,{tx},1,1,4B1805,1,2024/05/01,{clock},2024/05/01,{clock},,{alt},,,{where},,,,,,0"
+
+    lines = [msg(5, "10:00:00.000", "2000", pos=False), msg(3, "10:00:02.000", "nan"),   # 2 s old: reused
+             msg(3, "10:00:09.000", "")]                                                  # 9 s old: no altitude
+    rec = load_recording(lines)
+    assert [o.alt for o in rec.observations] == [pytest.approx(2000 * 0.3048), None]
+    assert rec.skipped == {"altitude_reused": 1}
+    src = ReplaySource(rec, LTP)
+    assert len(src.step(-1.0, 100.0)) == 1 and src.skipped["alt"] == 1   # airborne without altitude: skipped
+
+
 def test_invalid_config_names_field():
     with pytest.raises(ValueError, match=r"replay\.format"):
         ReplayConfig(format="json")
