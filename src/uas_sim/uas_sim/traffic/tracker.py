@@ -249,21 +249,25 @@ class TrackManager:
         slope <= a departs from its chord by <= 2 a min(t - t_k, t_k+1 - t)). Windows with a position-only report
         are skipped."""
         window = [*s.positions, (r.time, r.pos, r.pos_bound, r.vel, r.vel_bound)]
-        for i, (ti, zi, bi, _, _) in enumerate(window[:-1]):
-            span = r.time - ti
-            part = window[i:]
-            if span <= 0.0 or any(w[3] is None for w in part):
-                continue
-            ts = np.array([w[0] for w in part])
-            if np.any(np.diff(ts) <= 0.0):  # out-of-sequence reports in the window
-                continue
-            vs = np.array([w[3] for w in part])
-            mean_reported = np.sum(0.5 * (vs[1:] + vs[:-1]) * np.diff(ts)[:, None], axis=0) / span
-            tol = ((r.pos_bound + bi) / span + np.max([w[4] for w in part], axis=0)
-                   + 0.5 * self.config.max_accel * float(np.max(np.diff(ts))))
-            if np.any(np.abs(mean_reported - (r.pos - zi) / span) > tol):
-                return False
-        return True
+        # only the windows after the last position-only report and the last out-of-sequence one
+        start = max((k + 1 for k, w in enumerate(window) if w[3] is None), default=0)
+        ts = np.array([w[0] for w in window[start:]])
+        if ts.size < 2:
+            return True
+        start += int(np.max(np.flatnonzero(np.diff(ts) <= 0.0), initial=-1)) + 1
+        window = window[start:]
+        if len(window) < 2:
+            return True
+        ts = np.array([w[0] for w in window])
+        zs, bs = np.array([w[1] for w in window]), np.array([w[2] for w in window])
+        vs, vbs = np.array([w[3] for w in window]), np.array([w[4] for w in window])
+        gaps = np.diff(ts)
+        area = np.cumsum((0.5 * (vs[1:] + vs[:-1]) * gaps[:, None])[::-1], axis=0)[::-1]  # trapezoid from i to n
+        span = (ts[-1] - ts[:-1])[:, None]
+        vb = np.maximum.accumulate(vbs[::-1], axis=0)[::-1][:-1]  # largest velocity bound from i to n
+        h = np.maximum.accumulate(gaps[::-1])[::-1][:, None]  # longest gap from i to n
+        tol = (bs[-1] + bs[:-1]) / span + vb + 0.5 * self.config.max_accel * h
+        return bool(np.all(np.abs(area / span - (zs[-1] - zs[:-1]) / span) <= tol))
 
     def _forget_velocity(self, s: _State, r: Report) -> None:
         """The track has absorbed stale velocities: its velocity restarts from the positions (variance and bound of
