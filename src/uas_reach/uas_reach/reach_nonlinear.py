@@ -19,6 +19,7 @@ Derivatives come from sympy (:class:`SymbolicODE`), never typed per model.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from types import ModuleType
@@ -31,13 +32,32 @@ from uas_reach import affine
 from uas_reach import interval as iv
 from uas_reach.affine import Affine
 from uas_reach.interval import Interval, as_interval
+from uas_reach.polynomialization import (
+    dynamic_error,
+    hessian_rounding,
+    quadratic_map,
+    symmetric_dense,
+    third_order_remainder,
+)
 from uas_reach.reach_linear import LinearStep, ReachOptions
 from uas_reach.tube import ReachTube
 from uas_reach.zonotope import Zonotope
 
 
 class ReachError(RuntimeError):
-    """The engine could not produce a sound tube within its limits (never silently returns an unsound one)."""
+    """The engine could not produce a sound tube within its limits (never silently returns an unsound one).
+
+    ``tube`` is the sound partial tube computed up to ``time`` (``None`` if no step closed); ``expression`` names
+    the sub-expression of ``f`` that is undefined over the set when that is the cause.
+    """
+
+    def __init__(
+        self, message: str, tube: ReachTube | None = None, time: float | None = None, expression: str | None = None
+    ) -> None:
+        super().__init__(message)
+        self.tube = tube
+        self.time = time
+        self.expression = expression
 
 
 class ODE(Protocol):
@@ -87,6 +107,7 @@ class SymbolicODE:
         self._jac_iv = _lambdify_entries(args, [jac[i, j] for i, j in self._jac_idx], _INTERVAL_MODULES)
         self._f_aff = _lambdify_entries(args, self.f_exprs, [affine.SYMPY_MODULE])
         self._hess_built = False  # Hessians are generated on first use (costly for the quadrotor's closed loop)
+        self._third_built = False
 
     def _build_hessians(self) -> None:
         self._hess_idx: list[tuple[int, int, int]] = []
@@ -102,6 +123,54 @@ class SymbolicODE:
                         hess_exprs.append(e)
         self._hess_iv = _lambdify_entries((self._z,), hess_exprs, _INTERVAL_MODULES) if hess_exprs else None
         self._hess_built = True
+
+    def _build_third(self) -> None:
+        """Third derivatives ``∂³f_i/∂z_j∂z_k∂z_l``, ``j <= k <= l``, structurally non-zero only (polynomialization)."""
+        if not self._hess_built:
+            self._build_hessians()
+        self.third_idx: list[tuple[int, int, int, int]] = []
+        exprs = []
+        hess = {(i, j, k): sp.diff(self._jac[i, j], self._z[k]) for i, j, k in self._hess_idx}
+        for (i, j, k), e2 in hess.items():
+            for q in range(k, self.nz):
+                e = sp.diff(e2, self._z[q])
+                if e != 0:
+                    self.third_idx.append((i, j, k, q))
+                    exprs.append(e)
+        self._third_iv = _lambdify_entries((self._z,), exprs, _INTERVAL_MODULES) if exprs else None
+        self._third_built = True
+
+    def third_magnitudes(self, x: Interval, w: Interval) -> tuple[list[tuple[int, int, int, int]], np.ndarray]:
+        """Entries ``(i, j, k, l)`` and magnitude bounds of the third derivatives over the box ``x × w``."""
+        if not self._third_built:
+            self._build_third()
+        if self._third_iv is None:
+            return [], np.zeros(0)
+        vals = self._third_iv(self._zargs(x, w))
+        return self.third_idx, np.array([as_interval(v).mag for v in vals], dtype=float).reshape(-1)
+
+    def undefined_subexpression(self, x: Interval, w: Interval) -> str | None:
+        """The innermost sub-expression of ``f`` or ``∂f`` whose interval value over ``x × w`` is undefined/non-finite.
+
+        Used to name the cause in :class:`ReachError` (division by an interval containing 0, log/sqrt of negative
+        values, NaN); ``None`` if every entry evaluates.
+        """
+        args = self._zargs(x, w)
+        entries = [(f"f[{i}]", e) for i, e in enumerate(self.f_exprs)]
+        entries += [(f"df[{i}]/d{self._z[j]}", self._jac[i, j]) for i, j in self._jac_idx]
+        for label, expr in entries:
+            for sub in sp.postorder_traversal(expr):
+                if sub.is_Atom and not (sub is sp.nan or sub in (sp.zoo, sp.oo, -sp.oo)):
+                    continue
+                try:
+                    with np.errstate(all="ignore"):
+                        val = as_interval(sp.lambdify((self._z,), sub, modules=_INTERVAL_MODULES)(args))
+                    ok = bool(np.isfinite(val.lo).all() and np.isfinite(val.hi).all())
+                except (ValueError, ZeroDivisionError, OverflowError, TypeError):
+                    ok = False
+                if not ok:
+                    return f"{sub} (in {label} = {expr})"
+        return None
 
     @classmethod
     def from_function(cls, fn: Callable[[Sequence, Sequence, ModuleType], Sequence], n: int, m: int) -> SymbolicODE:
@@ -142,38 +211,67 @@ class SymbolicODE:
     def hessian_interval(self, x: Interval, w: Interval) -> Interval:
         if not self._hess_built:
             self._build_hessians()
-        lo = np.zeros((self.n, self.nz, self.nz))
-        hi = np.zeros((self.n, self.nz, self.nz))
-        if self._hess_iv is not None:
-            for (i, j, k), v in zip(self._hess_idx, self._hess_iv(self._zargs(x, w)), strict=True):
-                v = as_interval(v)
-                lo[i, j, k] = lo[i, k, j] = v.lo
-                hi[i, j, k] = hi[i, k, j] = v.hi
-        return Interval(lo, hi)
+        if self._hess_iv is None:
+            return Interval(np.zeros((self.n, self.nz, self.nz)))
+        vals = [as_interval(v) for v in self._hess_iv(self._zargs(x, w))]
+        return symmetric_dense(self.n, self.nz, self._hess_idx, vals)
+
+
+Remainder = Literal["hessian", "affine", "affine-zonotope", "poly"]
 
 
 @dataclass(frozen=True)
 class NonlinearOptions:
-    """Conservative-linearisation settings on top of :class:`ReachOptions`."""
+    """Conservative-linearisation settings on top of :class:`ReachOptions`.
+
+    ``remainder`` chooses the engine: ``"hessian"`` / ``"affine"`` / ``"affine-zonotope"`` are the fast
+    linearisation paths (second-order remainder as a box); ``"poly"`` is conservative polynomialization (Althoff
+    2013: the quadratic term as a zonotope, third-order remainder as a box) for strongly nonlinear specifications.
+    """
 
     base: ReachOptions = field(default_factory=ReachOptions)
     max_iterations: int = 10
     enlarge: float = 1.2
     max_pieces: int = 16
     max_remainder: float = math.inf  # split a piece whose remainder bound exceeds this (tightness control)
-    remainder: Literal["hessian", "affine", "affine-zonotope"] = "hessian"
+    remainder: Remainder = "hessian"
+    poly_order: float = 10.0  # zonotope order of R(t_k) x W before the quadratic map (its cost is quadratic in it)
+    adaptive_step: bool = False  # halve the step when a step does not close, grow it by step_grow after success
+    min_time_step: float = 0.0  # smallest adaptive step [s] (0: base.time_step / 64); below it pieces are split
+    max_time_step: float = 0.0  # largest adaptive step [s] (0: base.time_step)
+    step_grow: float = 1.25
+    initial_splits: int = 0  # split X0 into 2**k pieces along its most sensitive generators before starting
+    merge_overlap: float = math.inf  # merge two pieces when their boxes overlap by more than this fraction
+    time_limit: float = math.inf  # [s] of ``time_limit_clock``; exceeded -> ReachError with the partial tube
+    time_limit_clock: Literal["cpu", "wall"] = "cpu"
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1:
             raise ValueError(f"nonlinear.max_iterations: must be >= 1, got {self.max_iterations}")
         if not self.enlarge > 1.0:
             raise ValueError(f"nonlinear.enlarge: must be > 1, got {self.enlarge}")
-        if self.remainder not in ("hessian", "affine", "affine-zonotope"):
-            raise ValueError(f"nonlinear.remainder: must be hessian, affine or affine-zonotope, got {self.remainder!r}")
+        if self.remainder not in ("hessian", "affine", "affine-zonotope", "poly"):
+            raise ValueError(
+                f"nonlinear.remainder: must be hessian, affine, affine-zonotope or poly, got {self.remainder!r}"
+            )
         if not self.max_remainder > 0:
             raise ValueError(f"nonlinear.max_remainder: must be > 0, got {self.max_remainder}")
         if self.max_pieces < 1:
             raise ValueError(f"nonlinear.max_pieces: must be >= 1, got {self.max_pieces}")
+        if self.poly_order < 1:
+            raise ValueError(f"nonlinear.poly_order: must be >= 1, got {self.poly_order}")
+        if not (self.min_time_step >= 0 and self.max_time_step >= 0):
+            raise ValueError("nonlinear.min_time_step / max_time_step: must be >= 0")
+        if not self.step_grow >= 1.0:
+            raise ValueError(f"nonlinear.step_grow: must be >= 1, got {self.step_grow}")
+        if self.initial_splits < 0 or 2**self.initial_splits > self.max_pieces:
+            raise ValueError(f"nonlinear.initial_splits: 2**k must be <= max_pieces, got k={self.initial_splits}")
+        if not self.merge_overlap > 0:
+            raise ValueError(f"nonlinear.merge_overlap: must be > 0, got {self.merge_overlap}")
+        if not self.time_limit > 0:
+            raise ValueError(f"nonlinear.time_limit: must be > 0, got {self.time_limit}")
+        if self.time_limit_clock not in ("cpu", "wall"):
+            raise ValueError(f"nonlinear.time_limit_clock: must be cpu or wall, got {self.time_limit_clock!r}")
 
 
 def lagrange_remainder(ode: ODE, box_x: Interval, box_w: Interval, z_star: np.ndarray) -> Interval:
@@ -253,37 +351,91 @@ class _StepResult:
     remainder: Interval
 
 
-def _step(ode: ODE, r_set: Zonotope, w: Zonotope, opt: NonlinearOptions, l_guess: np.ndarray) -> _StepResult | None:
-    """One conservative-linearisation step; ``None`` if the assumed remainder does not close (caller splits)."""
+@dataclass
+class _Failure:
+    """Why a step did not close: ``domain`` when ``f`` could not be evaluated over ``box`` (named on error)."""
+
+    reason: str
+    domain: bool = False
+    box: tuple[Interval, Interval] | None = None
+
+
+class _DomainError(Exception):
+    def __init__(self, box: tuple[Interval, Interval]) -> None:
+        super().__init__("undefined")
+        self.box = box
+
+
+@dataclass(frozen=True)
+class ReachProgress:
+    """Passed to the progress callback after every step: time reached [s], step used [s], pieces, clocks [s]."""
+
+    time: float
+    time_step: float
+    steps: int
+    pieces: int
+    cpu_seconds: float
+    wall_seconds: float
+
+
+def _checked(fn: Callable, x: Interval, w: Interval):
+    """Evaluate an interval function of the ODE; domain errors and non-finite values become :class:`_DomainError`."""
+    try:
+        with np.errstate(all="ignore"):
+            out = fn(x, w)
+    except (ValueError, ZeroDivisionError, OverflowError) as exc:
+        raise _DomainError((x, w)) from exc
+    if not (np.isfinite(out.lo).all() and np.isfinite(out.hi).all()):
+        raise _DomainError((x, w))
+    return out
+
+
+def _step(
+    ode: ODE, r_set: Zonotope, w: Zonotope, opt: NonlinearOptions, l_guess: np.ndarray, r: float
+) -> _StepResult | _Failure:
+    """One step of length ``r``; a :class:`_Failure` if the assumed remainder does not close (caller adapts)."""
     try:
         with np.errstate(over="ignore", invalid="ignore"):
-            return _step_unguarded(ode, r_set, w, opt, l_guess)
-    except (ValueError, ZeroDivisionError, OverflowError):  # interval domain errors / overflow: set too large
-        return None
+            if opt.remainder == "poly":
+                return _step_poly(ode, r_set, w, opt, l_guess, r)
+            return _step_linearised(ode, r_set, w, opt, l_guess, r)
+    except _DomainError as exc:
+        return _Failure("f is undefined or not finite over the set", domain=True, box=exc.box)
+    except (ValueError, ZeroDivisionError, OverflowError) as exc:  # interval domain errors / overflow: set too large
+        return _Failure(f"evaluation failed ({exc})", domain=True, box=(r_set.interval_hull(), w.interval_hull()))
 
 
-def _step_unguarded(ode: ODE, r_set: Zonotope, w: Zonotope, opt: NonlinearOptions, l_guess: np.ndarray):
-    n, base = ode.n, opt.base
-    r = base.time_step
+def _linearisation_point(ode: ODE, r_set: Zonotope, w: Zonotope, r: float):
+    n = ode.n
     w_star = w.c
-    f_c = ode.f_interval(as_interval(r_set.c), as_interval(w_star)).mid
+    f_c = _checked(ode.f_interval, as_interval(r_set.c), as_interval(w_star)).mid
     x_star = r_set.c + 0.5 * r * f_c
     xs_i, ws_i = as_interval(x_star), as_interval(w_star)
-    f0 = ode.f_interval(xs_i, ws_i)
-    jac = ode.jacobian_interval(xs_i, ws_i)
-    a_mat, b_mat = jac.mid[:, :n], jac.mid[:, n:]
+    f0 = _checked(ode.f_interval, xs_i, ws_i)
+    jac = _checked(ode.jacobian_interval, xs_i, ws_i)
+    return x_star, w_star, f0, jac, jac.mid[:, :n], jac.mid[:, n:]
+
+
+def _input_zonotope(b_mat: np.ndarray, w: Zonotope, n: int) -> Zonotope:
+    u_w = Zonotope(np.zeros(n), b_mat @ w.G) if w.n_generators else Zonotope(np.zeros(n))
+    return u_w.add_box(u_w.rounding_radius())
+
+
+def _step_linearised(ode: ODE, r_set: Zonotope, w: Zonotope, opt: NonlinearOptions, l_guess: np.ndarray, r: float):
+    n, base = ode.n, opt.base
+    x_star, w_star, f0, jac, a_mat, b_mat = _linearisation_point(ode, r_set, w, r)
     u_c_iv = f0 - as_interval(a_mat) @ x_star
     u_c = u_c_iv.mid
-    u_w = Zonotope(np.zeros(n), b_mat @ w.G) if w.n_generators else Zonotope(np.zeros(n))
-    u_w = u_w.add_box(u_w.rounding_radius())
+    u_w = _input_zonotope(b_mat, w, n)
     box_w = w.interval_hull()
     z_star = np.concatenate([x_star, w_star])
     step = LinearStep(a_mat, r, base.taylor_terms)
+    h, end = step.first_interval(r_set, u_c)
     l_bar = np.asarray(l_guess, dtype=float)
+    need = l_bar
     for _ in range(opt.max_iterations):
         u_t = u_w.add_box(l_bar + u_c_iv.rad)
         p_r = step.input_solution(u_t)
-        h, end = step.first_interval(r_set, u_c)
         omega = h + p_r
         box_x = omega.interval_hull()
         if opt.remainder == "affine-zonotope":
@@ -291,47 +443,272 @@ def _step_unguarded(ode: ODE, r_set: Zonotope, w: Zonotope, opt: NonlinearOption
         elif opt.remainder == "affine":
             need = affine_remainder(ode, box_x, box_w, z_star, jac.mid)
         else:
-            rem = lagrange_remainder(ode, box_x, box_w, z_star)
+            rem = _checked(lambda x, ww: lagrange_remainder(ode, x, ww, z_star), box_x, box_w)
             box_z = Interval(np.concatenate([box_x.lo, box_w.lo]), np.concatenate([box_x.hi, box_w.hi]))
             jac_err = jac.rad @ (box_z.hull(as_interval(z_star)) - z_star).mag  # (J(z*) - A)(z - z*), A = mid J(z*)
             need = np.maximum(np.abs(rem.lo), np.abs(rem.hi)) + jac_err
-        if not np.isfinite(need).all() or need.max() > opt.max_remainder:
-            return None
+        if not np.isfinite(need).all():
+            return _Failure("remainder not finite", domain=True, box=(box_x, box_w))
+        if need.max() > opt.max_remainder:
+            return _Failure(f"remainder {need.max():.3g} above max_remainder")
         if (need <= l_bar).all():
             return _StepResult(omega, end + p_r, Interval(-l_bar, l_bar))
         l_bar = np.maximum(l_bar, need) * opt.enlarge
-    return None
+    return _Failure(f"remainder did not close in {opt.max_iterations} iterations (last bound {need.max():.3g})")
 
 
-def reach_nonlinear(ode: ODE, x0: Zonotope, w: Zonotope, options: NonlinearOptions, t0: float = 0.0) -> ReachTube:
-    """Reachable tube of ``x' = f(x, w)`` from ``X0`` under ``w(t) ∈ W``; raises :class:`ReachError` if it cannot."""
+def _cartesian(a: Zonotope, b: Zonotope) -> Zonotope:
+    g = np.zeros((a.dim + b.dim, a.n_generators + b.n_generators))
+    g[: a.dim, : a.n_generators] = a.G
+    g[a.dim :, a.n_generators :] = b.G
+    return Zonotope._raw(np.concatenate([a.c, b.c]), g)
+
+
+def _motion_matrices(a: np.ndarray, r: float, eta: int, e: Interval) -> tuple[Interval, Interval]:
+    """Interval matrices containing ``e^{tA} - I`` and ``∫_0^t e^{Aτ}dτ`` for every ``t ∈ [0, r]``.
+
+    Term ``i`` of each Taylor series is scaled by ``(t/r)^i ∈ [0, 1]``; the remainder ``E(t) ⊆ E(r)``.
+    """
+    n = a.shape[0]
+    unit = Interval(0.0, 1.0)
+    step_m = as_interval(a) * r
+    term = as_interval(np.eye(n))
+    d = e
+    g = term * (unit * r) + e * r
+    for i in range(1, eta + 1):
+        term = (term @ step_m) * (1.0 / i)
+        d = d + unit * term
+        g = g + unit * term * (r / (i + 1))
+    return d, g
+
+
+def _step_poly(ode: ODE, r_set: Zonotope, w: Zonotope, opt: NonlinearOptions, l_guess: np.ndarray, r: float):
+    """Conservative polynomialization step (Althoff 2013; see :mod:`uas_reach.polynomialization`).
+
+    By superposition, a trajectory of ``x' = A x + u_c + B(w - w*) + err(t)`` is ``x_lin(t) + e(t)``: ``x_lin`` in
+    the time-interval set ``Ω0`` of the linear system without ``err``, ``e(t) = ∫ e^{A(t-s)} err(s) ds``. With
+    ``δ0 = (x_lin, w) - z*``: ``err ∈ ½ quad(Ω0 × W - z*) ⊕ |(δ0 + ½e)ᵀ H e| ⊕ L3 ⊕ …``. The static part is a
+    zonotope computed once; the dynamic part depends only on ``e`` (of order ``r |err|``), not on the drift.
+    """
+    n, base = ode.n, opt.base
+    x_star, w_star, f0, jac, a_mat, b_mat = _linearisation_point(ode, r_set, w, r)
+    z_star = np.concatenate([x_star, w_star])
+    hess = _checked(ode.hessian_interval, as_interval(x_star), as_interval(w_star))
+    h_mid, h_rad = hess.mid, hess.rad
+    u_c_iv = f0 - as_interval(a_mat) @ x_star
+    u_c = u_c_iv.mid
+    step = LinearStep(a_mat, r, base.taylor_terms)
+    h, end = step.first_interval(r_set, u_c)
+    p_w = step.input_solution(_input_zonotope(b_mat, w, n).add_box(u_c_iv.rad))
+    omega0 = (h + p_w).reduce(base.order, base.reduction)
+    # static error: ½ δ0ᵀ H δ0 over Ω0 × W as a zonotope
+    zk = _cartesian(omega0 - x_star, w - w_star).reduce(opt.poly_order, base.reduction)
+    v_stat = (quadratic_map(zk, h_mid) * 0.5).reduce(base.order, base.reduction)
+    v_stat = v_stat.add_box(v_stat.rounding_radius())
+    v_c = as_interval(v_stat.c)
+    v_t = Zonotope._raw(np.zeros(n), v_stat.G)
+    _, g_mat = _motion_matrices(a_mat, r, step.eta, step.E)
+    e_centre = (g_mat @ v_c).mag  # ∫_0^t e^{A(t-s)} v_c ds for t in [0, r]
+    end_centre = Zonotope.from_interval(step.Gamma @ v_c)
+    box_w = w.interval_hull()
+    delta0 = zk.interval_hull().mag
+    abs_h = np.abs(h_mid)
+    l_bar = np.asarray(l_guess, dtype=float)
+    need = l_bar
+    for _ in range(opt.max_iterations):
+        p_e = step.input_solution(v_t.add_box(l_bar))
+        e_mag = np.concatenate([e_centre + p_e.interval_hull().mag, np.zeros(ode.m)])
+        omega = omega0 + p_e.add_box(e_centre)
+        box_x = omega.interval_hull()
+        box_z = Interval(np.concatenate([box_x.lo, box_w.lo]), np.concatenate([box_x.hi, box_w.hi]))
+        box_z = box_z.hull(as_interval(z_star))
+        delta = (box_z - z_star).mag
+        idx, t_mag = _checked(lambda x, ww: _MagInterval(*ode.third_magnitudes(x, ww)), box_z[:n], box_z[n:]).pair
+        need = (
+            dynamic_error(abs_h, delta0, e_mag)
+            + hessian_rounding(h_rad, delta)
+            + third_order_remainder(n, idx, t_mag, delta)
+            + jac.rad @ delta
+        )
+        if not np.isfinite(need).all():
+            return _Failure("remainder not finite", domain=True, box=(box_z[:n], box_z[n:]))
+        if need.max() > opt.max_remainder:
+            return _Failure(f"remainder {need.max():.3g} above max_remainder")
+        if (need <= l_bar).all():
+            return _StepResult(omega, end + p_w + end_centre + p_e, Interval(-l_bar, l_bar))
+        l_bar = np.maximum(l_bar, need) * opt.enlarge
+    return _Failure(f"remainder did not close in {opt.max_iterations} iterations (last bound {need.max():.3g})")
+
+
+class _MagInterval:
+    """Adapter so :func:`_checked` can vet third-derivative magnitudes like an interval result."""
+
+    def __init__(self, idx, mag) -> None:
+        self.pair = (idx, mag)
+        self.lo = -mag
+        self.hi = mag
+
+
+# --------------------------------------------------------------------------- driver
+class _Clock:
+    def __init__(self, opt: NonlinearOptions) -> None:
+        self.cpu0, self.wall0 = time.process_time(), time.perf_counter()
+        self.opt = opt
+
+    @property
+    def cpu(self) -> float:
+        return time.process_time() - self.cpu0
+
+    @property
+    def wall(self) -> float:
+        return time.perf_counter() - self.wall0
+
+    def exceeded(self) -> bool:
+        used = self.cpu if self.opt.time_limit_clock == "cpu" else self.wall
+        return used > self.opt.time_limit
+
+
+def sensitive_generator(ode: ODE, x0: Zonotope, w: Zonotope, horizon: float) -> int:
+    """Index of the generator of ``X0`` the flow stretches most: ``|Φ g_j|`` with ``Φ`` the sensitivity matrix of the
+    centre trajectory (RK4 on ``x' = f, Φ' = J Φ``, 200 steps) over ``horizon`` — a heuristic, soundness does not
+    depend on it."""
+    n_sub = 200
+    dt = horizon / n_sub
+    x = x0.c.copy()
+    phi = np.eye(ode.n)
+
+    def rhs(xv, ph):
+        jac = ode.jacobian_interval(as_interval(xv), as_interval(w.c)).mid[:, : ode.n]
+        return ode.f_interval(as_interval(xv), as_interval(w.c)).mid, jac @ ph
+
+    with np.errstate(all="ignore"):
+        try:
+            for _ in range(n_sub):
+                k1 = rhs(x, phi)
+                k2 = rhs(x + dt / 2 * k1[0], phi + dt / 2 * k1[1])
+                k3 = rhs(x + dt / 2 * k2[0], phi + dt / 2 * k2[1])
+                k4 = rhs(x + dt * k3[0], phi + dt * k3[1])
+                x = x + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+                phi = phi + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        except (ValueError, ZeroDivisionError, OverflowError):
+            pass
+    stretch = np.linalg.norm(phi @ x0.G, axis=0)
+    if not np.isfinite(stretch).all():
+        stretch = np.linalg.norm(x0.G, axis=0)
+    return int(np.argmax(stretch))
+
+
+def _initial_pieces(ode: ODE, x0: Zonotope, w: Zonotope, opt: NonlinearOptions) -> list[Zonotope]:
+    pieces = [x0]
+    for _ in range(opt.initial_splits):
+        j = sensitive_generator(ode, pieces[0], w, opt.base.horizon)
+        pieces = [half for z in pieces for half in z.split(j)]
+    return pieces
+
+
+def _box_overlap(a: Interval, b: Interval) -> float:
+    """Volume of ``a ∩ b`` over the smaller volume (flat dimensions ignored)."""
+    w = np.minimum(a.hi, b.hi) - np.maximum(a.lo, b.lo)
+    if (w < 0).any():
+        return 0.0
+    wa, wb = a.width, b.width
+    keep = (wa > 0) & (wb > 0)
+    return float(np.prod(w[keep] / np.minimum(wa, wb)[keep]))
+
+
+def _merge(pieces: list[tuple[Zonotope, np.ndarray]], opt: NonlinearOptions) -> list[tuple[Zonotope, np.ndarray]]:
+    """Recombine pieces whose boxes overlap by more than ``merge_overlap``: one piece = their convex hull."""
+    if not math.isfinite(opt.merge_overlap) or len(pieces) < 2:
+        return pieces
+    out = list(pieces)
+    i = 0
+    while i < len(out):
+        j = i + 1
+        while j < len(out):
+            if _box_overlap(out[i][0].interval_hull(), out[j][0].interval_hull()) > opt.merge_overlap:
+                hull = out[i][0].convex_hull(out[j][0]).reduce(opt.base.order, opt.base.reduction)
+                out[i] = (hull.add_box(hull.rounding_radius()), np.maximum(out[i][1], out[j][1]))
+                del out[j]
+            else:
+                j += 1
+        i += 1
+    return out
+
+
+def reach_nonlinear(
+    ode: ODE,
+    x0: Zonotope,
+    w: Zonotope,
+    options: NonlinearOptions,
+    t0: float = 0.0,
+    progress: Callable[[ReachProgress], None] | None = None,
+) -> ReachTube:
+    """Reachable tube of ``x' = f(x, w)`` from ``X0`` under ``w(t) ∈ W``; raises :class:`ReachError` if it cannot.
+
+    A system without inputs has ``m = 0``: pass ``w = Zonotope(np.zeros(0))``. With ``adaptive_step`` the time grid is
+    chosen by the engine (the tube's ``times`` say which); otherwise it is ``t0 + k time_step``.
+    ``progress`` is called after every step with a :class:`ReachProgress`.
+    """
     if x0.dim != ode.n or w.dim != ode.m:
         raise ValueError(f"reach_nonlinear: X0 dim {x0.dim} / W dim {w.dim} vs ode n={ode.n}, m={ode.m}")
     base = options.base
-    pieces: list[tuple[Zonotope, np.ndarray]] = [(x0, np.zeros(ode.n))]
-    sets, points = [], []
-    for k in range(base.n_steps):
-        new_pieces, step_sets = [], []
-        queue = list(pieces)
-        while queue:
-            z, l_guess = queue.pop()
-            res = _step(ode, z, w, options, l_guess)
-            if res is None:
-                if len(pieces) + len(queue) + len(new_pieces) + 2 > options.max_pieces:
-                    raise ReachError(
-                        f"reach_nonlinear: remainder did not close at step {k} within "
-                        f"{options.max_pieces} pieces (set too large for the time step)"
-                    )
-                a, b = z.split()
-                queue += [(a, l_guess), (b, l_guess)]
-                continue
-            step_sets.append(res.interval_set)
-            nxt = res.next_point.reduce(base.order, base.reduction)
-            new_pieces.append((nxt.add_box(nxt.rounding_radius()), res.remainder.rad))
-        pieces = new_pieces
+    clock = _Clock(options)
+    r_max = options.max_time_step or base.time_step
+    r_min = options.min_time_step or base.time_step / 64
+    t_end = t0 + (base.n_steps * base.time_step if not options.adaptive_step else base.horizon)
+    pieces = [(z, np.zeros(ode.n)) for z in _initial_pieces(ode, x0, w, options)]
+    times: list[tuple[float, float]] = []
+    sets: list[Zonotope] = []
+    points: list[Zonotope] = []
+    t, r, k = t0, base.time_step, 0
+
+    def partial() -> ReachTube | None:
+        return ReachTube(np.array(times), sets, points) if sets else None
+
+    def fail(msg: str, failure: _Failure | None = None) -> ReachError:
+        expr = None
+        named = failure is not None and failure.domain and failure.box is not None
+        if named and hasattr(ode, "undefined_subexpression"):
+            expr = ode.undefined_subexpression(*failure.box)
+        detail = f"; {expr} is undefined over the set" if expr else ""
+        return ReachError(f"reach_nonlinear: {msg} at t={t:.6g}{detail}", partial(), t, expr)
+
+    while (k < base.n_steps) if not options.adaptive_step else (t < t_end - 1e-9 * max(1.0, abs(t_end))):
+        if clock.exceeded():
+            raise fail(f"time limit {options.time_limit} s ({options.time_limit_clock}) exceeded")
+        if options.adaptive_step:
+            r = min(r, t_end - t)
+        while True:
+            new_pieces, step_sets, shrink = [], [], False
+            queue = list(pieces)
+            while queue:
+                z, l_guess = queue.pop()
+                res = _step(ode, z, w, options, l_guess, r)
+                if isinstance(res, _Failure):
+                    if options.adaptive_step and r / 2 >= r_min:
+                        shrink = True
+                        break
+                    if len(queue) + len(new_pieces) + 2 > options.max_pieces:
+                        raise fail(f"{res.reason} within {options.max_pieces} pieces, step {r:.3g} s", res)
+                    a, b = z.split()
+                    queue += [(a, l_guess), (b, l_guess)]
+                    continue
+                step_sets.append(res.interval_set)
+                nxt = res.next_point.reduce(base.order, base.reduction)
+                new_pieces.append((nxt.add_box(nxt.rounding_radius()), res.remainder.rad))
+            if not shrink:
+                break
+            r /= 2
+        pieces = _merge(new_pieces, options)
+        times.append((t, t + r))
         sets.append(_enclose_union(step_sets, base).add_box(step_sets[0].rounding_radius()))
         points.append(_enclose_union([p for p, _ in pieces], base))
-    return ReachTube.from_steps(t0, base.time_step, sets, points)
+        t, k = (t0 + (k + 1) * r if not options.adaptive_step else t + r), k + 1
+        if options.adaptive_step:
+            r = min(r_max, r * options.step_grow)
+        if progress is not None:
+            progress(ReachProgress(t, times[-1][1] - times[-1][0], k, len(pieces), clock.cpu, clock.wall))
+    return ReachTube(np.array(times), sets, points)
 
 
 def _enclose_union(zs: list[Zonotope], base: ReachOptions) -> Zonotope:
