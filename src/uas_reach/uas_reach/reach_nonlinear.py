@@ -368,7 +368,9 @@ class _DomainError(Exception):
 
 @dataclass(frozen=True)
 class ReachProgress:
-    """Passed to the progress callback after every step: time reached [s], step used [s], pieces, clocks [s]."""
+    """Passed to the progress callback after every step: time reached [s], step used [s], pieces, clocks [s], and
+    the step's sets *per piece* (the tube keeps only their union's enclosure; specifications are tighter on these:
+    :class:`uas_reach.specification.Monitor`)."""
 
     time: float
     time_step: float
@@ -376,6 +378,8 @@ class ReachProgress:
     pieces: int
     cpu_seconds: float
     wall_seconds: float
+    interval_sets: tuple[Zonotope, ...] = ()
+    point_sets: tuple[Zonotope, ...] = ()
 
 
 def _checked(fn: Callable, x: Interval, w: Interval):
@@ -707,7 +711,18 @@ def reach_nonlinear(
         if options.adaptive_step:
             r = min(r_max, r * options.step_grow)
         if progress is not None:
-            progress(ReachProgress(t, times[-1][1] - times[-1][0], k, len(pieces), clock.cpu, clock.wall))
+            progress(
+                ReachProgress(
+                    t,
+                    times[-1][1] - times[-1][0],
+                    k,
+                    len(pieces),
+                    clock.cpu,
+                    clock.wall,
+                    tuple(z.add_box(z.rounding_radius()) for z in step_sets),
+                    tuple(p for p, _ in pieces),
+                )
+            )
     return ReachTube(np.array(times), sets, points)
 
 

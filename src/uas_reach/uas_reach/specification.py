@@ -106,7 +106,8 @@ def check(tube: ReachTube, requirement: Requirement, t_end: float | None = None)
         raise ValueError(f"requirement: constraint of dimension {a.size} for a tube of dimension {tube.dim}")
     w_lo = max(requirement.t_from, tube.t_start)
     w_hi = min(requirement.t_to, tube.t_end if t_end is None else t_end)
-    covered = tube.t_end >= w_hi - 1e-9 * max(1.0, abs(w_hi)) and requirement.t_from >= tube.t_start - 1e-12
+    starts = math.isinf(requirement.t_from) or requirement.t_from >= tube.t_start - 1e-12
+    covered = starts and tube.t_end >= w_hi - 1e-9 * max(1.0, abs(w_hi))
     items = _sets_in_window(tube, w_lo, w_hi)
     if not items:
         return Result(requirement, "unknown", -math.inf, math.nan)
@@ -121,11 +122,71 @@ def check(tube: ReachTube, requirement: Requirement, t_end: float | None = None)
     return Result(requirement, "unknown", margin, worst_t)
 
 
+class Monitor:
+    """Progress callback for :func:`uas_reach.reach_nonlinear.reach_nonlinear` that checks requirements on every
+    piece's sets as they are computed (tighter than the tube's union enclosure when the set is split).
+
+    ``result(t_end)`` gives the verdicts; a run that stopped early (``ReachError``) is ``unknown`` beyond its time.
+    """
+
+    def __init__(self, requirements: list[Requirement], t0: float = 0.0) -> None:
+        self.requirements = list(requirements)
+        self.t0 = t0
+        self.t_reached = t0
+        self._worst = [(math.inf, math.nan)] * len(self.requirements)
+        self._violated: list[Result | None] = [None] * len(self.requirements)
+        self._seen = [False] * len(self.requirements)
+
+    def __call__(self, progress) -> None:
+        t_lo, t_hi = progress.time - progress.time_step, progress.time
+        self.t_reached = t_hi
+        for i, req in enumerate(self.requirements):
+            a, b = np.array(req.constraint.a), req.constraint.b
+            items = []
+            overlap = min(t_hi, req.t_to) - max(t_lo, req.t_from)
+            if overlap > 0 or (req.t_from == req.t_to and t_lo < req.t_from < t_hi):
+                inside = req.t_from <= t_lo and t_hi <= req.t_to
+                items += [(z, inside) for z in progress.interval_sets]
+            elif req.t_from <= t_hi <= req.t_to:
+                items += [(z, True) for z in progress.point_sets]
+            if not items:
+                continue
+            self._seen[i] = True
+            for z, inside in items:
+                m = b - float(z.support(a))
+                if m < self._worst[i][0]:
+                    self._worst[i] = (m, t_lo)
+                if inside and -float(z.support(-a)) > b and len(items) == 1 and self._violated[i] is None:
+                    self._violated[i] = Result(req, "violated", b + float(z.support(-a)), t_lo)
+
+    def result(self, t_end: float) -> tuple[Verdict, list[Result]]:
+        """Verdicts for the property over ``[t0, t_end]``; each piece's set is checked on its own.
+
+        "violated" needs one piece (the only one at that time) wholly outside: with several pieces a piece
+        outside does not prove that a reachable state is there (pieces over-approximate, they may be empty).
+        """
+        results = []
+        for i, req in enumerate(self.requirements):
+            w_hi = min(req.t_to, t_end)
+            covered = self.t_reached >= w_hi - 1e-9 * max(1.0, abs(w_hi))
+            margin, worst_t = self._worst[i]
+            if self._violated[i] is not None:
+                results.append(self._violated[i])
+            elif self._seen[i] and covered and margin > 0:
+                results.append(Result(req, "verified", margin, worst_t))
+            else:
+                results.append(Result(req, "unknown", margin if self._seen[i] else -math.inf, worst_t))
+        return _overall(results), results
+
+
 def check_all(
     tube: ReachTube, requirements: list[Requirement], t_end: float | None = None
 ) -> tuple[Verdict, list[Result]]:
     """All requirements: verified if every one is, violated if one is, else unknown."""
     results = [check(tube, r, t_end) for r in requirements]
+    return _overall(results), results
+
+
+def _overall(results: list[Result]) -> Verdict:
     verdicts = {r.verdict for r in results}
-    overall: Verdict = "violated" if "violated" in verdicts else "verified" if verdicts == {"verified"} else "unknown"
-    return overall, results
+    return "violated" if "violated" in verdicts else "verified" if verdicts == {"verified"} else "unknown"
