@@ -100,7 +100,7 @@ def instances() -> list[Instance]:
         Instance(
             "vdp2", 2, van_der_pol(2.0), Zonotope.box([1.55, 2.35], [1.85, 2.45]), 8.0,
             [Requirement(Halfspace.upper(2, 1, 4.05), name="y<4.05")],
-            NonlinearOptions(ReachOptions(0.002, 8.0, 20), remainder="poly", initial_splits=3, max_pieces=32),
+            NonlinearOptions(ReachOptions(0.01, 8.0, 20), remainder="poly", initial_splits=2, max_pieces=16),
             [], [1], "CORA verified",
         )
     )  # fmt: skip

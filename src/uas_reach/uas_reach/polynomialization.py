@@ -5,13 +5,16 @@ set's size and forgets its shape. Here the second-order term is kept as a *set*:
 
 ``f(z) ∈ f(z*) + J(z*) δ + ½ δᵀ H(z*) δ + L3(z)``, ``δ = z - z*``, ``L3_i = 1/6 Σ_jkl ∂³f_i(ξ) δ_j δ_k δ_l``.
 
-For a trajectory in step ``[t_k, t_k + r]`` write ``δ(t) = δ0 + Δ(t)`` with ``δ0 = (x(t_k), w(t)) - z*`` and
-``Δ(t) = (x(t) - x(t_k), 0)``. Then ``½ δᵀHδ = ½ δ0ᵀHδ0 + (δ0 + ½Δ)ᵀ H Δ``:
+For a step ``[t_k, t_k + r]`` (see :func:`uas_reach.reach_nonlinear._step_poly`): by superposition a trajectory of the
+linearised system with error input is ``x_lin(t) + e(t)``, ``x_lin`` in the time-interval set ``Ω0`` of the linear
+system without the error, ``e(t) = ∫ e^{A(t-s)} err(s) ds``. With ``δ0 = (x_lin(t), w(t)) - z*`` and ``Δ = (e, 0)``:
+``½ δᵀHδ = ½ δ0ᵀHδ0 + (δ0 + ½Δ)ᵀ H Δ``:
 
-* the *static* error ``½ δ0ᵀ H δ0`` over ``R(t_k) × W`` is enclosed as a zonotope by the exact quadratic map of
+* the *static* error ``½ δ0ᵀ H δ0`` over ``Ω0 × W`` is enclosed as a zonotope by the exact quadratic map of
   a zonotope (:func:`quadratic_map`, Althoff 2013 Lemma 1) — it keeps its shape and is computed once per step;
-* the *dynamic* error ``(δ0 + ½Δ)ᵀ H Δ`` and the third-order remainder ``L3`` (over the box of the time-interval set,
-  ``ξ`` on the segment from ``z*``) are bounded by interval magnitudes, as is the rounding of ``H(z*)`` itself.
+* the *dynamic* error ``(δ0 + ½Δ)ᵀ H Δ`` (:func:`dynamic_error`, small: ``e`` is of order ``r |err|``) and the
+  third-order remainder ``L3`` (over the box of the time-interval set, ``ξ`` on the segment from ``z*``) are
+  bounded by interval magnitudes, as is the rounding of ``H(z*)`` itself.
 
 The remainder is third order in the set's size (zero for quadratic dynamics such as Laub–Loomis), so a far
 larger set closes per step than with :func:`uas_reach.reach_nonlinear.lagrange_remainder`.
@@ -46,7 +49,8 @@ def quadratic_map(z: Zonotope, q: np.ndarray) -> Zonotope:
     sq = 0.5 * diag[:, 1:]
     iu, ju = np.triu_indices(p, k=1)
     cross = m[:, 1 + iu, 1 + ju] + m[:, 1 + ju, 1 + iu]
-    err = (2 * d + p + 8) * _EPS * mabs.sum(axis=(1, 2)) + _TINY
+    # each entry is a sum of d² triple products (any summation order: γ_{d²+2}), then p more sums for the centre
+    err = (d * d + 2 * d + p + 8) * _EPS * mabs.sum(axis=(1, 2)) + _TINY
     out = Zonotope._raw(center, np.hstack([lin, sq, cross]))
     return out.add_box(err)
 

@@ -468,22 +468,20 @@ def _cartesian(a: Zonotope, b: Zonotope) -> Zonotope:
     return Zonotope._raw(np.concatenate([a.c, b.c]), g)
 
 
-def _motion_matrices(a: np.ndarray, r: float, eta: int, e: Interval) -> tuple[Interval, Interval]:
-    """Interval matrices containing ``e^{tA} - I`` and ``∫_0^t e^{Aτ}dτ`` for every ``t ∈ [0, r]``.
+def _input_integral(a: np.ndarray, r: float, eta: int, e: Interval) -> Interval:
+    """Interval matrix containing ``Γ(t) = ∫_0^t e^{Aτ}dτ`` for every ``t ∈ [0, r]``.
 
-    Term ``i`` of each Taylor series is scaled by ``(t/r)^i ∈ [0, 1]``; the remainder ``E(t) ⊆ E(r)``.
+    Term ``i`` of the Taylor series ``Σ t^{i+1} A^i/(i+1)!`` is ``r (t/r)^{i+1} (rA)^i/(i+1)!`` with the scalar factor
+    in ``[0, 1]``; the remainder ``t E(t) ⊆ r E(r)`` (``E`` symmetric and growing with ``t``).
     """
-    n = a.shape[0]
     unit = Interval(0.0, 1.0)
     step_m = as_interval(a) * r
-    term = as_interval(np.eye(n))
-    d = e
+    term = as_interval(np.eye(a.shape[0]))
     g = term * (unit * r) + e * r
     for i in range(1, eta + 1):
         term = (term @ step_m) * (1.0 / i)
-        d = d + unit * term
         g = g + unit * term * (r / (i + 1))
-    return d, g
+    return g
 
 
 def _step_poly(ode: ODE, r_set: Zonotope, w: Zonotope, opt: NonlinearOptions, l_guess: np.ndarray, r: float):
@@ -511,7 +509,7 @@ def _step_poly(ode: ODE, r_set: Zonotope, w: Zonotope, opt: NonlinearOptions, l_
     v_stat = v_stat.add_box(v_stat.rounding_radius())
     v_c = as_interval(v_stat.c)
     v_t = Zonotope._raw(np.zeros(n), v_stat.G)
-    _, g_mat = _motion_matrices(a_mat, r, step.eta, step.E)
+    g_mat = _input_integral(a_mat, r, step.eta, step.E)
     e_centre = (g_mat @ v_c).mag  # ∫_0^t e^{A(t-s)} v_c ds for t in [0, r]
     end_centre = Zonotope.from_interval(step.Gamma @ v_c)
     box_w = w.interval_hull()

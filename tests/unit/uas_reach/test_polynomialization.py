@@ -169,3 +169,22 @@ def test_options_validate_new_fields():
         NonlinearOptions(remainder="taylor")
     with pytest.raises(ValueError, match=r"nonlinear\.time_limit_clock"):
         NonlinearOptions(time_limit_clock="gpu")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1200)  # ~25 s of CPU; generous wall time for a loaded 2-core CI machine
+def test_laub_loomis_arch_instance_verified_and_sound():
+    """ARCH-COMP NLN Laub–Loomis W=0.01, T=20: "always x4 < 4.5" verified; 300 RK4 samples (corners incl.) inside
+    (boxes of the time-interval sets every 10 ms, boxes of the time-point sets). About 25 s CPU."""
+    from uas_reach.specification import Halfspace, Monitor, Requirement
+
+    ode = SymbolicODE.from_function(laub_loomis, 7, 0)
+    c = np.array([1.2, 1.05, 1.5, 2.4, 1.0, 0.1, 0.45])
+    x0 = Zonotope.box(c - 0.01, c + 0.01)
+    mon = Monitor([Requirement(Halfspace.upper(7, 3, 4.5))])
+    opts = NonlinearOptions(ReachOptions(0.02, 20.0, 20), remainder="poly")
+    tube = reach_nonlinear(ode, x0, NO_INPUT, opts, progress=mon)
+    assert mon.result(20.0)[0] == "verified"
+    assert tube.points[-1].interval_hull().width[3] < 0.006  # CORA (ARCH-COMP21, as quoted in issue 15): 0.004
+    n_out, _ = escapes(ode, tube, samples(x0, 300, np.random.default_rng(4)), dt=0.01, exact=False)
+    assert n_out == 0
