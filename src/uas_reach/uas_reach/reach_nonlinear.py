@@ -76,6 +76,60 @@ class ODE(Protocol):
 _INTERVAL_MODULES = [iv.SYMPY_MODULE | {"pi": math.pi, "E": math.e}]
 
 
+class _UndefinedError(Exception):
+    def __init__(self, expr: sp.Expr) -> None:
+        super().__init__(str(expr))
+        self.expr = expr
+
+
+def _interval_value(expr: sp.Expr, env: dict, memo: dict) -> Interval:
+    """Interval value of a sympy tree, post-order; raises :class:`_UndefinedError` at the innermost failing node."""
+    if expr in memo:
+        return memo[expr]
+    try:
+        with np.errstate(all="ignore"):
+            if expr.is_Symbol:
+                val = env[expr]
+            elif expr.is_number and not expr.args:
+                val = as_interval(float(expr))
+            else:
+                args = [_interval_value(a, env, memo) for a in expr.args]
+                if isinstance(expr, sp.Add):
+                    val = sum(args[1:], args[0])
+                elif isinstance(expr, sp.Mul):
+                    val = args[0]
+                    for v in args[1:]:
+                        val = val * v
+                elif isinstance(expr, sp.Pow):
+                    e = expr.args[1]
+                    val = (
+                        args[0] ** (int(e) if e.is_Integer else float(e))
+                        if e.is_number
+                        else iv.exp(iv.log(args[0]) * args[1])
+                    )
+                else:
+                    fn = iv.SYMPY_MODULE.get(type(expr).__name__)
+                    if fn is None:
+                        raise KeyError(type(expr).__name__)
+                    val = fn(*args)
+    except (ValueError, ZeroDivisionError, OverflowError, TypeError) as exc:
+        raise _UndefinedError(expr) from exc
+    if not (np.isfinite(val.lo).all() and np.isfinite(val.hi).all()):
+        raise _UndefinedError(expr)
+    memo[expr] = val
+    return val
+
+
+def _first_undefined(expr: sp.Expr, env: dict, memo: dict) -> str | None:
+    try:
+        _interval_value(expr, env, memo)
+    except _UndefinedError as bad:
+        return str(bad.expr)
+    except KeyError:  # a function the walker does not know: name the whole entry
+        return str(expr)
+    return None
+
+
 def _lambdify_entries(args, exprs: list[sp.Expr], modules) -> Callable:
     return sp.lambdify(args, exprs, modules=modules, cse=True)
 
@@ -153,23 +207,27 @@ class SymbolicODE:
         """The innermost sub-expression of ``f`` or ``∂f`` whose interval value over ``x × w`` is undefined/non-finite.
 
         Used to name the cause in :class:`ReachError` (division by an interval containing 0, log/sqrt of negative
-        values, NaN); ``None`` if every entry evaluates.
+        values, NaN); ``None`` if every entry evaluates. The generated functions are tried first (fast); only a
+        failing entry's expression tree is walked, bottom-up, with memoised interval values.
         """
-        args = self._zargs(x, w)
-        entries = [(f"f[{i}]", e) for i, e in enumerate(self.f_exprs)]
-        entries += [(f"df[{i}]/d{self._z[j]}", self._jac[i, j]) for i, j in self._jac_idx]
-        for label, expr in entries:
-            for sub in sp.postorder_traversal(expr):
-                if sub.is_Atom and not (sub is sp.nan or sub in (sp.zoo, sp.oo, -sp.oo)):
+        for label, fn, exprs in (
+            ("f", self.f_interval, [(f"f[{i}]", e) for i, e in enumerate(self.f_exprs)]),
+            ("df", self.jacobian_interval, [(f"df[{i}]/d{self._z[j]}", self._jac[i, j]) for i, j in self._jac_idx]),
+        ):
+            try:
+                with np.errstate(all="ignore"):
+                    out = fn(x, w)
+                if np.isfinite(out.lo).all() and np.isfinite(out.hi).all():
                     continue
-                try:
-                    with np.errstate(all="ignore"):
-                        val = as_interval(sp.lambdify((self._z,), sub, modules=_INTERVAL_MODULES)(args))
-                    ok = bool(np.isfinite(val.lo).all() and np.isfinite(val.hi).all())
-                except (ValueError, ZeroDivisionError, OverflowError, TypeError):
-                    ok = False
-                if not ok:
-                    return f"{sub} (in {label} = {expr})"
+            except (ValueError, ZeroDivisionError, OverflowError, TypeError):
+                pass
+            env = dict(zip(self._z, self._zargs(x, w), strict=True))
+            memo: dict = {}
+            for entry, expr in exprs:
+                bad = _first_undefined(expr, env, memo)
+                if bad is not None:
+                    return f"{bad} (in {entry} = {expr})"
+            return f"an entry of {label}"
         return None
 
     @classmethod
