@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 import shapely
+import shapely.affinity
 
 from uas_planner.config import CoverageArea, PlannerConfig, load_mission
 from uas_planner.corridors import decompose
@@ -89,49 +90,61 @@ def _efficiency(mission, cfg, n, starts, threshold=1.0):
     agents = [SimAgent(i, x, y) for i, (x, y) in enumerate(starts)]
     lb = coverage_lower_bound(p.grid.free_area, n, cfg.sensor_range, cfg.speed)
     r = simulate(p, agents, 6 * lb + 600, dt=1.0, stop_at=threshold)
-    t99 = first_full_coverage(r.times, r.fractions, 0.99)
     t_full = first_full_coverage(r.times, r.fractions, threshold)
-    vis = p.visible()
-    return lb, t99, t_full, redundant_fraction(p.grid), float(vis[p.grid.free].mean())
+    return lb, t_full, redundant_fraction(p.grid), float(p.visible()[p.grid.free].mean())
 
 
-def _starts(kind: str, n: int, bounds, rng: random.Random):
-    x0, y0, x1, y1 = bounds
-    if kind == "random":
-        return [(rng.uniform(x0, x1), rng.uniform(y0, y1)) for _ in range(n)]
-    return [(x0, y0 + (i + 0.5) * (y1 - y0) / n) for i in range(n)]          # launch line along the west edge
+def _rotated(ring, deg):
+    return tuple(shapely.affinity.rotate(shapely.Polygon(ring), deg, origin=(0, 0)).exterior.coords[:-1])
 
 
-def bench_efficiency(quick: bool) -> None:
-    seeds = range(2 if quick else 5)
-    print("\n## 3. coverage efficiency T_full / T_lb  (T_lb = A_free / (N w v), w = 20 m, v = 10 m/s)")
-    print("   T_full: every visible grid cell (5 m; 'visible' = within w/2 of a corridor centre line, share of free")
-    print("   cells in column 'vis') seen once; T_99: 99 % of them.  mean [min, max] over seeds (random starts);")
-    print("   'line' = agents start evenly on the west edge.  redund. = area covered twice within 10 s / free area")
-    rect = CoverageArea(((0, 0), (1000, 0), (1000, 500), (0, 500)))
-    cfg0 = PlannerConfig(sensor_range=W, speed=V, orientation_deg=0.0, refresh_time=1e6)
-    airport = load_mission(None, cfg0)
-    cfg90 = PlannerConfig(sensor_range=W, speed=V, orientation_deg=airport.orientation_deg, refresh_time=1e6)
-    cfg_r90 = PlannerConfig(sensor_range=W, speed=V, orientation_deg=90.0, refresh_time=1e6)
-    cases = [("rectangle 1000x500, 0 deg", cfg0.mission(rect), cfg0, (0, 0, 1000, 500)),
-             ("rectangle 1000x500, 90 deg", cfg_r90.mission(rect), cfg_r90, (0, 0, 1000, 500)),
-             ("airport 1200x800, 4 obstacles, 90 deg", cfg90.mission(airport.area), cfg90, (0, 0, 1200, 800))]
-    print(f"{'area':<40} {'starts':<8} {'N':>3} {'T_lb s':>8} {'T_99/T_lb':>18} {'T_full/T_lb':>18} {'redund.':>8} "
-          f"{'vis':>6}")
-    for name, mission, cfg, bounds in cases:
-        for kind in ("random", "line"):
-            for n in (1, 2, 4, 8) if not quick else (1, 4, 8):
-                r99, rfull, red, lb, vis = [], [], [], 0.0, 0.0
-                for s in seeds if kind == "random" else [0]:
-                    lb, t99, tf, rd, vis = _efficiency(mission, cfg, n, _starts(kind, n, bounds, random.Random(s)))
-                    r99.append(t99 / lb if t99 else math.inf)
-                    rfull.append(tf / lb if tf else math.inf)
-                    red.append(rd)
+def issue_areas() -> list[tuple[str, CoverageArea, float]]:
+    """The areas of issue #23 (a user's areas, swath 100 m): (name, area, the user's orientation [deg])."""
+    rect = ((0, 0), (2000, 0), (2000, 1000), (0, 1000))
+    ell = ((0, 0), (2000, 0), (2000, 800), (800, 800), (800, 1800), (0, 1800))
+    buildings = (shapely.box(300, 300, 500, 450), shapely.box(900, 550, 1150, 700), shapely.box(1500, 200, 1650, 400),
+                 shapely.Point(1200, 250).buffer(100.0, 16))
+    # concave airport outline (apron notch, terminal bite) with the runway strip 2600 x 150 m, at 20 deg, as a hole
+    outline = ((0, 0), (3200, 0), (3200, 1400), (2200, 1400), (2200, 1000), (1400, 1000), (1400, 1600), (0, 1600))
+    runway = shapely.affinity.rotate(shapely.box(300, 500, 2900, 650), 8.0, origin=(1600, 575))
+    strip = _rotated(((0, 0), (5000, 0), (5000, 300), (0, 300)), 45.0)
+    return [("rectangle 2000x1000", CoverageArea(rect), 0.0),
+            ("same, rotated 30 deg", CoverageArea(_rotated(rect, 30.0)), 30.0),
+            ("L-shape", CoverageArea(ell), 0.0),
+            ("rectangle, 4 buildings (1 round)",
+             CoverageArea(rect, tuple(tuple(b.exterior.coords[:-1]) for b in buildings)), 0.0),
+            ("concave airport, runway hole", CoverageArea(outline, (tuple(runway.exterior.coords[:-1]),)), 90.0),
+            ("strip 5000x300 at 45 deg", CoverageArea(strip), 45.0)]
 
-                def fmt(v):
-                    return f"{statistics.mean(v):.3f} [{min(v):.2f},{max(v):.2f}]"
-                print(f"{name:<40} {kind:<8} {n:>3} {lb:>8.0f} {fmt(r99):>18} {fmt(rfull):>18} "
-                      f"{statistics.mean(red):>8.4f} {vis:>6.4f}")
+
+def _starts(area: CoverageArea, n: int, seed: int) -> list[tuple[float, float]]:
+    """n agents at uniformly random points of the free area (seeded): where a patrol finds them when it starts."""
+    free, rng, out = area.free(), random.Random(seed), []
+    x0, y0, x1, y1 = free.bounds
+    while len(out) < n:
+        p = (rng.uniform(x0, x1), rng.uniform(y0, y1))
+        if free.contains(shapely.Point(p)):
+            out.append(p)
+    return out
+
+
+def bench_efficiency(quick: bool, seeds: list[int]) -> None:
+    print("\n## 3. coverage efficiency T/T_lb, issue #23 areas (w = 100 m, v = 10 m/s, kinematic agents)")
+    print("   T: time to first full coverage of the visible cells (25 m grid); T_lb = A_free / (N w v); all agents")
+    print(f"   start at random points of the free area, mean over seeds {seeds}; 'deg' = the user's orientation")
+    print(f"{'area':<34} {'deg':>4} {'vis':>7} " + " ".join(f"{'N=' + str(n):>7}" for n in (1, 2, 4, 8)))
+    for name, area, deg in issue_areas():
+        cfg = PlannerConfig(sensor_range=100.0, speed=V, orientation_deg=deg, refresh_time=1e6)
+        mission = cfg.mission(area)
+        row = []
+        vis = 0.0
+        for n in (1, 2, 4, 8):
+            r = []
+            for s in seeds:
+                lb, tf, _, vis = _efficiency(mission, cfg, n, _starts(area, n, 1000 * n + s))
+                r.append(tf / lb if tf else math.inf)
+            row.append(f"{statistics.mean(r):>7.3f}")
+        print(f"{name:<34} {deg:>4.0f} {vis:>7.4f} " + " ".join(row), flush=True)
 
 
 def bench_patrol(quick: bool) -> None:
@@ -162,12 +175,13 @@ def bench_patrol(quick: bool) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer cases and seeds")
+    ap.add_argument("--seeds", type=int, nargs="*", default=[1, 2], help="start seeds of section 3 (dev: 0)")
+    ap.add_argument("--only", type=int, nargs="*", default=[1, 2, 3, 4], help="sections to run (1-4)")
     args = ap.parse_args()
     print("# bench_planner" + (" (quick)" if args.quick else ""))
-    bench_decomposition(args.quick)
-    bench_period(args.quick)
-    bench_efficiency(args.quick)
-    bench_patrol(args.quick)
+    sections = {1: bench_decomposition, 2: bench_period, 3: bench_efficiency, 4: bench_patrol}
+    for k in args.only:
+        sections[k](args.quick, args.seeds) if k == 3 else sections[k](args.quick)
 
 
 if __name__ == "__main__":

@@ -177,7 +177,8 @@ def _queue_length(plan: AgentPlan, pos: Point2) -> float:
 
 def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: dict[int, Corridor],
          needs_cover: set[int], deadlines: dict[int, float], tasks_per_agent: int, speed: float,
-         route: Callable[[Point2, Point2], tuple[Point2, ...]] | None = None) -> set[int]:
+         route: Callable[[Point2, Point2], tuple[Point2, ...]] | None = None,
+         preferred: dict[int, list[tuple[int, Point2, Point2]]] | None = None) -> set[int]:
     """Re-plan the look-ahead (every task after the current one) and top every queue up to `tasks_per_agent`.
 
     Sequential greedy on urgency: each step gives the (agent, corridor) pair with the smallest
@@ -187,7 +188,9 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
     none starves.  Classes as in the module docstring: cover, then help (agents with at most their current task),
     then refresh by earliest deadline + travel time.  A current task that is an un-entered refresh is re-planned
     too (it is the lowest priority).  `route(a, b)` gives transit via points around obstacles (routing.Router).
-    Returns agents changed.
+    `preferred` (the coverage plan, coverage_plan.py): per agent its planned legs (corridor, entry, exit) in order;
+    an agent takes its next planned legs that still need covering first, and the corridors planned for anyone are
+    not handed out by the greedy (they are claimed by the plan).  Returns agents changed.
     """
     before = {a: [(t.corridor_id, t.entry, t.exit) for t in p.tasks] for a, p in plans.items()}
     agents = [a for a in sorted(plans) if a in positions]
@@ -206,6 +209,18 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
         togo[a] += d + c.length
         start[a] = task.exit
 
+    for a in agents:
+        for cid, entry, exit_ in (preferred or {}).get(a, ()):
+            if len(plans[a].tasks) >= tasks_per_agent:
+                break
+            if cid in corridors and cid in needs_cover and not any(t.corridor_id == cid and t.entry == entry
+                                                                     for t in plans[a].tasks):
+                task = Task(cid, corridors[cid].strip, entry, exit_, TaskKind.COVER)
+                task.via = route(start[a], entry) if route else ()
+                plans[a].tasks.append(task)
+                togo[a] += math.dist(start[a], entry) + math.dist(entry, exit_)
+                start[a] = exit_
+    claimed |= {cid for legs in (preferred or {}).values() for cid, _, _ in legs}
     ids = [c for c in sorted(needs_cover) if c not in claimed and c in corridors]
     if ids and agents:
         s = np.array([corridors[c].start for c in ids])

@@ -202,11 +202,24 @@ class PlannerConfig:
     keepout_dt: float = 5.0             # sampling step of the predicted path [s]
     keepout_sigma_scale: float = 3.0    # radius grows by this many position sigmas of the track
     redundancy_window: float = 10.0     # two agents covering one cell within this is redundant [s]
+    optimise_orientation: bool = False  # corridor axis minimising sweep + turn time (corridors.best_orientation)
+    #                                     instead of the mission's orientation_deg (issue #23: 90 deg cost 2.7x)
+    accel: float = 3.0                  # vehicle's braking / speed-up at corridor ends [m/s^2] for turn-aware
+    #                                     costs (uas_sim config/hummingbird.yaml max_accel); inf not allowed
+    coverage_plan: bool = False         # first sweep planned as a min-max routing problem (coverage_plan.py)
+    plan_time_limit: float = 10.0       # solver's wall-clock bound per plan [s] (a safety bound)
+    plan_solution_limit: int = 200      # solver stops after this many improving solutions (deterministic; on the
+    #                                     2000 x 1000 m rectangle, N = 8: makespan 1.28 T_lb at 200, same at 4000)
+    plan_pieces_per_agent: int = 4      # corridor pieces per agent's share: balance vs solver size (same case: 1.28
+    #                                     at 4, 1.37 at 2)
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.type == "int" or isinstance(v, bool):
+            if f.type == "bool":
+                if not isinstance(v, bool):
+                    raise ValueError(f"planner.{f.name}: must be true or false, got {v!r}")
+            elif f.type == "int" or isinstance(v, bool):
                 if not isinstance(v, int) or isinstance(v, bool):
                     raise ValueError(f"planner.{f.name}: must be an integer, got {v!r}")
             else:
@@ -218,7 +231,7 @@ class PlannerConfig:
                     raise ValueError(f"planner.{f.name}: must be finite, got {v}")
                 object.__setattr__(self, f.name, v)
         positive = ("sensor_range", "speed", "refresh_time", "period", "agent_timeout", "waypoint_tolerance",
-                    "keepout_horizon", "keepout_dt", "redundancy_window")
+                    "keepout_horizon", "keepout_dt", "redundancy_window", "accel", "plan_time_limit")
         for name in positive:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"planner.{name}: must be > 0, got {getattr(self, name)}")
@@ -226,6 +239,10 @@ class PlannerConfig:
                      "keepout_sigma_scale", "altitude"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"planner.{name}: must be >= 0, got {getattr(self, name)}")
+        if self.plan_solution_limit < 0:
+            raise ValueError(f"planner.plan_solution_limit: must be >= 0, got {self.plan_solution_limit}")
+        if self.plan_pieces_per_agent < 1:
+            raise ValueError(f"planner.plan_pieces_per_agent: must be >= 1, got {self.plan_pieces_per_agent}")
         if self.tasks_per_agent < 1:
             raise ValueError(f"planner.tasks_per_agent: must be >= 1, got {self.tasks_per_agent}")
         if not 0.0 < self.covered_fraction <= 1.0:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
 import shapely
 from shapely import affinity
 from shapely.geometry import LineString, MultiPolygon, Polygon, box
@@ -118,19 +119,24 @@ def _line_through(piece: Polygon, v: float, umin: float, umax: float) -> tuple[f
 
 
 def decompose(free: Polygon | MultiPolygon, width: float, orientation_deg: float,
-              anchor: float | None = None, min_area: float = 1e-6, min_orphan: float | None = None) -> list[Corridor]:
+              anchor: float | None = None, min_area: float = 1e-6, min_orphan: float | None = None,
+              sliver: float | None = None) -> list[Corridor]:
     """Decompose `free` into corridors of `width` along `orientation_deg` (see module docstring).
 
     Parts of a strip piece that no centre-line segment sees (farther than width/2, e.g. beside an obstacle that
     covers only part of the strip) become corridors of their own, on a line through them, when their area is at
     least `min_orphan` [m^2] (default width^2 / 4; smaller corner slivers are left).  Returns corridors ordered by
-    (strip, u) with ids 0..n-1.  Pieces whose area is below `min_area` [m^2] are dropped.
+    (strip, u) with ids 0..n-1.  Pieces whose area is below `min_area` [m^2] are dropped, and so are pieces thinner
+    across the corridors than `sliver` [m] (default width / 100): a strip cut by an edge at nearly the corridor
+    angle (a 30 deg rectangle decomposed at 29.9999 deg left a 3.5 m^2 wedge, 2000 m long, as an 11th corridor);
+    such a sliver lies within `sliver` of the neighbouring corridor's swath.
     """
     if width <= 0.0 or not math.isfinite(width):
         raise ValueError(f"width: must be > 0, got {width}")
     if free.is_empty:
         return []
     min_orphan = 0.25 * width * width if min_orphan is None else min_orphan
+    sliver = 0.01 * width if sliver is None else sliver
     rot = affinity.rotate(free, -orientation_deg, origin=(0.0, 0.0))
     umin, vmin, umax, vmax = rot.bounds
     v0 = vmin if anchor is None else anchor
@@ -141,7 +147,7 @@ def decompose(free: Polygon | MultiPolygon, width: float, orientation_deg: float
         lo, hi = v0 + k * width, v0 + (k + 1) * width
         strip = rot.intersection(box(umin - 1.0, lo, umax + 1.0, hi))
         for piece in _polygons(strip):
-            if piece.area < min_area:
+            if piece.area < min_area or piece.bounds[3] - piece.bounds[1] < sliver:
                 continue
             vc, segs = _line_through(piece, 0.5 * (lo + hi), umin, umax)
             if not segs:
@@ -164,3 +170,36 @@ def decompose(free: Polygon | MultiPolygon, width: float, orientation_deg: float
         out.append(Corridor(id=i, strip=k, u0=a, u1=b, v=vc, width=width, orientation_deg=orientation_deg,
                             polygon=shapely.make_valid(poly)))
     return out
+
+
+def sweep_estimate(free: Polygon | MultiPolygon, width: float, orientation_deg: float) -> tuple[float, int]:
+    """(total centre-line length [m], number of corridors) of the decomposition at `orientation_deg`, estimated from
+    the strips' centre lines alone (one vectorised intersection, no splitting): what orientation choice needs."""
+    rot = affinity.rotate(free, -orientation_deg, origin=(0.0, 0.0))
+    umin, vmin, umax, vmax = rot.bounds
+    n = max(1, math.ceil((vmax - vmin) / width - 1e-9))
+    vs = vmin + (np.arange(n) + 0.5) * width
+    lines = shapely.linestrings([[(umin - 1.0, v), (umax + 1.0, v)] for v in vs])
+    cuts = shapely.intersection(rot, lines)
+    length = float(shapely.length(cuts).sum())
+    parts = shapely.get_num_geometries(cuts)
+    return length, int(np.where(shapely.is_empty(cuts), 0, parts).sum())
+
+
+def best_orientation(free: Polygon | MultiPolygon, width: float, turn_time: float, speed: float,
+                     step_deg: float = 5.0) -> float:
+    """Orientation [deg, 0-180) minimising the sweep time length / speed + corridors * turn_time: every `step_deg`
+    and along every boundary/obstacle edge longer than `width` (a rectangle's best axis is one of its edges)."""
+    cands = set(np.arange(0.0, 180.0, step_deg).round(6))
+    for g in _polygons(free):
+        for ring in [g.exterior, *g.interiors]:
+            xy = np.asarray(ring.coords)
+            d = np.diff(xy, axis=0)
+            for dx, dy in d[np.hypot(d[:, 0], d[:, 1]) > width]:
+                cands.add(round(math.degrees(math.atan2(dy, dx)) % 180.0, 6))
+
+    def cost(th: float) -> float:
+        length, n = sweep_estimate(free, width, th)
+        return length / speed + n * turn_time
+
+    return min(sorted(cands), key=cost)

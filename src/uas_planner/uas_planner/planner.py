@@ -18,6 +18,7 @@ import json
 import math
 import os
 import tempfile
+import time
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -25,9 +26,10 @@ import numpy as np
 import shapely
 
 from . import assignment as asg
+from . import coverage_plan as cplan
 from .assignment import AgentPlan, Task, TaskKind, Waypoint
 from .config import Mission, PlannerConfig
-from .corridors import Corridor, decompose, strip_anchor, to_uv
+from .corridors import Corridor, best_orientation, decompose, strip_anchor, to_uv
 from .coverage import CoverageGrid
 from .keepout import Track, keepout_region
 from .routing import Router
@@ -123,16 +125,28 @@ class Planner:
         self._done: dict[int, int] = {}
         self._passed: dict[int, tuple[float, float]] = {}   # last waypoint each agent came within tolerance of
         self._started = now
+        # coverage plan (coverage_plan.py): per agent the planned legs, the index of the next one, what it was made for
+        self.coverage_plan: dict[int, list[cplan.PlannedLeg]] = {}
+        self._plan_next: dict[int, int] = {}
+        self._plan_key: tuple | None = None
+        self.plan_cpu = 0.0                  # CPU time of the last plan [s]
+        self.plans_made = 0
         self._install(mission, now)
 
     # ---- mission -------------------------------------------------------------------------------------------
     def _install(self, mission: Mission, now: float) -> None:
         self.mission = mission
         self.static_free = mission.area.free()
-        self.anchor = strip_anchor(self.static_free, mission.orientation_deg)
+        cfg = self.config
+        self.envelope = cplan.Envelope(cfg.speed, cfg.accel)
+        turn = self.envelope.stop_to_stop(mission.sensor_range) + cfg.speed / cfg.accel
+        self.orientation = best_orientation(self.static_free, mission.sensor_range, turn, cfg.speed) \
+            if cfg.optimise_orientation else mission.orientation_deg
+        self.anchor = strip_anchor(self.static_free, self.orientation)
         self.grid = CoverageGrid(self.static_free, self._cell(mission), now, self.config.redundancy_window)
         self.keepout = shapely.Polygon()
-        self.router = Router([shapely.Polygon(o) for o in mission.area.obstacles], self.config.obstacle_margin)
+        self.router = Router([shapely.Polygon(o) for o in mission.area.obstacles], self.config.obstacle_margin,
+                             shapely.Polygon(mission.area.boundary))
         self.plans = {a: AgentPlan(a, [], p.revision) for a, p in self.plans.items()}
         self._layout(remap=False)
 
@@ -148,12 +162,12 @@ class Planner:
         m = self.mission
         free = self.static_free.difference(self.keepout) if not self.keepout.is_empty else self.static_free
         try:
-            cs = decompose(free, m.sensor_range, m.orientation_deg, anchor=self.anchor)
+            cs = decompose(free, m.sensor_range, self.orientation, anchor=self.anchor)
         except shapely.errors.GEOSException:
             # GEOS robustness failure on nearly coincident edges of a keep-out cut (safety campaign: ~25 % of runs):
             # retry snapped to 1 cm; failing that, keep the previous layout rather than die
             try:
-                cs = decompose(shapely.set_precision(free, 0.01), m.sensor_range, m.orientation_deg,
+                cs = decompose(shapely.set_precision(free, 0.01), m.sensor_range, self.orientation,
                                anchor=self.anchor)
             except shapely.errors.GEOSException:
                 if getattr(self, "layout", None) is None:
@@ -293,7 +307,9 @@ class Planner:
         asg.switch_approaching(self.plans, pos, self.corridors, cfg.switch_separation)
         # never covered counts as due at the grid's start (as idleness does)
         due = {c: max(t + self.mission.refresh_time, self.grid.t0) for c, t in times.items()}
-        asg.fill(self.plans, pos, self.corridors, needs, due, cfg.tasks_per_agent, cfg.speed, self.router.route)
+        preferred = self._planned(now, pos, needs) if cfg.coverage_plan else None
+        asg.fill(self.plans, pos, self.corridors, needs, due, cfg.tasks_per_agent, cfg.speed, self.router.route,
+                 preferred)
         out = {}
         for a in sorted(active):
             plan = self.plans[a]
@@ -312,6 +328,36 @@ class Planner:
         if out and not rebuilt:
             self.map_revision += 1
         return PlanOutput(self.corridor_map(now, times), out, lost, rebuilt)
+
+    def _planned(self, now: float, pos: dict[int, tuple[float, float]],
+                 needs: set[int]) -> dict[int, list[tuple[int, tuple[float, float], tuple[float, float]]]]:
+        """Each agent's planned legs after its current task, as (corridor, entry, exit); the plan is (re)made when
+        the set of agents or the layout changed and corridors need covering (coverage_plan.py; Table 1's rules
+        cover the rest, docs/planner.md, Assignment)."""
+        key = (frozenset(pos), id(self.layout))
+        if key != self._plan_key:
+            self._plan_key = key
+            current = {a: p.tasks[0] for a, p in self.plans.items() if a in pos and p.tasks and p.tasks[0].entered}
+            work = [c for cid, c in self.corridors.items()
+                    if cid in needs and cid not in {t.corridor_id for t in current.values()}]
+            starts = {a: current[a].exit if a in current else pos[a] for a in pos}
+            t0 = time.process_time()
+            self.coverage_plan = cplan.plan(work, starts, self.router, self.envelope, now,
+                                            self.config.plan_time_limit, self.config.plan_pieces_per_agent,
+                                            self.config.plan_solution_limit)
+            self.plan_cpu = time.process_time() - t0
+            self.plans_made += 1
+            self._plan_next = dict.fromkeys(self.coverage_plan, 0)
+        out = {}
+        tol = self.config.waypoint_tolerance
+        for a, legs in self.coverage_plan.items():
+            q = self.plans[a].tasks if a in self.plans else []
+            for k in range(self._plan_next[a], len(legs)):      # the current task is planned leg k: go on after it
+                if q and q[0].corridor_id == legs[k].corridor_id and math.dist(q[0].entry, legs[k].entry_end) < tol:
+                    self._plan_next[a] = k + 1
+                    break
+            out[a] = [(g.corridor_id, g.entry_end, g.exit_end) for g in legs[self._plan_next[a]:]]
+        return out
 
     def corridor_map(self, now: float, times: dict[int, float] | None = None) -> CorridorMap:
         times = self.corridor_times() if times is None else times

@@ -8,7 +8,7 @@ from shapely import affinity
 from shapely.geometry import Polygon
 
 from uas_planner.config import CoverageArea
-from uas_planner.corridors import decompose, strip_anchor, to_uv
+from uas_planner.corridors import best_orientation, decompose, strip_anchor, sweep_estimate, to_uv
 
 W = 20.0
 RECT = CoverageArea(((0, 0), (400, 0), (400, 200), (0, 200)))
@@ -108,3 +108,31 @@ def test_to_uv_roundtrip():
     c = cs[3]
     u, v = to_uv(c.point_at(12.5), 37.0)
     assert u == pytest.approx(12.5) and v == pytest.approx(c.v)
+
+
+@pytest.mark.parametrize("angle", [30.0, 30.0000001, 29.9999, 29.99])
+def test_a_sliver_from_a_nearly_parallel_edge_is_no_corridor(angle):
+    th = math.radians(30.0)
+    ring = [(x * math.cos(th) - y * math.sin(th), x * math.sin(th) + y * math.cos(th))
+            for x, y in [(0, 0), (2000, 0), (2000, 1000), (0, 1000)]]
+    cs = decompose(Polygon(ring), 100.0, angle)
+    assert len(cs) == 10 and min(c.length for c in cs) > 1990.0
+
+
+def test_best_orientation_follows_the_long_axis_and_the_runway():
+    th = math.radians(30.0)
+    ring = [(x * math.cos(th) - y * math.sin(th), x * math.sin(th) + y * math.cos(th))
+            for x, y in [(0, 0), (2000, 0), (2000, 1000), (0, 1000)]]
+    assert best_orientation(Polygon(ring), 100.0, 20.0, 10.0) == pytest.approx(30.0, abs=1e-6)
+    # a runway hole at 103 deg in a square: no angle on a 1 deg lattice sweeps 1 % faster than the chosen one
+    # (candidates: every 5 deg and the edge directions)
+    runway = affinity.rotate(shapely.box(300, 1450, 2700, 1550), 103.0, origin=(1500, 1500))
+    area = shapely.box(0, 0, 3000, 3000).difference(runway)
+
+    def cost(th):
+        length, n = sweep_estimate(area, 100.0, th)
+        return length / 10.0 + 20.0 * n
+
+    best = best_orientation(area, 100.0, 20.0, 10.0)
+    assert cost(best) <= 1.01 * min(cost(float(th)) for th in range(180))
+    assert cost(best) < cost(13.0)                 # across the runway every strip it crosses is cut in two

@@ -57,3 +57,14 @@ def test_planner_paths_do_not_cross_obstacles():
     first_entry = next(i for i, w in enumerate(asg.waypoints) if w.corridor_id >= 0) - 1
     assert LineString([(150.0, 40.0), pts[first_entry + 1]]).intersects(hangar)     # straight would cross
     assert all(w.corridor_id == -1 for w in asg.waypoints[:first_entry + 1])
+
+
+def test_routes_stay_inside_a_concave_boundary():
+    ell = shapely.Polygon([(0, 0), (2000, 0), (2000, 800), (800, 800), (800, 1800), (0, 1800)])
+    r = Router([], 5.0, ell)
+    a, b = (1900.0, 700.0), (700.0, 1700.0)          # the straight line cuts the missing quadrant
+    vias = r.route(a, b)
+    assert len(vias) == 1 and math.dist(vias[0], (795.0, 795.0)) < 1e-6   # round the reflex corner, 5 m off
+    assert ell.buffer(1e-6).covers(LineString([a, *vias, b]))
+    d = r.distances([a, b, (100.0, 100.0)])
+    assert d[0, 1] == pytest.approx(_length(a, vias, b)) and d[0, 2] == pytest.approx(math.dist(a, (100, 100)))

@@ -1,0 +1,181 @@
+"""Balanced multi-agent coverage plan: which agent flies which corridor piece, in which order and direction.
+
+Table 1's rules (assignment.py) are local and greedy: nearest corridor end first.  With several agents that leaves
+a tail (the last corridors are flown by few agents while the rest have finished) and long transitions.  Here the
+first sweep is planned as a whole, as a min-max (makespan) vehicle-routing problem solved by OR-Tools:
+- work items are corridor *pieces*: a corridor longer than `piece_length` is cut into equal pieces, so the work can
+  be shared evenly however few corridors there are (consecutive pieces flown by one agent cost nothing extra);
+- each piece is one disjunction of two nodes (flown start->end or end->start); exactly one of them is visited;
+- agent a starts at its position, ends anywhere (a zero-cost end depot);
+- arc time = transit from the exit of one piece to the entry of the next along the shortest path inside the free
+  space (routing.Router, around holes and concave boundaries) + the next piece's sweep, turn-aware: at a corner
+  the vehicle stops, so every transition costs the stop-to-stop time of its distance at the envelope's speed and
+  acceleration, plus the decelerate/accelerate time of the corridor ends; a piece continued straight by the next
+  costs nothing extra;
+- objective: the largest agent time (global span coefficient), the total time as a tie-break.
+The result is a per-agent list of `PlannedLeg`s with planned times; `assignment.fill` prefers each agent's next
+leg, and Table 1's rules stay in force online for joins, losses and displacements (docs/planner.md, Assignment).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .corridors import Corridor, Point2
+from .routing import Router
+
+TIME_UNIT = 0.1   # [s] per integer unit in the solver (its costs are integers)
+
+
+@dataclass(frozen=True)
+class PlannedLeg:
+    """Fly corridor `corridor_id` from `entry_end` to `exit_end` (ENU [m], points on its centre line) over
+    [t_start, t_end] [s, planner clock] (t_start = time at the entry)."""
+
+    corridor_id: int
+    entry_end: Point2
+    exit_end: Point2
+    t_start: float
+    t_end: float
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """What the plan assumes of the vehicle: cruise speed [m/s] and the acceleration it brakes and speeds up with
+    at corridor ends [m/s^2] (inf = kinematic, turns cost only their distance)."""
+
+    speed: float
+    accel: float = math.inf
+
+    def stop_to_stop(self, d: float) -> float:
+        """Time [s] to fly d [m] starting and ending at rest (trapezoidal or triangular speed profile)."""
+        v, a = self.speed, self.accel
+        if not math.isfinite(a):
+            return d / v
+        return d / v + v / a if d >= v * v / a else 2.0 * math.sqrt(d / a)
+
+    def cruise(self, d: float) -> float:
+        """Time [s] to sweep d [m] at cruise speed (the stops at its ends are charged to the transitions)."""
+        return d / self.speed
+
+
+@dataclass(frozen=True)
+class Piece:
+    corridor_id: int
+    a: Point2     # lower-u end
+    b: Point2
+
+    @property
+    def length(self) -> float:
+        return math.dist(self.a, self.b)
+
+
+def pieces(corridors: list[Corridor], piece_length: float) -> list[Piece]:
+    """Corridors cut into equal pieces no longer than `piece_length` [m] (at least one piece each)."""
+    out = []
+    for c in corridors:
+        k = max(1, math.ceil(c.length / piece_length - 1e-9))
+        us = np.linspace(c.u0, c.u1, k + 1)
+        out += [Piece(c.id, c.point_at(float(us[i])), c.point_at(float(us[i + 1]))) for i in range(k)]
+    return out
+
+
+def plan(corridors: list[Corridor], starts: dict[int, Point2], router: Router, envelope: Envelope, now: float,
+         time_limit: float, pieces_per_agent: int = 4, solution_limit: int = 200) -> dict[int, list[PlannedLeg]]:
+    """Min-max plan of `corridors` for agents at `starts` (see module docstring).  The search stops after
+    `solution_limit` improving solutions (deterministic) or `time_limit` [s, wall clock: a safety bound] (0 = no
+    solution limit).  Pieces are at most (total sweep / agents) / `pieces_per_agent` long, so an even
+    share is within about one piece of the optimum.  Returns {agent: legs in order} ({} without agents or work)."""
+    from ortools.constraint_solver import pywrapcp, routing_enums_pb2  # loaded on use: only plans need it
+
+    agents = sorted(starts)
+    if not agents or not corridors:
+        return {}
+    total = sum(c.length for c in corridors)
+    width = corridors[0].width
+    share = total / len(agents)
+    ps = pieces(corridors, max(width, share / max(1, pieces_per_agent)))
+    n_a, n_p = len(agents), len(ps)
+    # points: agent starts, then each piece's two ends; node 2p enters at a, 2p+1 enters at b
+    pts = [starts[a] for a in agents] + [q for p in ps for q in (p.a, p.b)]
+    dist = router.distances(pts)
+    xy = np.array(pts)
+    dist = np.where(np.isfinite(dist), dist, np.linalg.norm(xy[:, None] - xy[None], axis=2))  # unreachable: straight
+    entry = np.array([n_a + 2 * p + s for p in range(n_p) for s in (0, 1)])   # point index of node's entry
+    exit_ = np.array([n_a + 2 * p + 1 - s for p in range(n_p) for s in (0, 1)])
+    sweep = np.repeat([envelope.cruise(p.length) for p in ps], 2)
+    corridor_of = np.repeat([p.corridor_id for p in ps], 2)
+    direction = np.tile([1, -1], n_p)
+    stop = envelope.stop_to_stop
+    stops = np.vectorize(stop)
+    # node order in the solver: agents 0..n_a-1 (starts), end depot n_a, work nodes n_a+1+...
+    n_w = 2 * n_p
+    size = n_a + 1 + n_w
+    cost = np.zeros((size, size))
+    w0 = n_a + 1
+    brake = envelope.speed / envelope.accel if math.isfinite(envelope.accel) else 0.0  # v/2a at each corridor end
+    cost[:n_a, w0:] = stops(dist[:n_a][:, entry]) + 0.5 * brake + sweep[None]
+    trans = stops(dist[exit_][:, entry]) + brake + sweep[None]
+    # straight continuation of the same corridor in the same direction: no stop
+    cont = (corridor_of[:, None] == corridor_of[None]) & (direction[:, None] == direction[None]) & \
+        (dist[exit_][:, entry] < 1e-6)
+    trans = np.where(cont, sweep[None], trans)
+    cost[w0:, w0:] = trans
+    np.fill_diagonal(cost, 0.0)
+    units = np.rint(cost / TIME_UNIT).astype(np.int64)
+
+    manager = pywrapcp.RoutingIndexManager(size, n_a, list(range(n_a)), [n_a] * n_a)
+    routing = pywrapcp.RoutingModel(manager)
+    cb = routing.RegisterTransitMatrix(units.tolist())
+    routing.SetArcCostEvaluatorOfAllVehicles(cb)
+    horizon = int(units.sum(axis=1).max() + units[:n_a].max() + 1)
+    routing.AddDimension(cb, 0, min(horizon, 2**62), True, "time")
+    routing.GetDimensionOrDie("time").SetGlobalSpanCostCoefficient(100)
+    big = int(100 * horizon + 1)
+    for p in range(n_p):
+        routing.AddDisjunction([manager.NodeToIndex(w0 + 2 * p), manager.NodeToIndex(w0 + 2 * p + 1)], big, 1)
+    params = pywrapcp.DefaultRoutingSearchParameters()
+    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PARALLEL_CHEAPEST_INSERTION
+    params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
+    params.time_limit.FromMilliseconds(max(1, int(1000 * time_limit)))
+    if solution_limit:
+        params.solution_limit = solution_limit
+    sol = routing.SolveWithParameters(params)
+
+    if sol is None:
+        return {}
+    out: dict[int, list[PlannedLeg]] = {}
+    for v, a in enumerate(agents):
+        idx, t, legs = routing.Start(v), now, []
+        while not routing.IsEnd(idx):
+            nxt = sol.Value(routing.NextVar(idx))
+            node = manager.IndexToNode(nxt)
+            t += cost[manager.IndexToNode(idx), node]
+            if node >= w0:
+                k = node - w0
+                p = ps[k // 2]
+                ent, ext = (p.a, p.b) if k % 2 == 0 else (p.b, p.a)
+                legs.append(PlannedLeg(p.corridor_id, ent, ext, t - sweep[k], t))
+            idx = nxt
+        out[a] = _merged(legs)
+    return out
+
+
+def _merged(legs: list[PlannedLeg]) -> list[PlannedLeg]:
+    """Consecutive legs continuing one corridor in one direction become one leg (one task, no stop between)."""
+    out: list[PlannedLeg] = []
+    for g in legs:
+        if out and out[-1].corridor_id == g.corridor_id and math.dist(out[-1].exit_end, g.entry_end) < 1e-6:
+            f = out[-1]
+            out[-1] = PlannedLeg(f.corridor_id, f.entry_end, g.exit_end, f.t_start, g.t_end)
+        else:
+            out.append(g)
+    return out
+
+
+def makespan(legs: dict[int, list[PlannedLeg]]) -> float:
+    """Latest planned end time over all agents [s] (-inf without legs)."""
+    return max((ls[-1].t_end for ls in legs.values() if ls), default=-math.inf)

@@ -1,0 +1,93 @@
+"""The coverage plan (coverage_plan.py): every corridor planned once, balanced between agents, transits inside the
+free space, turn-aware times; and the planner flying it (Planner with coverage_plan=True)."""
+
+import itertools
+import math
+
+import pytest
+import shapely
+
+from uas_planner.config import CoverageArea, PlannerConfig
+from uas_planner.corridors import decompose
+from uas_planner.coverage_plan import Envelope, makespan, pieces, plan
+from uas_planner.metrics import coverage_lower_bound, first_full_coverage
+from uas_planner.patrol_sim import SimAgent, simulate
+from uas_planner.planner import Planner
+from uas_planner.routing import Router
+
+RECT = shapely.box(0, 0, 2000, 1000)
+
+
+def _covered_intervals(corridors, legs):
+    """Per corridor: the union length of the planned legs' intervals along it [m]."""
+    got = {}
+    for ls in legs.values():
+        for g in ls:
+            got.setdefault(g.corridor_id, []).append(shapely.LineString([g.entry_end, g.exit_end]))
+    return {c.id: shapely.union_all(got.get(c.id, [shapely.LineString()])).length for c in corridors}
+
+
+def test_every_corridor_is_planned_whole_and_the_agents_share_it_evenly():
+    cs = decompose(RECT, 100.0, 0.0)                       # 10 corridors of 2000 m for 8 agents
+    starts = {i: (100.0 + 200 * i, 50.0 + 100 * (i % 3)) for i in range(8)}
+    env = Envelope(10.0)
+    legs = plan(cs, starts, Router([], 5.0, RECT), env, 0.0, time_limit=10.0)
+    lengths = _covered_intervals(cs, legs)
+    assert all(abs(lengths[c.id] - c.length) < 1e-6 for c in cs)
+    per_agent = [ls[-1].t_end for ls in legs.values() if ls]
+    lb = coverage_lower_bound(RECT.area, 8, 100.0, 10.0)
+    # whole corridors would force 2 of them (400 s = 1.6 T_lb) on some agent: the pieces let the plan balance
+    assert len(per_agent) == 8 and makespan(legs) < 1.35 * lb
+    assert max(per_agent) - min(per_agent) < 0.25 * lb
+    for ls in legs.values():                                # legs in time order, each lasting its length / v
+        for g in ls:
+            assert g.t_end - g.t_start == pytest.approx(math.dist(g.entry_end, g.exit_end) / 10.0, abs=0.11)
+        assert all(a.t_end <= b.t_start + 1e-9 for a, b in itertools.pairwise(ls))
+
+
+def test_turn_aware_times_charge_each_stop():
+    env = Envelope(10.0, accel=2.0)
+    assert env.stop_to_stop(100.0) == pytest.approx(100 / 10 + 10 / 2)      # cruise + accelerate + brake
+    assert env.stop_to_stop(8.0) == pytest.approx(2 * math.sqrt(8.0 / 2.0))  # never reaches cruise
+    cs = decompose(shapely.box(0, 0, 1000, 300), 100.0, 0.0)                # 3 corridors: 2 U-turns of 100 m
+    legs = plan(cs, {0: (0.0, 50.0)}, Router([], 5.0), env, 0.0, time_limit=10.0, solution_limit=50)
+    # from hover: speed up (v/2a); 3 sweeps; 2 corners: brake (v/2a), 100 m stop to stop, speed up (v/2a)
+    assert makespan(legs) == pytest.approx(10 / 4.0 + 3 * 100.0 + 2 * (env.stop_to_stop(100.0) + 10 / 2.0), abs=0.2)
+
+
+def test_transits_stay_inside_a_concave_area_and_out_of_holes():
+    ell = shapely.Polygon([(0, 0), (2000, 0), (2000, 800), (800, 800), (800, 1800), (0, 1800)])
+    hole = shapely.box(900, 200, 1300, 500)
+    free = ell.difference(hole)
+    r = Router([hole], 5.0, ell)
+    cs = decompose(free, 100.0, 90.0)
+    legs = plan(cs, {0: (1900.0, 700.0), 1: (100.0, 1700.0), 2: (1000.0, 100.0)}, r, Envelope(10.0), 0.0, 10.0,
+                solution_limit=50)
+    assert _covered_intervals(cs, legs) == pytest.approx({c.id: c.length for c in cs})
+    inside = free.buffer(1e-6)
+    for ls in legs.values():
+        for a, b in itertools.pairwise(ls):
+            path = shapely.LineString([a.exit_end, *r.route(a.exit_end, b.entry_end), b.entry_end])
+            assert inside.covers(path)
+
+
+def test_pieces_cut_long_corridors_evenly():
+    cs = decompose(RECT, 100.0, 0.0)
+    ps = pieces(cs, 450.0)
+    assert len(ps) == 5 * len(cs) and all(p.length == pytest.approx(400.0) for p in ps)
+
+
+def _t_over_lb(area, n, plan_on, starts):
+    cfg = PlannerConfig(sensor_range=100.0, speed=10.0, refresh_time=1e6, coverage_plan=plan_on,
+                        optimise_orientation=True)
+    p = Planner(cfg, cfg.mission(area), 0.0)
+    lb = coverage_lower_bound(p.grid.free_area, n, 100.0, 10.0)
+    r = simulate(p, [SimAgent(i, *s) for i, s in enumerate(starts)], 4 * lb, dt=1.0, stop_at=1.0)
+    return first_full_coverage(r.times, r.fractions) / lb
+
+
+def test_planner_flying_the_plan_beats_the_greedy_on_eight_agents():
+    area = CoverageArea(((0, 0), (2000, 0), (2000, 1000), (0, 1000)))
+    starts = [(150.0 + 230 * i, 80.0 + 110 * i) for i in range(8)]
+    planned, greedy = _t_over_lb(area, 8, True, starts), _t_over_lb(area, 8, False, starts)
+    assert planned < 1.3 and planned < greedy - 0.1
