@@ -62,27 +62,30 @@ def bench_decomposition(quick: bool) -> None:
 
 
 def bench_period(quick: bool) -> None:
-    print("\n## 2. planning period: Planner.step time vs agents (airport area, 99 corridors, 60 cycles)")
-    print(f"{'agents':>6} {'mean ms':>8} {'p95 ms':>8} {'max ms':>8}")
-    cfg = PlannerConfig(sensor_range=W, speed=V, period=1.0)
+    print("\n## 2. planning period: Planner.step CPU time vs agents (airport area, 1-20 agents, 60 cycles), coverage plan on;")
+    print("   the cycles that made a plan (the solver, which may run off the cycle) are reported apart")
+    print(f"{'agents':>6} {'mean ms':>8} {'p95 ms':>8} {'max ms':>8} {'plan s':>7}")
+    cfg = PlannerConfig(sensor_range=W, speed=V, period=1.0, coverage_plan=True, optimise_orientation=True)
     mission = load_mission(None, cfg)
-    for n in (1, 5, 10, 20, 50):
+    for n in (1, 5, 10, 20):
         p = Planner(cfg, mission, 0.0)
         rng = random.Random(n)
         agents = [SimAgent(i, rng.uniform(0, 1200), rng.uniform(0, 800)) for i in range(n)]
         times: list[float] = []
         step = p.step
 
-        def timed(now, _step=step, _times=times):
-            t0 = time.perf_counter()
+        def timed(now, _step=step, _times=times, _p=p):
+            made = _p.plans_made
+            t0 = time.process_time()
             out = _step(now)
-            _times.append(1e3 * (time.perf_counter() - t0))
+            if _p.plans_made == made:
+                _times.append(1e3 * (time.process_time() - t0))
             return out
 
         p.step = timed
         simulate(p, agents, 30.0 if quick else 60.0, dt=0.5)
         q = np.percentile(times, 95)
-        print(f"{n:>6} {statistics.mean(times):>8.2f} {q:>8.2f} {max(times):>8.2f}")
+        print(f"{n:>6} {statistics.mean(times):>8.2f} {q:>8.2f} {max(times):>8.2f} {p.plan_cpu:>7.2f}")
 
 
 def _efficiency(mission, cfg, n, starts, threshold=1.0):
@@ -130,21 +133,25 @@ def _starts(area: CoverageArea, n: int, seed: int) -> list[tuple[float, float]]:
 
 def bench_efficiency(quick: bool, seeds: list[int]) -> None:
     print("\n## 3. coverage efficiency T/T_lb, issue #23 areas (w = 100 m, v = 10 m/s, kinematic agents)")
-    print("   T: time to first full coverage of the visible cells (25 m grid); T_lb = A_free / (N w v); all agents")
-    print(f"   start at random points of the free area, mean over seeds {seeds}; 'deg' = the user's orientation")
-    print(f"{'area':<34} {'deg':>4} {'vis':>7} " + " ".join(f"{'N=' + str(n):>7}" for n in (1, 2, 4, 8)))
+    print("   T: time to first full coverage of the visible cells (25 m grid); T_lb = A_free / (N w v); agents")
+    print(f"   start at random points of the free area, mean over seeds {seeds}.  'table 1': the user's orientation")
+    print("   ('deg') and Table 1's greedy; 'plan': optimised orientation and the coverage plan (coverage_plan.py)")
+    print(f"{'area':<34} {'mode':<8} {'deg':>6} {'vis':>7} " + " ".join(f"{'N=' + str(n):>7}" for n in (1, 2, 4, 8)))
     for name, area, deg in issue_areas():
-        cfg = PlannerConfig(sensor_range=100.0, speed=V, orientation_deg=deg, refresh_time=1e6)
-        mission = cfg.mission(area)
-        row = []
-        vis = 0.0
-        for n in (1, 2, 4, 8):
-            r = []
-            for s in seeds:
-                lb, tf, _, vis = _efficiency(mission, cfg, n, _starts(area, n, 1000 * n + s))
-                r.append(tf / lb if tf else math.inf)
-            row.append(f"{statistics.mean(r):>7.3f}")
-        print(f"{name:<34} {deg:>4.0f} {vis:>7.4f} " + " ".join(row), flush=True)
+        for mode in ("table 1", "plan"):
+            on = mode == "plan"
+            cfg = PlannerConfig(sensor_range=100.0, speed=V, orientation_deg=deg, refresh_time=1e6,
+                                optimise_orientation=on, coverage_plan=on)
+            mission = cfg.mission(area)
+            row, vis = [], 0.0
+            for n in (1, 2, 4, 8):
+                r = []
+                for s in seeds:
+                    lb, tf, _, vis = _efficiency(mission, cfg, n, _starts(area, n, 1000 * n + s))
+                    r.append(tf / lb if tf else math.inf)
+                row.append(f"{statistics.mean(r):>7.3f}")
+            th = Planner(cfg, mission, 0.0).orientation
+            print(f"{name:<34} {mode:<8} {th:>6.1f} {vis:>7.4f} " + " ".join(row), flush=True)
 
 
 def bench_patrol(quick: bool) -> None:
