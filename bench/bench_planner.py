@@ -62,7 +62,8 @@ def bench_decomposition(quick: bool) -> None:
 
 
 def bench_period(quick: bool) -> None:
-    print("\n## 2. planning period: Planner.step CPU time vs agents (airport area, 1-20 agents, 60 cycles), coverage plan on;")
+    print("\n## 2. planning period: Planner.step CPU time vs agents (airport area, 1-20 agents, 60 cycles),")
+    print("   coverage plan and orientation optimisation on;")
     print("   the cycles that made a plan (the solver, which may run off the cycle) are reported apart")
     print(f"{'agents':>6} {'mean ms':>8} {'p95 ms':>8} {'max ms':>8} {'plan s':>7}")
     cfg = PlannerConfig(sensor_range=W, speed=V, period=1.0, coverage_plan=True, optimise_orientation=True)

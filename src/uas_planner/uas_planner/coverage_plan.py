@@ -12,7 +12,10 @@ first sweep is planned as a whole, as a min-max (makespan) vehicle-routing probl
   the vehicle stops, so every transition costs the stop-to-stop time of its distance at the envelope's speed and
   acceleration, plus the decelerate/accelerate time of the corridor ends; a piece continued straight by the next
   costs nothing extra;
-- objective: the largest agent time (global span coefficient), the total time as a tie-break.
+- objective: the largest agent time (global span coefficient), the total time as a tie-break;
+- the search starts from the one-agent boustrophedon cut into equal-time chunks (`_chunks`; on the airport
+  outline at N = 8 the makespan went 1.95 -> 1.47 T_lb against the solver's own first solution) and improves it
+  by guided local search.
 The result is a per-agent list of `PlannedLeg`s with planned times; `assignment.fill` prefers each agent's next
 leg, and Table 1's rules stay in force online for joins, losses and displacements (docs/planner.md, Assignment).
 """
@@ -143,7 +146,10 @@ def plan(corridors: list[Corridor], starts: dict[int, Point2], router: Router, e
     params.time_limit.FromMilliseconds(max(1, int(1000 * time_limit)))
     if solution_limit:
         params.solution_limit = solution_limit
-    sol = routing.SolveWithParameters(params)
+    init = routing.ReadAssignmentFromRoutes(
+        [[manager.NodeToIndex(w0 + k) for k in r] for r in _chunks(corridors, ps, cost[:n_a, w0:], trans, n_a)], True)
+    sol = routing.SolveFromAssignmentWithParameters(init, params) if init is not None else \
+        routing.SolveWithParameters(params)
 
     if sol is None:
         return {}
@@ -162,6 +168,42 @@ def plan(corridors: list[Corridor], starts: dict[int, Point2], router: Router, e
             idx = nxt
         out[a] = _merged(legs)
     return out
+
+
+def _chunks(corridors: list[Corridor], ps: list[Piece], start: np.ndarray, trans: np.ndarray,
+            n_a: int) -> list[list[int]]:
+    """Initial solution: the one-agent boustrophedon (strips in order, direction alternating) cut into `n_a`
+    contiguous chunks of equal time, each given to the agent (and flown in the direction) that finishes it first
+    overall (an assignment minimising the sum of the 4th powers of finish times: close to min-max).  Work nodes k
+    as in `plan` (2p: piece p from a to b, 2p+1: reversed)."""
+    from scipy.optimize import linear_sum_assignment
+
+    strip = {c.id: c.strip for c in corridors}
+    by_strip: dict[int, list[int]] = {}
+    for i, p in enumerate(ps):
+        by_strip.setdefault(strip[p.corridor_id], []).append(i)
+    order: list[int] = []
+    for j, k in enumerate(sorted(by_strip)):
+        items = by_strip[k]                   # pieces come in (strip, u) order: corridors' order, along each
+        order += [2 * i for i in items] if j % 2 == 0 else [2 * i + 1 for i in reversed(items)]
+    times = [trans[order[i - 1], order[i]] if i else trans[order[0], order[0]] for i in range(len(order))]
+    cum = np.cumsum(times)
+    share = cum[-1] / n_a
+    which = np.minimum(((cum - 0.5 * np.asarray(times)) / share).astype(int), n_a - 1)
+    chunks = [[k for k, w in zip(order, which, strict=True) if w == c] for c in range(n_a)]
+    chunks = [c for c in chunks if c]
+    options = [(c, [k ^ 1 for k in reversed(c)]) for c in chunks]
+    fin = np.full((n_a, len(chunks), 2), np.inf)
+    for j, (fwd, rev) in enumerate(options):
+        for d, r in enumerate((fwd, rev)):
+            body = sum(trans[r[i - 1], r[i]] for i in range(1, len(r)))
+            fin[:, j, d] = start[:, r[0]] + body
+    best = fin.min(axis=2)
+    rows, cols = linear_sum_assignment((best / best.max()) ** 4)
+    routes: list[list[int]] = [[] for _ in range(n_a)]
+    for a, j in zip(rows, cols, strict=True):
+        routes[a] = options[j][int(np.argmin(fin[a, j]))]
+    return routes
 
 
 def _merged(legs: list[PlannedLeg]) -> list[PlannedLeg]:
