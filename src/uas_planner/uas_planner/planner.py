@@ -129,6 +129,7 @@ class Planner:
         self.coverage_plan: dict[int, list[cplan.PlannedLeg]] = {}
         self._plan_next: dict[int, int] = {}
         self._plan_key: tuple | None = None
+        self._layouts = 0
         self.plan_cpu = 0.0                  # CPU time of the last plan [s]
         self.plans_made = 0
         self._install(mission, now)
@@ -180,6 +181,7 @@ class Planner:
         if remap:
             asg.remap(self.plans, self._positions(), cs, self.config.waypoint_tolerance)
         self.map_revision += 1
+        self._layouts += 1          # layouts made: the coverage plan is remade on a new one
 
     @property
     def corridors(self) -> dict[int, Corridor]:
@@ -334,7 +336,7 @@ class Planner:
         """Each agent's planned legs after its current task, as (corridor, entry, exit); the plan is (re)made when
         the set of agents or the layout changed and corridors need covering (coverage_plan.py; Table 1's rules
         cover the rest, docs/planner.md, Assignment)."""
-        key = (frozenset(pos), id(self.layout))
+        key = (frozenset(pos), self._layouts)
         if key != self._plan_key:
             self._plan_key = key
             current = {a: p.tasks[0] for a, p in self.plans.items() if a in pos and p.tasks and p.tasks[0].entered}

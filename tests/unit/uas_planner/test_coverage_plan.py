@@ -90,3 +90,17 @@ def test_planner_flying_the_plan_beats_the_greedy_on_eight_agents():
     starts = [(150.0 + 230 * i, 80.0 + 110 * i) for i in range(8)]
     planned, greedy = _t_over_lb(area, 8, True, starts), _t_over_lb(area, 8, False, starts)
     assert planned < 1.3 and planned < greedy - 0.1
+
+
+def test_plan_is_remade_for_the_survivors_when_an_agent_is_lost():
+    cfg = PlannerConfig(sensor_range=100.0, speed=10.0, refresh_time=1e6, coverage_plan=True, orientation_deg=0.0)
+    p = Planner(cfg, cfg.mission(CoverageArea(((0, 0), (1000, 0), (1000, 400), (0, 400)))), 0.0)
+    agents = [SimAgent(i, 50.0 + 400 * i, 50.0 + 100 * i) for i in range(3)]
+
+    def kill(t, _planner, ags):
+        if t >= 20.0 and len(ags) == 3:
+            ags.pop()                                 # agent 2 stops publishing: lost after agent_timeout
+
+    r = simulate(p, agents, 1000.0, stop_at=1.0, events=kill)
+    assert r.fractions[-1] == 1.0
+    assert p.plans_made == 2 and set(p.coverage_plan) == {0, 1}
