@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
+import shapely.ops
 from shapely import affinity
 from shapely.geometry import LineString, MultiPolygon, Polygon, box
 
@@ -203,3 +204,73 @@ def best_orientation(free: Polygon | MultiPolygon, width: float, turn_time: floa
         return length / speed + n * turn_time
 
     return min(sorted(cands), key=cost)
+
+
+STRIP_BASE = 100_000   # strip index offset per cell: strips of different cells never share an index
+
+
+@dataclass(frozen=True)
+class Cell:
+    """A boustrophedon cell of the static free area with its own corridor orientation and strip anchor."""
+
+    polygon: Polygon | MultiPolygon
+    orientation_deg: float
+    anchor: float
+
+
+def _sweep_cost(free, width: float, turn_time: float, speed: float) -> tuple[float, float]:
+    th = best_orientation(free, width, turn_time, speed)
+    length, n = sweep_estimate(free, width, th)
+    return length / speed + n * turn_time, th
+
+
+def _cuts(free: Polygon | MultiPolygon) -> list[LineString]:
+    """Candidate cell boundaries: lines through each reflex vertex of the outer boundary along its two edges (holes
+    only split strips: decompose handles them, and a round building's many vertices would make it slow)."""
+    out = []
+    span = 4.0 * math.dist(free.bounds[:2], free.bounds[2:]) + 1.0
+    for g in _polygons(free):
+        g = shapely.geometry.polygon.orient(g, 1.0)
+        xy = np.asarray(g.exterior.coords)[:-1]
+        prev, nxt = np.roll(xy, 1, axis=0), np.roll(xy, -1, axis=0)
+        d1, d2 = xy - prev, nxt - xy
+        reflex = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] < 0.0
+        for p, a, b in zip(xy[reflex], d1[reflex], d2[reflex], strict=True):
+            for d in (a, b):
+                u = d / max(float(np.hypot(*d)), 1e-12)
+                out.append(LineString([tuple(p - span * u), tuple(p + span * u)]))
+    return out
+
+
+def cells(free: Polygon | MultiPolygon, width: float, turn_time: float, speed: float, gain: float = 0.03,
+          depth: int = 3) -> list[Cell]:
+    """Boustrophedon cells with a per-cell orientation, where one orientation is poor: the area is cut along a line
+    through a reflex vertex (along one of its edges) when the parts, each swept at its own best orientation, take
+    less than (1 - gain) of the whole at its best (sweep_estimate + turn_time per corridor, + one turn per extra
+    cell); the parts are cut again, `depth` levels at most.  One cell = the whole area at best_orientation."""
+    whole, th = _sweep_cost(free, width, turn_time, speed)
+    best: tuple[float, list] | None = None
+    if depth > 0:
+        for cut in _cuts(free):
+            parts = [p for p in _polygons(shapely.ops.split(free, cut)) if p.area > width * width] \
+                if free.geom_type == "Polygon" else []
+            if len(parts) < 2:
+                continue
+            total = sum(_sweep_cost(p, width, turn_time, speed)[0] for p in parts) + (len(parts) - 1) * turn_time
+            if total < (1.0 - gain) * whole and (best is None or total < best[0]):
+                best = (total, parts)
+    if best is None:
+        return [Cell(free, th, strip_anchor(free, th))]
+    return [c for p in best[1] for c in cells(p, width, turn_time, speed, gain, depth - 1)]
+
+
+def decompose_cells(free: Polygon | MultiPolygon, cell_list: list[Cell], width: float) -> list[Corridor]:
+    """Corridors of `free` (the static area, or it minus keep-out) cell by cell, each at its cell's orientation and
+    anchor; strips are numbered cell * STRIP_BASE + k, ids 0..n-1 in (cell, strip, u) order."""
+    out: list[Corridor] = []
+    for i, cell in enumerate(cell_list):
+        part = free.intersection(cell.polygon) if len(cell_list) > 1 else free
+        for c in decompose(part, width, cell.orientation_deg, anchor=cell.anchor):
+            out.append(Corridor(len(out), i * STRIP_BASE + c.strip, c.u0, c.u1, c.v, c.width, c.orientation_deg,
+                                c.polygon))
+    return out

@@ -29,7 +29,7 @@ from . import assignment as asg
 from . import coverage_plan as cplan
 from .assignment import AgentPlan, Task, TaskKind, Waypoint
 from .config import Mission, PlannerConfig
-from .corridors import Corridor, best_orientation, decompose, strip_anchor, to_uv
+from .corridors import Cell, Corridor, cells, decompose_cells, strip_anchor, to_uv
 from .coverage import CoverageGrid
 from .keepout import Track, keepout_region
 from .routing import Router
@@ -141,9 +141,10 @@ class Planner:
         cfg = self.config
         self.envelope = cplan.Envelope(cfg.speed, cfg.accel)
         turn = self.envelope.stop_to_stop(mission.sensor_range) + cfg.speed / cfg.accel
-        self.orientation = best_orientation(self.static_free, mission.sensor_range, turn, cfg.speed) \
-            if cfg.optimise_orientation else mission.orientation_deg
-        self.anchor = strip_anchor(self.static_free, self.orientation)
+        th = mission.orientation_deg
+        self.cells = cells(self.static_free, mission.sensor_range, turn, cfg.speed) if cfg.optimise_orientation \
+            else [Cell(self.static_free, th, strip_anchor(self.static_free, th))]
+        self.orientation = self.cells[0].orientation_deg      # of the first (or only) cell
         self.grid = CoverageGrid(self.static_free, self._cell(mission), now, self.config.redundancy_window)
         self.keepout = shapely.Polygon()
         self.router = Router([shapely.Polygon(o) for o in mission.area.obstacles], self.config.obstacle_margin,
@@ -163,13 +164,12 @@ class Planner:
         m = self.mission
         free = self.static_free.difference(self.keepout) if not self.keepout.is_empty else self.static_free
         try:
-            cs = decompose(free, m.sensor_range, self.orientation, anchor=self.anchor)
+            cs = decompose_cells(free, self.cells, m.sensor_range)
         except shapely.errors.GEOSException:
             # GEOS robustness failure on nearly coincident edges of a keep-out cut (safety campaign: ~25 % of runs):
             # retry snapped to 1 cm; failing that, keep the previous layout rather than die
             try:
-                cs = decompose(shapely.set_precision(free, 0.01), m.sensor_range, self.orientation,
-                               anchor=self.anchor)
+                cs = decompose_cells(shapely.set_precision(free, 0.01), self.cells, m.sensor_range)
             except shapely.errors.GEOSException:
                 if getattr(self, "layout", None) is None:
                     raise

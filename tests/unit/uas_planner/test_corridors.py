@@ -8,7 +8,15 @@ from shapely import affinity
 from shapely.geometry import Polygon
 
 from uas_planner.config import CoverageArea
-from uas_planner.corridors import best_orientation, decompose, strip_anchor, sweep_estimate, to_uv
+from uas_planner.corridors import (
+    best_orientation,
+    cells,
+    decompose,
+    decompose_cells,
+    strip_anchor,
+    sweep_estimate,
+    to_uv,
+)
 
 W = 20.0
 RECT = CoverageArea(((0, 0), (400, 0), (400, 200), (0, 200)))
@@ -136,3 +144,15 @@ def test_best_orientation_follows_the_long_axis_and_the_runway():
     best = best_orientation(area, 100.0, 20.0, 10.0)
     assert cost(best) <= 1.01 * min(cost(float(th)) for th in range(180))
     assert cost(best) < cost(13.0)                 # across the runway every strip it crosses is cut in two
+
+
+def test_cells_get_their_own_orientation_where_one_is_poor():
+    # two long thin arms at right angles: at any single angle one arm is swept across, in many short corridors
+    ell = Polygon([(0, 0), (3000, 0), (3000, 300), (300, 300), (300, 3000), (0, 3000)])
+    cl = cells(ell, 100.0, 20.0, 10.0)
+    assert len(cl) == 2 and sorted(round(c.orientation_deg) % 180 for c in cl) == [0, 90]
+    cs = decompose_cells(ell, cl, 100.0)
+    assert len(cs) == 6 and len({c.strip for c in cs}) == 6
+    assert shapely.union_all([c.polygon for c in cs], grid_size=1e-6).symmetric_difference(ell).area < 1e-3
+    # a rectangle (one orientation is good) stays one cell
+    assert len(cells(shapely.box(0, 0, 2000, 1000), 100.0, 20.0, 10.0)) == 1

@@ -214,7 +214,7 @@ def test_geos_failure_on_a_keepout_layout_retries_snapped_then_keeps_the_previou
 
     p = _planner()
     before = dict(p.corridors)
-    real = planner_module.decompose
+    real = planner_module.decompose_cells
     calls = []
 
     def flaky(free, *args, **kwargs):
@@ -223,14 +223,14 @@ def test_geos_failure_on_a_keepout_layout_retries_snapped_then_keeps_the_previou
             raise shapely.errors.GEOSException("TopologyException: side location conflict")
         return real(free, *args, **kwargs)
 
-    monkeypatch.setattr(planner_module, "decompose", flaky)
+    monkeypatch.setattr(planner_module, "decompose_cells", flaky)
     p._layout(remap=True)  # first attempt fails, the 1 cm snapped retry succeeds
     assert len(calls) == 2 and p.layout_errors == 0 and p.corridors
 
     def broken(free, *args, **kwargs):
         raise shapely.errors.GEOSException("TopologyException")
 
-    monkeypatch.setattr(planner_module, "decompose", broken)
+    monkeypatch.setattr(planner_module, "decompose_cells", broken)
     revision = p.map_revision
     p._layout(remap=True)  # both fail: the previous layout stays, counted, no exception
     assert p.layout_errors == 1 and p.map_revision == revision
