@@ -132,13 +132,15 @@ def _starts(area: CoverageArea, n: int, seed: int) -> list[tuple[float, float]]:
     return out
 
 
-def bench_efficiency(quick: bool, seeds: list[int], modes: list[str]) -> None:
+def bench_efficiency(quick: bool, seeds: list[int], modes: list[str], areas: list[int] | None = None) -> None:
     print("\n## 3. coverage efficiency T/T_lb, issue #23 areas (w = 100 m, v = 10 m/s, kinematic agents)")
     print("   T: time to first full coverage of the visible cells (25 m grid); T_lb = A_free / (N w v); agents")
     print(f"   start at random points of the free area, mean over seeds {seeds}.  'table 1': the user's orientation")
     print("   ('deg') and Table 1's greedy; 'plan': optimised orientation and the coverage plan (coverage_plan.py)")
     print(f"{'area':<34} {'mode':<8} {'deg':>6} {'vis':>7} " + " ".join(f"{'N=' + str(n):>7}" for n in (1, 2, 4, 8)))
-    for name, area, deg in issue_areas():
+    for i, (name, area, deg) in enumerate(issue_areas()):
+        if areas and i not in areas:
+            continue
         for mode in modes:
             on = mode == "plan"
             cfg = PlannerConfig(sensor_range=100.0, speed=V, orientation_deg=deg, refresh_time=1e6,
@@ -185,12 +187,13 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer cases and seeds")
     ap.add_argument("--seeds", type=int, nargs="*", default=[1, 2], help="start seeds of section 3 (dev: 0)")
     ap.add_argument("--modes", nargs="*", default=["table 1", "plan"], help="section 3 rows: 'table 1', 'plan'")
+    ap.add_argument("--areas", type=int, nargs="*", default=None, help="section 3 areas by index (0-5)")
     ap.add_argument("--only", type=int, nargs="*", default=[1, 2, 3, 4], help="sections to run (1-4)")
     args = ap.parse_args()
     print("# bench_planner" + (" (quick)" if args.quick else ""))
     sections = {1: bench_decomposition, 2: bench_period, 3: bench_efficiency, 4: bench_patrol}
     for k in args.only:
-        sections[k](args.quick, args.seeds, args.modes) if k == 3 else sections[k](args.quick)
+        sections[k](args.quick, args.seeds, args.modes, args.areas) if k == 3 else sections[k](args.quick)
 
 
 if __name__ == "__main__":

@@ -181,16 +181,18 @@ def sweep_estimate(free: Polygon | MultiPolygon, width: float, orientation_deg: 
     n = max(1, math.ceil((vmax - vmin) / width - 1e-9))
     vs = vmin + (np.arange(n) + 0.5) * width
     lines = shapely.linestrings([[(umin - 1.0, v), (umax + 1.0, v)] for v in vs])
-    cuts = shapely.intersection(rot, lines)
+    # a centre line along a wall touches it: the pieces meeting there are one corridor (merged as decompose does)
+    cuts = shapely.line_merge(shapely.intersection(rot, lines))
     length = float(shapely.length(cuts).sum())
     parts = shapely.get_num_geometries(cuts)
     return length, int(np.where(shapely.is_empty(cuts), 0, parts).sum())
 
 
 def best_orientation(free: Polygon | MultiPolygon, width: float, turn_time: float, speed: float,
-                     step_deg: float = 5.0) -> float:
+                     step_deg: float = 5.0, top: int = 4) -> float:
     """Orientation [deg, 0-180) minimising the sweep time length / speed + corridors * turn_time: every `step_deg`
-    and along every boundary/obstacle edge longer than `width` (a rectangle's best axis is one of its edges)."""
+    and along every boundary/obstacle edge longer than `width` (a rectangle's best axis is one of its edges); the
+    `top` best by sweep_estimate are decided by decompose itself."""
     cands = set(np.arange(0.0, 180.0, step_deg).round(6))
     for g in _polygons(free):
         for ring in [g.exterior, *g.interiors]:
@@ -199,11 +201,17 @@ def best_orientation(free: Polygon | MultiPolygon, width: float, turn_time: floa
             for dx, dy in d[np.hypot(d[:, 0], d[:, 1]) > width]:
                 cands.add(round(math.degrees(math.atan2(dy, dx)) % 180.0, 6))
 
-    def cost(th: float) -> float:
+    def estimate(th: float) -> float:
         length, n = sweep_estimate(free, width, th)
         return length / speed + n * turn_time
 
-    return min(sorted(cands), key=cost)
+    def exact(th: float) -> float:
+        cs = decompose(free, width, th)
+        return sum(c.length for c in cs) / speed + len(cs) * turn_time
+
+    # the estimate misses the corridors decompose adds for parts no centre line sees (slanted walls): the best few
+    # estimates are ranked by the real decomposition (concave airport of the benchmark: 26 estimated, 37 real)
+    return min(sorted(sorted(cands), key=estimate)[:top], key=exact)
 
 
 STRIP_BASE = 100_000   # strip index offset per cell: strips of different cells never share an index
