@@ -11,7 +11,7 @@ from std_msgs.msg import Header
 
 from uas_msgs.msg import AgentState, TrafficTrack, TrafficTracks
 from uas_reach import conversions as conv
-from uas_reach.models import aircraft_tube, load_aircraft_model
+from uas_reach.aircraft import aircraft_tube, load_aircraft_model
 from uas_sim.traffic import conversions as traffic_conv
 from uas_sim.traffic.adsb_model import AdsbQuality
 from uas_sim.traffic.track import EmitterCategory, Source

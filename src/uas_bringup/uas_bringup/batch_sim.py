@@ -421,8 +421,9 @@ class MonitorReach:
     radar-only = source RADAR) are applied here to the core types directly (`_snapshot`, `_track`)."""
 
     def __init__(self, scenario: Scenario, period: float | None = None) -> None:
+        from uas_reach.aircraft import load_aircraft_model
         from uas_reach.config import ReachConfig
-        from uas_reach.models import KinematicEnvelope, load_aircraft_model
+        from uas_reach.models import KinematicEnvelope
         from uas_reach.monitor import ReachMonitor
 
         known = {f.name for f in fields(ReachConfig)}
@@ -446,13 +447,13 @@ class MonitorReach:
                              np.full(3, k * st.velocity_sigma), st.t)
 
     def _track(self, tr: Track, picture_time: float):
-        from uas_reach.models import AircraftTrack
+        from uas_reach.aircraft import AircraftTrack
         from uas_sim.traffic.track import Source
 
         k = self.config.sigma_to_bound
         return AircraftTrack(tr.track_id, tr.pos, tr.vel, np.maximum(tr.pos_bound, k * tr.pos_sigma),
                              np.maximum(tr.vel_bound, k * tr.vel_sigma), category=int(tr.category),
-                             radar_only=tr.source == Source.RADAR, stamp=picture_time)
+                             radar_only=tr.source == Source.RADAR, stamp=picture_time, on_ground=tr.on_ground)
 
     def step(self, t: float, agents: dict[int, VehicleState], tracks: Sequence[Track], picture_time: float
              ) -> tuple[set[int], list[tuple[int, Alert]]]:

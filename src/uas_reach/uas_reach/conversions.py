@@ -12,8 +12,9 @@ from visualization_msgs.msg import Marker
 
 from uas_msgs.msg import AgentState, ReachTube, TrafficTrack, TubeAlert
 from uas_msgs.msg import Zonotope as ZonotopeMsg
+from uas_reach.aircraft import AircraftTrack
 from uas_reach.collision import Conflict, Severity
-from uas_reach.models import AgentSnapshot, AircraftTrack
+from uas_reach.models import AgentSnapshot
 from uas_reach.tube import ReachTube as CoreTube
 from uas_reach.zonotope import Zonotope
 
@@ -98,6 +99,7 @@ def aircraft_track(msg: TrafficTrack, sigma_to_bound: float, stamp: float) -> Ai
         category=int(msg.emitter_category),
         radar_only=int(msg.source) == SOURCE_RADAR,
         stamp=stamp,
+        on_ground=bool(msg.on_ground),
     )
 
 

@@ -10,21 +10,17 @@ Real-time design (docs/reachability.md, "Agent tubes"):
 * **Online agent tube** (:func:`agent_tube`): the reference (carrot-following point) moves within the flight envelope
   (bounded speed and acceleration): a kinematic double integrator from the measured state; the vehicle stays within
   the tracking-error bound of it: ``P(t) = Ref(t) ⊕ E(t)``.
-* **Aircraft** (:func:`aircraft_tube`): kinematic model with bounded acceleration (turn + along-track) and vertical
-  speed per emitter category (``config/aircraft_envelopes.yaml``); initial set from the track's declared position /
-  velocity error bounds, propagated over the track's age; radar-only tracks get at least the radar minimum bounds.
+* **Aircraft**: ``uas_reach.aircraft`` (the shared aircraft prediction of ``uas_sim.traffic.prediction``).
 """
 
 from __future__ import annotations
 
-import importlib.resources
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
-import yaml
 
 from uas_reach.interval import Interval
 from uas_reach.reach_nonlinear import SymbolicODE
@@ -99,75 +95,6 @@ def kinematic_position_sets(
 def step_times(n_steps: int, dt: float, offset: float = 0.0) -> np.ndarray:
     k = np.arange(n_steps)
     return np.stack([offset + k * dt, offset + (k + 1) * dt], axis=1)
-
-
-# ----------------------------------------------------------------------------------------------- aircraft
-@dataclass(frozen=True)
-class AircraftTrack:
-    """Core view of one piloted-aircraft track (ENU, SI); bounds are the declared hard error bounds per axis."""
-
-    track_id: int
-    position: np.ndarray
-    velocity: np.ndarray
-    position_bound: np.ndarray
-    velocity_bound: np.ndarray
-    category: int = 0
-    radar_only: bool = False
-    stamp: float = 0.0  # time of the last sensor update [s]
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "position", _vec3("track.position", self.position, nonneg=False))
-        object.__setattr__(self, "velocity", _vec3("track.velocity", self.velocity, nonneg=False))
-        object.__setattr__(self, "position_bound", _vec3("track.position_bound", self.position_bound))
-        object.__setattr__(self, "velocity_bound", _vec3("track.velocity_bound", self.velocity_bound))
-        if not math.isfinite(self.stamp):
-            raise ValueError(f"track.stamp: must be finite, got {self.stamp}")
-
-
-@dataclass(frozen=True)
-class AircraftModelConfig:
-    """Envelopes per MAVLink emitter category; ``default`` for unknown ones; radar minimum error bounds [m, m/s]."""
-
-    envelopes: dict[int, KinematicEnvelope]
-    default: KinematicEnvelope
-    radar_min_position_bound: np.ndarray = field(default_factory=lambda: np.array([50.0, 50.0, 30.0]))
-    radar_min_velocity_bound: np.ndarray = field(default_factory=lambda: np.array([10.0, 10.0, 5.0]))
-
-    def envelope(self, category: int) -> KinematicEnvelope:
-        return self.envelopes.get(int(category), self.default)
-
-
-def load_aircraft_model(path: str | None = None) -> AircraftModelConfig:
-    """From YAML (default: the packaged ``config/aircraft_envelopes.yaml``); errors name the field."""
-    if path is None:
-        with importlib.resources.files("uas_reach").joinpath("config", "aircraft_envelopes.yaml").open("r") as fh:
-            data = yaml.safe_load(fh)
-    else:
-        with open(path, encoding="utf-8") as fh:
-            data = yaml.safe_load(fh)
-    try:
-        cats = data["categories"]
-        envs = {int(k): KinematicEnvelope(**v) for k, v in cats.items() if k != "default"}
-        return AircraftModelConfig(
-            envs,
-            KinematicEnvelope(**cats["default"]),
-            _vec3("aircraft.radar_min_position_bound", data.get("radar_min_position_bound", [50.0, 50.0, 30.0])),
-            _vec3("aircraft.radar_min_velocity_bound", data.get("radar_min_velocity_bound", [10.0, 10.0, 5.0])),
-        )
-    except (KeyError, TypeError) as exc:
-        raise ValueError(f"aircraft: malformed envelope configuration ({exc})") from None
-
-
-def aircraft_tube(track: AircraftTrack, now: float, n_steps: int, dt: float, cfg: AircraftModelConfig) -> ReachTube:
-    """Position tube from ``now`` over ``n_steps`` of ``dt``; the initial set is the track at its stamp (age >= 0)."""
-    age = max(0.0, now - track.stamp)
-    p_half, v_half = track.position_bound, track.velocity_bound
-    if track.radar_only:
-        p_half = np.maximum(p_half, cfg.radar_min_position_bound)
-        v_half = np.maximum(v_half, cfg.radar_min_velocity_bound)
-    rel = step_times(n_steps, dt, offset=age)
-    sets = kinematic_position_sets(track.position, p_half, track.velocity, v_half, cfg.envelope(track.category), rel)
-    return ReachTube(rel - age + now, sets)
 
 
 # ----------------------------------------------------------------------------------------------- agents

@@ -18,16 +18,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from uas_reach.aircraft import AircraftModelConfig, AircraftTrack, aircraft_tube
 from uas_reach.collision import CollisionConfig, Conflict, Cylinder, check_all
 from uas_reach.config import ReachConfig
 from uas_reach.models import (
     AgentSnapshot,
-    AircraftModelConfig,
-    AircraftTrack,
     KinematicEnvelope,
     TrackingErrorBound,
     agent_tube,
-    aircraft_tube,
     step_times,
 )
 from uas_reach.tube import ReachTube

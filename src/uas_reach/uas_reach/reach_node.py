@@ -24,8 +24,9 @@ from uas_sim.qos import events, newest, periodic
 from uas_sim.vehicle_params import load_vehicle
 
 from . import conversions as conv
+from .aircraft import load_aircraft_model
 from .config import ReachConfig
-from .models import KinematicEnvelope, load_aircraft_model
+from .models import KinematicEnvelope
 from .monitor import ReachMonitor
 
 STATE_TOPIC = re.compile(r"^/uav(\d+)/state$")

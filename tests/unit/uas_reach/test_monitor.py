@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
+from uas_reach.aircraft import load_aircraft_model
 from uas_reach.config import ReachConfig
-from uas_reach.models import AgentSnapshot, KinematicEnvelope, load_aircraft_model
+from uas_reach.models import AgentSnapshot, KinematicEnvelope
 from uas_reach.monitor import ReachMonitor, regrid_grown
 
 ENV = KinematicEnvelope(5.0, 3.0, 3.0, 2.0, 1.5)

@@ -1,0 +1,175 @@
+"""Tubes of piloted aircraft for the reach layer, from the shared aircraft prediction (issue #17).
+
+Each interval's set is the intersection of two sound enclosures, each under its stated assumptions:
+
+* the **turn-limited reachable set** of ``uas_sim.traffic.prediction.reachable`` (speed band, bank limit, along-track
+  and vertical rate limits of the category from the traffic performance table, intent known for sure: a ground
+  track cannot climb before Vr + rotation) as a box oriented along the track's course — the course is where the set
+  is long, so the box is tight where an axis-aligned box of a diagonal course is not;
+* the **per-axis acceleration box** of ``config/aircraft_envelopes.yaml`` (``models.kinematic_position_sets``; the
+  previous enclosure, kept for the categories the table does not cover and as a cap: its vertical extent often wins
+  in the first seconds).
+
+Initial set: the track's declared hard bounds (never less than ``sigma_to_bound`` × σ, conversions.py), propagated
+over the track's age; radar-only (GBSAA) tracks get at least the radar minimum bounds. Unidentified tracks (category
+NO_INFO: radar-only, no transponder) fly the union of the table's envelopes — the assumption, as the airport
+scenario's tracker states it, that uncooperative traffic near the field is one of the table's classes (GA,
+helicopters, jets; ≤ 0.84 g horizontal). Other categories outside the table (gliders, UAVs, highly manoeuvrable
+aircraft ...) fly their YAML envelope as a point mass with that acceleration in any direction.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import yaml
+
+from uas_reach.models import KinematicEnvelope, _vec3, kinematic_position_sets, step_times
+from uas_reach.tube import ReachTube
+from uas_reach.zonotope import Zonotope
+from uas_sim.traffic.prediction import (
+    UNKNOWN_ENVELOPE,
+    AircraftEnvelope,
+    TrackState,
+    envelope_for,
+    point_mass_envelope,
+    reachable,
+)
+from uas_sim.traffic.track import EmitterCategory
+
+
+@dataclass(frozen=True)
+class AircraftTrack:
+    """Core view of one piloted-aircraft track (ENU, SI); bounds are the declared hard error bounds per axis."""
+
+    track_id: int
+    position: np.ndarray
+    velocity: np.ndarray
+    position_bound: np.ndarray
+    velocity_bound: np.ndarray
+    category: int = 0
+    radar_only: bool = False
+    stamp: float = 0.0  # the time position and velocity refer to [s]
+    on_ground: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position", _vec3("track.position", self.position, nonneg=False))
+        object.__setattr__(self, "velocity", _vec3("track.velocity", self.velocity, nonneg=False))
+        object.__setattr__(self, "position_bound", _vec3("track.position_bound", self.position_bound))
+        object.__setattr__(self, "velocity_bound", _vec3("track.velocity_bound", self.velocity_bound))
+        if not math.isfinite(self.stamp):
+            raise ValueError(f"track.stamp: must be finite, got {self.stamp}")
+
+
+@dataclass(frozen=True)
+class AircraftModelConfig:
+    """Envelopes per MAVLink emitter category; ``default`` for unknown ones; radar minimum error bounds [m, m/s];
+    ``prediction_step`` [s]: the grid of the turn-limited prediction (finer = tighter, costlier); ``ground_z`` [m]:
+    the ENU height of the highest ground under the traffic — an aircraft surely above it is airborne (keeps its
+    minimum speed, slows at the airborne rate). The ENU origin is at field elevation (docs/traffic.md); None: never
+    assume airborne."""
+
+    envelopes: dict[int, KinematicEnvelope]
+    default: KinematicEnvelope
+    radar_min_position_bound: np.ndarray = field(default_factory=lambda: np.array([50.0, 50.0, 30.0]))
+    radar_min_velocity_bound: np.ndarray = field(default_factory=lambda: np.array([10.0, 10.0, 5.0]))
+    prediction_step: float = 0.1
+    ground_z: float | None = 0.0
+
+    def envelope(self, category: int) -> KinematicEnvelope:
+        """The per-axis box envelope (also the speed bound of the monitor's grown fallback tubes): never below the
+        turn-limited prediction's speed and rates."""
+        box = self.envelopes.get(int(category), self.default)
+        p = self.prediction_envelope(category)
+        return KinematicEnvelope(max(box.max_speed, p.max_speed), box.max_accel, box.max_vertical_accel,
+                                 max(box.max_climb, p.max_climb), max(box.max_descent, p.max_descent))
+
+    def prediction_envelope(self, category: int) -> AircraftEnvelope:
+        """The turn-limited envelope: the table's for its categories, the union of the table for NO_INFO, else the
+        YAML envelope as a point mass (module docstring)."""
+        if int(category) == EmitterCategory.NO_INFO:
+            return UNKNOWN_ENVELOPE
+        env = envelope_for(category)
+        if env is not UNKNOWN_ENVELOPE:
+            return env
+        box = self.envelopes.get(int(category), self.default)
+        return point_mass_envelope(box.max_speed, box.max_accel, box.max_vertical_accel, box.max_climb,
+                                   box.max_descent)
+
+
+def load_aircraft_model(path: str | None = None) -> AircraftModelConfig:
+    """From YAML (default: the packaged ``config/aircraft_envelopes.yaml``); errors name the field."""
+    if path is None:
+        with importlib.resources.files("uas_reach").joinpath("config", "aircraft_envelopes.yaml").open("r") as fh:
+            data = yaml.safe_load(fh)
+    else:
+        with open(path, encoding="utf-8") as fh:
+            data = yaml.safe_load(fh)
+    try:
+        cats = data["categories"]
+        envs = {int(k): KinematicEnvelope(**v) for k, v in cats.items() if k != "default"}
+        return AircraftModelConfig(
+            envs,
+            KinematicEnvelope(**cats["default"]),
+            _vec3("aircraft.radar_min_position_bound", data.get("radar_min_position_bound", [50.0, 50.0, 30.0])),
+            _vec3("aircraft.radar_min_velocity_bound", data.get("radar_min_velocity_bound", [10.0, 10.0, 5.0])),
+            ground_z=None if data.get("ground_z", 0.0) is None else float(data.get("ground_z", 0.0)),
+        )
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"aircraft: malformed envelope configuration ({exc})") from None
+
+
+def _course_box(poly: np.ndarray, z_lo: float, z_hi: float, course: np.ndarray) -> tuple[Zonotope, float]:
+    """The box aligned with the unit horizontal `course` (2,) enclosing the polygon's vertices and [z_lo, z_hi],
+    outward-rounded; and its horizontal area."""
+    n = np.array([-course[1], course[0]])
+    u_ext, n_ext = poly @ course, poly @ n
+    tol = 8 * np.finfo(float).eps * (np.abs(poly).max() + 1.0)
+    u0, u1 = u_ext.min() - tol, u_ext.max() + tol
+    n0, n1 = n_ext.min() - tol, n_ext.max() + tol
+    ztol = 8 * np.finfo(float).eps * (abs(z_lo) + abs(z_hi) + 1.0)
+    z0, z1 = z_lo - ztol, z_hi + ztol
+    c = np.array([*(0.5 * (u0 + u1) * course + 0.5 * (n0 + n1) * n), 0.5 * (z0 + z1)])
+    g = np.zeros((3, 3))
+    g[:2, 0], g[:2, 1], g[2, 2] = 0.5 * (u1 - u0) * course, 0.5 * (n1 - n0) * n, 0.5 * (z1 - z0)
+    return Zonotope._raw(c, g), (u1 - u0) * (n1 - n0)
+
+
+def aircraft_tube(track: AircraftTrack, now: float, n_steps: int, dt: float, cfg: AircraftModelConfig) -> ReachTube:
+    """Position tube from ``now`` over ``n_steps`` of ``dt``; the initial set is the track at its stamp (age >= 0)."""
+    age = max(0.0, now - track.stamp)
+    p_half, v_half = track.position_bound, track.velocity_bound
+    if track.radar_only:
+        p_half = np.maximum(p_half, cfg.radar_min_position_bound)
+        v_half = np.maximum(v_half, cfg.radar_min_velocity_bound)
+    rel = step_times(n_steps, dt, offset=age)
+    boxes = kinematic_position_sets(track.position, p_half, track.velocity, v_half, cfg.envelope(track.category),
+                                    rel)
+    state = TrackState(track.position, track.velocity, p_half, v_half, int(track.category), track.on_ground, 0.0)
+    turn = reachable(state, rel, envelope=cfg.prediction_envelope(track.category),
+                     ds=min(dt, cfg.prediction_step), ground_z=cfg.ground_z)
+    speed = float(np.hypot(*track.velocity[:2]))
+    course = track.velocity[:2] / speed if speed > 1e-6 else np.array([1.0, 0.0])
+    sets = []
+    for box, st in zip(boxes, turn, strict=True):
+        hull = box.interval_hull()
+        lo, hi = hull.lo.reshape(-1), hull.hi.reshape(-1)
+        z_lo, z_hi = max(st.z_lo, lo[2]), min(st.z_hi, hi[2])
+        oriented, area = _course_box(st.polygon, z_lo, z_hi, course)
+        if area < (hi[0] - lo[0]) * (hi[1] - lo[1]):
+            sets.append(oriented)
+        else:   # the acceleration box is smaller horizontally: it, with the tighter altitude interval
+            sets.append(_capped(box, z_lo, z_hi))
+    return ReachTube(rel - age + now, sets)
+
+
+def _capped(box: Zonotope, z_lo: float, z_hi: float) -> Zonotope:
+    """The kinematic set's horizontal projection × [z_lo, z_hi]: contains the set ∩ {z_lo ≤ z ≤ z_hi}."""
+    c, g = box.c.copy(), box.G.copy()
+    g[2, :] = 0.0
+    g = np.hstack([g, np.array([[0.0], [0.0], [0.5 * (z_hi - z_lo)]])])
+    c[2] = 0.5 * (z_lo + z_hi)
+    return Zonotope._raw(c, g)
