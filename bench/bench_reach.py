@@ -13,16 +13,14 @@ import time
 
 import numpy as np
 
+from uas_reach.aircraft import AircraftTrack, aircraft_tube, load_aircraft_model
 from uas_reach.collision import check_all
 from uas_reach.config import ReachConfig
 from uas_reach.models import (
     DEFAULT_TRACKING_ERROR,
     AgentSnapshot,
-    AircraftTrack,
     KinematicEnvelope,
     agent_tube,
-    aircraft_tube,
-    load_aircraft_model,
 )
 from uas_reach.monitor import ReachMonitor
 from uas_reach.reach_linear import ReachOptions, reach_lti

@@ -215,8 +215,11 @@ def test_restart_recovers_from_state_file_or_agents(ros, tmp_path):
     assert w.node.planner.recovered_from == "agents" and w.node.planner.adopted >= 1
 
 
-def test_traffic_track_carves_a_keep_out(ros):
-    w = World(ros, 1, keepout_radius=25.0)
+def test_traffic_track_is_forecast_in_the_corridor_map(ros):
+    """The planner forecasts the track (strategic deconfliction): the map's keep-out shows where it is expected
+    over the next minute; corridors are not cut, they are scheduled around it."""
+    w = World(ros, 1, forecast_radius=25.0)
+    before = len(w.maps[-1].corridors) if w.maps else None
     w.run(1.0)
     pub = w.probe.create_publisher(TrafficTracks, "/traffic/tracks", qos.periodic())
     ros.spin_until(lambda: pub.get_subscription_count() == 1, what="tracks matching")
@@ -229,6 +232,5 @@ def test_traffic_track_carves_a_keep_out(ros):
     w.run(1.5)
     cmap = w.maps[-1]
     assert cmap.keep_out and cmap.keep_out[0].kind == Obstacle.KIND_KEEP_OUT and cmap.corridors
-    ko = shapely.Polygon([(p.x, p.y) for p in cmap.keep_out[0].footprint.points]).buffer(-1e-3)
-    assert all(ko.intersection(shapely.LineString([(c.start.x, c.start.y), (c.end.x, c.end.y)])).length == 0
-               for c in cmap.corridors)
+    assert before is None or len(cmap.corridors) == before
+    assert w.node.planner.forecast is not None

@@ -46,7 +46,7 @@ from uas_controller.modes import Mode
 from uas_controller.potential import Evaluation, Movers
 from uas_planner.config import PlannerConfig, load_mission
 from uas_planner.coverage import CoverageGrid
-from uas_planner.keepout import Track as PlannerTrack
+from uas_planner.forecast import ForecastTrack
 from uas_planner.metrics import coverage_fraction, idleness
 from uas_planner.planner import AgentObservation, Planner
 from uas_sim.traffic.config import DEFAULT_PARAMETERS as TRAFFIC_DEFAULTS
@@ -225,10 +225,15 @@ def _track_tuples(tracks: Sequence[Track], t: float
             for tr in tracks]
 
 
-def _planner_tracks(tracks: Sequence[Track]) -> list[PlannerTrack]:
-    """What the planner node hands Planner.set_tracks: airborne tracks, horizontal sigma = max(E, N)."""
-    return [PlannerTrack(str(tr.track_id), tuple(tr.pos), tuple(tr.vel), float(max(tr.pos_sigma[:2])))
-            for tr in tracks if not tr.on_ground]
+def _planner_tracks(tracks: Sequence[Track], t: float) -> list[ForecastTrack]:
+    """What the planner node hands Planner.set_tracks (uas_planner/conversions.py `tracks`): every track at the
+    picture time, hard bounds never below 3 σ."""
+    from uas_sim.traffic.prediction import TrackState
+
+    return [ForecastTrack(str(tr.track_id), TrackState(tr.pos, tr.vel, np.maximum(tr.pos_bound, 3.0 * tr.pos_sigma),
+                                                       np.maximum(tr.vel_bound, 3.0 * tr.vel_sigma),
+                                                       int(tr.category), bool(tr.on_ground), t))
+            for tr in tracks]
 
 
 class BatchRun:
@@ -265,6 +270,7 @@ class BatchRun:
             else:
                 agent = Agent(node.agent_id, controller, params, start, node.obstacles, node.runways)
             self.agents[spec.agent_id] = agent
+            self.planner.set_runways(tuple(node.runways))
             self.vehicles[spec.agent_id] = SimVehicle.from_config(
                 params, gains=node.gains or None, disturbances=node.disturbances, seed=node.seed,
                 x0=[*start, 0, 0, 0, 0, 0, node.start_yaw, 0, 0, 0], physics_rate=self.config.physics_rate,
@@ -312,7 +318,7 @@ class BatchRun:
                 tracks, picture_time = self.traffic.tick(t), t
                 for agent in self.agents.values():
                     agent.update_tracks(_track_tuples(tracks, t), t)
-                self.planner.set_tracks(_planner_tracks(tracks), t)
+                self.planner.set_tracks(_planner_tracks(tracks, t), t)
             timings["traffic"] += time.perf_counter() - tick
             tick = time.perf_counter()
             for a in ids:
@@ -434,7 +440,9 @@ class MonitorReach:
         self.config = ReachConfig(**{k: v for k, v in params.items() if k in known})
         v = load_vehicle(self.config.vehicle)
         env = KinematicEnvelope(v.max_speed, v.max_accel, v.max_accel, v.max_climb_rate, v.max_descent_rate)
-        self.monitor = ReachMonitor(self.config, env, load_aircraft_model())
+        # the aerodrome's runways, as the agents get them: a take-off roll stays on its runway (uas_reach.aircraft)
+        runways = tuple(agent_node_config(scenario, scenario.agents[0].agent_id).runways) if scenario.agents else ()
+        self.monitor = ReachMonitor(self.config, env, replace(load_aircraft_model(), runways=runways))
         self.period = self.config.period
         self.onsets: Counter = Counter()   # severity name -> conflicts that started (pair newly in conflict)
         self._active: set[tuple[int, int, bool]] = set()

@@ -133,7 +133,7 @@ class ModesConfig:
     takeoff_altitude: float = 30.0  # [m] TAKEOFF climbs to this altitude above the start point
     takeoff_tolerance: float = 1.5  # [m] TAKEOFF complete within this of the takeoff altitude
     takeoff_timeout: float = 60.0   # [s] TAKEOFF not complete by then → DISABLED (fault)
-    alert_hold_time: float = 3.0    # [s] EMERGENCY_AVOID is left only after the threat is clear this long
+    alert_hold_time: float = 0.0    # [s] EMERGENCY_AVOID is left once the threat is clear this long (0: at once, #17)
     emergency_aircraft_severity: int = 3  # [TubeAlert SEVERITY_*] aircraft tube alerts from this severity on
     #                                       (3 = NMAC) → EMERGENCY_AVOID; milder ones (well clear) → caution
     well_clear_horizontal: float = 610.0  # [m] 2000 ft (ASTM F3442)

@@ -177,7 +177,8 @@ def _queue_length(plan: AgentPlan, pos: Point2) -> float:
 
 def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: dict[int, Corridor],
          needs_cover: set[int], deadlines: dict[int, float], tasks_per_agent: int, speed: float,
-         route: Callable[[Point2, Point2], tuple[Point2, ...]] | None = None) -> set[int]:
+         route: Callable[[Point2, Point2], tuple[Point2, ...]] | None = None,
+         clear: Callable[[int, float, float], bool] | None = None) -> set[int]:
     """Re-plan the look-ahead (every task after the current one) and top every queue up to `tasks_per_agent`.
 
     Sequential greedy on urgency: each step gives the (agent, corridor) pair with the smallest
@@ -187,6 +188,8 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
     none starves.  Classes as in the module docstring: cover, then help (agents with at most their current task),
     then refresh by earliest deadline + travel time.  A current task that is an un-entered refresh is re-planned
     too (it is the lowest priority).  `route(a, b)` gives transit via points around obstacles (routing.Router).
+    `clear(corridor id, t0, t1)` (the strategic deconfliction's predicate, docs/planner.md "Seam"; None: always):
+    a corridor is given only if it stays clear over [t0, t1] s from now, the time the agent would sweep it.
     Returns agents changed.
     """
     before = {a: [(t.corridor_id, t.entry, t.exit) for t in p.tasks] for a, p in plans.items()}
@@ -213,6 +216,8 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
         due = np.array([deadlines.get(c, -math.inf) for c in ids])
         due = np.where(np.isfinite(due), due, due[np.isfinite(due)].min(initial=0.0))
         free = np.ones(len(ids), dtype=bool)
+        length = np.array([corridors[c].length for c in ids])
+        blocked: set[tuple[int, int]] = set()   # (agent, corridor index) not clear when that agent would sweep it
         while free.any():
             open_ = [a for a in agents if len(plans[a].tasks) < tasks_per_agent]
             if not open_:
@@ -221,18 +226,31 @@ def fill(plans: dict[int, AgentPlan], positions: dict[int, Point2], corridors: d
             d = np.minimum(np.linalg.norm(p[:, None] - s[None], axis=2), np.linalg.norm(p[:, None] - e[None], axis=2))
             eta = (d + np.array([togo[a] for a in open_])[:, None]) / speed
             cost = np.where(free[None], due[None] + eta, np.inf)
-            i, j = np.unravel_index(np.argmin(cost), cost.shape)
+            for i, a in enumerate(open_):
+                cost[i, [j for b, j in blocked if b == a]] = np.inf
+            while True:
+                i, j = np.unravel_index(np.argmin(cost), cost.shape)
+                if not np.isfinite(cost[i, j]) or clear is None or \
+                        clear(ids[j], float(eta[i, j]), float(eta[i, j] + length[j] / speed)):
+                    break
+                blocked.add((open_[i], int(j)))
+                cost[i, j] = np.inf
+            if not np.isfinite(cost[i, j]):
+                break
             take(open_[i], corridors[ids[j]], TaskKind.COVER)
             free[j] = False
     _help(plans, positions, corridors, [a for a in agents if len(plans[a].tasks) < min(2, tasks_per_agent)],
           start, togo, route)
     for a in agents:
         while len(plans[a].tasks) < tasks_per_agent:
-            rest = [c for c in corridors.values() if c.id not in claimed]
-            if not rest:
+            rest = sorted((c for c in corridors.values() if c.id not in claimed),
+                          key=lambda c: deadlines.get(c.id, -math.inf)
+                          + (togo[a] + _task_for(c, start[a], TaskKind.REFRESH)[0]) / speed)
+            c = next((c for c in rest if clear is None or clear(
+                c.id, (t0 := (togo[a] + _task_for(c, start[a], TaskKind.REFRESH)[0]) / speed),
+                t0 + c.length / speed)), None)
+            if c is None:
                 break
-            c = min(rest, key=lambda c: deadlines.get(c.id, -math.inf)
-                    + (togo[a] + _task_for(c, start[a], TaskKind.REFRESH)[0]) / speed)
             take(a, c, TaskKind.REFRESH)
     return {a for a, p in plans.items() if [(t.corridor_id, t.entry, t.exit) for t in p.tasks] != before[a]}
 

@@ -196,11 +196,12 @@ class PlannerConfig:
     obstacle_margin: float = 5.0        # transit routes pass static obstacles at least this far [m]
     grid_resolution: float = 0.0        # coverage-grid cell [m]; 0 = sensor_range / 4
     covered_fraction: float = 0.95      # a corridor counts as covered when this fraction of its cells is
-    keepout_horizon: float = 30.0       # predicted-path horizon of piloted aircraft [s]
-    keepout_radius: float = 610.0       # horizontal keep-out radius around the predicted path [m] (well clear)
-    keepout_vertical: float = 76.0      # vertical keep-out half-height [m] (well clear)
-    keepout_dt: float = 5.0             # sampling step of the predicted path [s]
-    keepout_sigma_scale: float = 3.0    # radius grows by this many position sigmas of the track
+    forecast_horizon: float = 120.0     # strategic deconfliction: aircraft forecast this far ahead [s] (#17: 60–180)
+    forecast_dt: float = 10.0           # forecast slices [s] (a corridor of 400 m at 5 m/s takes 80 s)
+    forecast_radius: float = 300.0      # agents are kept this far from the forecast sets [m]: the agents' probe
+    #                                     cylinder (250 m, controller modes.conflict_horizontal) + 50 m
+    forecast_vertical: float = 60.0     # ... and this far vertically [m]: probe half-height 50 m + 10 m
+    forecast_display: float = 60.0      # the corridor map's keep-out shows the forecast over the next this [s]
     redundancy_window: float = 10.0     # two agents covering one cell within this is redundant [s]
 
     def __post_init__(self) -> None:
@@ -218,12 +219,12 @@ class PlannerConfig:
                     raise ValueError(f"planner.{f.name}: must be finite, got {v}")
                 object.__setattr__(self, f.name, v)
         positive = ("sensor_range", "speed", "refresh_time", "period", "agent_timeout", "waypoint_tolerance",
-                    "keepout_horizon", "keepout_dt", "redundancy_window")
+                    "forecast_horizon", "forecast_dt", "forecast_display", "redundancy_window")
         for name in positive:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"planner.{name}: must be > 0, got {getattr(self, name)}")
-        for name in ("switch_separation", "obstacle_margin", "grid_resolution", "keepout_radius", "keepout_vertical",
-                     "keepout_sigma_scale", "altitude"):
+        for name in ("switch_separation", "obstacle_margin", "grid_resolution", "forecast_radius",
+                     "forecast_vertical", "altitude"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"planner.{name}: must be >= 0, got {getattr(self, name)}")
         if self.tasks_per_agent < 1:

@@ -14,9 +14,10 @@ from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from uas_msgs.msg import AgentState, Assignment, Corridor, CorridorMap, Obstacle, TrafficTracks, Waypoint
+from uas_sim.traffic.prediction import TrackState
 
 from .config import CoverageArea, Mission, ObstacleLabel
-from .keepout import Track
+from .forecast import ForecastTrack
 from .planner import MAX_ABS, AgentObservation, CorridorStatus
 from .planner import Assignment as CoreAssignment
 from .planner import CorridorMap as CoreMap
@@ -51,10 +52,10 @@ def observation(msg: AgentState) -> AgentObservation:
                             plan_revision=int(msg.plan_revision))
 
 
-def tracks(msg: TrafficTracks) -> list[Track]:
-    """TrafficTracks -> core tracks; the horizontal sigma is the larger of the E/N sigmas. ValueError (the picture
-    is refused whole, the last good one kept) for a duplicate track id or a non-finite, implausibly large
-    (> MAX_ABS) or negative-sigma track: a keep-out from such a track would re-cut the corridors for nothing."""
+def tracks(msg: TrafficTracks, stamp: float) -> list[ForecastTrack]:
+    """TrafficTracks -> forecast tracks at `stamp` (the picture's time): estimate, hard bounds (never below 3 σ),
+    category, on_ground. ValueError (the picture is refused whole, the last good one kept) for a duplicate track id
+    or a non-finite, implausibly large (> MAX_ABS) or negative-sigma track."""
     ids = [t.track_id for t in msg.tracks]
     if len(set(ids)) != len(ids):
         raise ValueError("traffic tracks: duplicate track id")
@@ -65,14 +66,19 @@ def tracks(msg: TrafficTracks) -> list[Track]:
             raise ValueError("traffic tracks: non-finite or implausible position/velocity")
         if not all(math.isfinite(x) and x >= 0.0 for x in (s.x, s.y, s.z)):
             raise ValueError("traffic tracks: negative or non-finite sigma")
-    out = []
-    for t in msg.tracks:
-        if t.on_ground:
-            continue
-        s = t.position_sigma
-        out.append(Track(str(t.track_id), (t.position.x, t.position.y, t.position.z),
-                         (t.velocity.x, t.velocity.y, t.velocity.z), max(s.x, s.y)))
-    return out
+    def xyz(v) -> tuple[float, float, float]:
+        return (float(v.x), float(v.y), float(v.z))
+
+    return [ForecastTrack(str(t.track_id), TrackState(
+        xyz(t.position), xyz(t.velocity), [abs(x) for x in _bound(t.position_bound, t.position_sigma)],
+        [abs(x) for x in _bound(t.velocity_bound, t.velocity_sigma)], int(t.emitter_category), bool(t.on_ground),
+        stamp)) for t in msg.tracks]
+
+
+def _bound(bound, sigma) -> tuple[float, float, float]:
+    """The declared hard bound, never below 3 σ (the tracker may leave bounds at 0); NaN bounds: 3 σ."""
+    return tuple(max(b if math.isfinite(b) else 0.0, 3.0 * s) for b, s in
+                 zip((bound.x, bound.y, bound.z), (sigma.x, sigma.y, sigma.z), strict=True))
 
 
 def _ring(poly: Polygon) -> list[tuple[float, float]]:

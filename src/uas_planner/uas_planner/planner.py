@@ -4,8 +4,10 @@ tracks, coverage-area updates and liveness; outputs are the corridor map and per
 Cycle (`step`, every planning period and on events):
   1. liveness: agents with no state for `agent_timeout`, liveliness lost or not available (DISABLED, RETURN, ...)
      lose their tasks, which are open again for the others in this same cycle;
-  2. keep-out: the coverage area minus the keep-out footprint of piloted aircraft; when it changed, re-decompose
-     ("if target coverage area is updated then decompose") and carry the task queues over (`assignment.remap`);
+  2. forecast (strategic deconfliction, forecast.py): where piloted aircraft are forecast over the next minutes;
+     a corridor is given (or kept) only while it stays clear of them over the time it is swept, a current task
+     that stops being clear is dropped (the agent is moved out before the tactical layer has to act) and the
+     corridor comes back when the forecast clears;
   3. coverage status of every corridor from the coverage-age grid (decay deadline = last covered + decay time);
   4. Table 1 rules on the task queues: advance, prune, switch in the middle, fill (assignment.py);
   5. an assignment is emitted for each agent whose remaining path changed (not merely advanced).
@@ -29,7 +31,7 @@ from .assignment import AgentPlan, Task, TaskKind, Waypoint
 from .config import Mission, PlannerConfig
 from .corridors import Corridor, decompose, strip_anchor, to_uv
 from .coverage import CoverageGrid
-from .keepout import Track, keepout_region
+from .forecast import ForecastTrack, TrafficForecast
 from .routing import Router
 
 STATE_VERSION = 1
@@ -112,10 +114,14 @@ class Planner:
         self.config = config
         self.agents: dict[int, _Agent] = {}
         self.plans: dict[int, AgentPlan] = {}
-        self.tracks: list[Track] = []
+        self.tracks: list[ForecastTrack] = []
+        self.runways: tuple = ()              # uas_sim.traffic.flights.Runway: their departure / approach paths
+        self.forecast: TrafficForecast | None = None
+        self.deferred: dict[int, float] = {}  # corridor -> time it is forecast clear again (diagnostics, markers)
+        self.moved_out = 0                    # current tasks dropped because the forecast stopped being clear
         self.tracks_stamp = -math.inf
         self.map_revision = 0
-        self.layout_errors = 0  # keep-out layouts GEOS could not decompose (previous layout kept)
+        self.layout_errors = 0  # layouts GEOS could not decompose (previous layout kept)
         self.recovered_from = "none"      # "file" | "agents" | "none" (fresh start)
         self.adopted = 0                  # agents whose current corridor was taken over from their motion
         # per agent: the task structure last published and how many of those tasks were completed since
@@ -146,12 +152,12 @@ class Planner:
 
     def _layout(self, remap: bool) -> None:
         m = self.mission
-        free = self.static_free.difference(self.keepout) if not self.keepout.is_empty else self.static_free
+        free = self.static_free
         try:
             cs = decompose(free, m.sensor_range, m.orientation_deg, anchor=self.anchor)
         except shapely.errors.GEOSException:
-            # GEOS robustness failure on nearly coincident edges of a keep-out cut (safety campaign: ~25 % of runs):
-            # retry snapped to 1 cm; failing that, keep the previous layout rather than die
+            # GEOS robustness failure on nearly coincident edges (it hit ~25 % of the campaign's runs when keep-outs
+            # were cut from the area): retry snapped to 1 cm; failing that, keep the previous layout rather than die
             try:
                 cs = decompose(shapely.set_precision(free, 0.01), m.sensor_range, m.orientation_deg,
                                anchor=self.anchor)
@@ -214,10 +220,15 @@ class Planner:
         if agent_id in self.agents:
             self.agents[agent_id].alive = alive
 
-    def set_tracks(self, tracks: list[Track], stamp: float) -> None:
+    def set_tracks(self, tracks: list[ForecastTrack], stamp: float) -> None:
         """Replace the traffic picture; `stamp` [s] is the time the tracks refer to."""
-        self.tracks = [t for t in tracks if t.is_finite()]
+        self.tracks = list(tracks)
         self.tracks_stamp = stamp
+
+    def set_runways(self, runways: tuple) -> None:
+        """The aerodrome's runways (uas_sim.traffic.flights.Runway): ground tracks on them are forecast to take off,
+        aligned descending tracks to land."""
+        self.runways = tuple(runways)
 
     # ---- the cycle -----------------------------------------------------------------------------------------
     def _active(self, now: float) -> dict[int, _Agent]:
@@ -227,23 +238,58 @@ class Planner:
     def _positions(self) -> dict[int, tuple[float, float]]:
         return {a: ag.obs.position[:2] for a, ag in self.agents.items()}
 
-    def _update_keepout(self, now: float) -> bool:
-        """Keep-out of the current tracks, predicted from their stamp to now + horizon; a picture older than the
-        horizon is dropped (the traffic feed is gone; the reach layer still guards the agents)."""
+    def _update_forecast(self, now: float) -> None:
+        """The forecast of the current tracks from `now` over `forecast_horizon`; a picture older than the horizon
+        is dropped (the traffic feed is gone; the agents' tactical layers still guard them)."""
         c, m = self.config, self.mission
-        age = now - self.tracks_stamp
-        tracks = [] if age > c.keepout_horizon else self.tracks
-        ko = keepout_region(tracks, c.keepout_horizon + max(0.0, age), c.keepout_dt, c.keepout_radius,
-                            c.keepout_vertical, (m.altitude, m.altitude), c.keepout_sigma_scale)
-        ko = ko.intersection(self.static_free) if not ko.is_empty else ko
-        if ko.is_empty and self.keepout.is_empty:
-            return False
-        if not ko.is_empty and not self.keepout.is_empty and \
-                ko.symmetric_difference(self.keepout).area <= self.grid.cell ** 2:
-            return False
-        self.keepout = ko
-        self._layout(remap=True)
-        return True
+        if not self.tracks or now - self.tracks_stamp > c.forecast_horizon:
+            self.forecast, self.keepout = None, shapely.Polygon()
+            return
+        self.forecast = TrafficForecast(self.tracks, self.tracks_stamp, now, c.forecast_horizon, c.forecast_dt,
+                                        c.forecast_radius, c.forecast_vertical, self.runways)
+        band = (m.altitude, m.altitude)
+        fp = self.forecast.footprint(band, now, now + c.forecast_display)
+        self.keepout = fp.intersection(self.static_free) if not fp.is_empty else fp
+
+    def _region(self, cid: int):
+        """A corridor's region for the forecast: its polygon grown by the sensor half-width (the swath)."""
+        return self.corridors[cid].polygon.buffer(0.5 * self.mission.sensor_range, quad_segs=2)
+
+    def leg_clear(self, cid: int, t0: float, t1: float) -> bool:
+        """The predicate of the plan (docs/planner.md, "Seam"): corridor `cid` may be swept over [t0, t1]; always
+        true without a forecast. A corridor that is not clear is deferred to when it is (`deferred`)."""
+        if self.forecast is None or cid not in self.corridors:
+            return True
+        band = (self.mission.altitude, self.mission.altitude)
+        region = self._region(cid)
+        if self.forecast.conflict_free(region, band, t0, t1):
+            return True
+        self.deferred[cid] = self.forecast.clear_from(region, band, t0)
+        return False
+
+    def _move_out(self, now: float, active) -> None:
+        """Drop every queued task whose corridor stops being clear over the time its agent would sweep it (the
+        current one too: the agent is moved out before the tactical layer has to act)."""
+        if self.forecast is None:
+            return
+        speed = self.config.speed
+        for a, plan in self.plans.items():
+            if a not in active or not plan.tasks:
+                continue
+            t, p, keep = now, active[a].obs.position[:2], []
+            for task in plan.tasks:
+                c = self.corridors.get(task.corridor_id)
+                if c is None:
+                    keep.append(task)
+                    continue
+                t0 = t + math.dist(p, task.entry) / speed
+                t1 = t0 + math.dist(task.entry, task.exit) / speed
+                if not self.leg_clear(task.corridor_id, t if task.entered else t0, t1):
+                    self.moved_out += task is plan.tasks[0]
+                    break       # this task and everything after it are re-planned
+                keep.append(task)
+                t, p = t1, task.exit
+            plan.tasks = keep
 
     def corridor_times(self) -> dict[int, float]:
         """Covered time of each corridor (-inf = never), judged on `covered_fraction` of its visible cells."""
@@ -280,7 +326,9 @@ class Planner:
         for a in lost:
             del self.plans[a]
             self._published.pop(a, None)
-        rebuilt = self._update_keepout(now)
+        self.deferred = {}
+        self._update_forecast(now)
+        rebuilt = False
         times = self.corridor_times()
         needs = {cid for cid, t in times.items() if t + self.mission.refresh_time <= now}
         self._adopt(active, needs)
@@ -289,11 +337,13 @@ class Planner:
         pos = {a: ag.obs.position[:2] for a, ag in active.items()}
         for a in active:
             self._advance(a, pos[a], pos[a])
+        self._move_out(now, active)
         asg.prune(self.plans, needs, self.corridors)
         asg.switch_approaching(self.plans, pos, self.corridors, cfg.switch_separation)
         # never covered counts as due at the grid's start (as idleness does)
         due = {c: max(t + self.mission.refresh_time, self.grid.t0) for c, t in times.items()}
-        asg.fill(self.plans, pos, self.corridors, needs, due, cfg.tasks_per_agent, cfg.speed, self.router.route)
+        asg.fill(self.plans, pos, self.corridors, needs, due, cfg.tasks_per_agent, cfg.speed, self.router.route,
+                 clear=lambda cid, t0, t1: self.leg_clear(cid, now + t0, now + t1))
         out = {}
         for a in sorted(active):
             plan = self.plans[a]

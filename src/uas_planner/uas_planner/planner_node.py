@@ -123,7 +123,7 @@ class PlannerNode(Node):
         if stamp > self._now() + FUTURE_TOLERANCE_S:
             return self._reject("traffic tracks stamped in the future")
         try:
-            self.planner.set_tracks(conv.tracks(msg), stamp)
+            self.planner.set_tracks(conv.tracks(msg, stamp), stamp)
         except ValueError as e:
             self._reject(str(e))
 

@@ -37,6 +37,7 @@ from uas_sim.traffic.prediction import (
     envelope_for,
     point_mass_envelope,
     reachable,
+    runway_under,
 )
 from uas_sim.traffic.track import EmitterCategory
 
@@ -70,7 +71,8 @@ class AircraftModelConfig:
     ``prediction_step`` [s]: the grid of the turn-limited prediction (finer = tighter, costlier); ``ground_z`` [m]:
     the ENU height of the highest ground under the traffic — an aircraft surely above it is airborne (keeps its
     minimum speed, slows at the airborne rate). The ENU origin is at field elevation (docs/traffic.md); None: never
-    assume airborne."""
+    assume airborne. ``runways`` (uas_sim.traffic.flights.Runway): a ground track on one stays on its strip until its
+    earliest lift-off (intent known for sure: a take-off roll does not leave its runway before rotation)."""
 
     envelopes: dict[int, KinematicEnvelope]
     default: KinematicEnvelope
@@ -78,6 +80,7 @@ class AircraftModelConfig:
     radar_min_velocity_bound: np.ndarray = field(default_factory=lambda: np.array([10.0, 10.0, 5.0]))
     prediction_step: float = 0.1
     ground_z: float | None = 0.0
+    runways: tuple = ()
 
     def envelope(self, category: int) -> KinematicEnvelope:
         """The per-axis box envelope (also the speed bound of the monitor's grown fallback tubes): never below the
@@ -149,8 +152,9 @@ def aircraft_tube(track: AircraftTrack, now: float, n_steps: int, dt: float, cfg
     boxes = kinematic_position_sets(track.position, p_half, track.velocity, v_half, cfg.envelope(track.category),
                                     rel)
     state = TrackState(track.position, track.velocity, p_half, v_half, int(track.category), track.on_ground, 0.0)
+    runway = runway_under(cfg.runways, track.position, track.velocity) if track.on_ground and cfg.runways else None
     turn = reachable(state, rel, envelope=cfg.prediction_envelope(track.category),
-                     ds=min(dt, cfg.prediction_step), ground_z=cfg.ground_z)
+                     ds=min(dt, cfg.prediction_step), ground_z=cfg.ground_z, runway=runway)
     speed = float(np.hypot(*track.velocity[:2]))
     course = track.velocity[:2] / speed if speed > 1e-6 else np.array([1.0, 0.0])
     sets = []

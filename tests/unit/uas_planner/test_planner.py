@@ -1,4 +1,5 @@
-"""The planning cycle: decay re-queues corridors, agent loss redistributes, keep-out, revisions, restart recovery."""
+"""The planning cycle: decay re-queues corridors, agent loss redistributes, strategic deconfliction, revisions,
+restart recovery."""
 
 import math
 
@@ -7,12 +8,18 @@ import shapely
 
 from uas_planner.assignment import TaskKind
 from uas_planner.config import CoverageArea, PlannerConfig
-from uas_planner.keepout import Track
+from uas_planner.forecast import ForecastTrack
 from uas_planner.planner import AgentObservation, CorridorStatus, Planner
+from uas_sim.traffic.prediction import TrackState
 
 AREA = CoverageArea(((0, 0), (200, 0), (200, 100), (0, 100)))
 CFG = PlannerConfig(sensor_range=20.0, orientation_deg=0.0, refresh_time=100.0, speed=10.0, agent_timeout=2.0,
-                    keepout_radius=30.0, keepout_horizon=10.0)
+                    forecast_radius=30.0, forecast_horizon=60.0)
+
+
+def _track(tid, pos, vel, stamp=0.0, category=7):
+    """A track as the planner gets it (uas_planner/conversions.py): 10 m / 1 m/s bounds, a rotorcraft."""
+    return ForecastTrack(tid, TrackState(pos, vel, [10.0, 10.0, 8.0], [1.0, 1.0, 0.5], category, False, stamp))
 
 
 def _planner(cfg=CFG, t=0.0):
@@ -123,24 +130,27 @@ def test_revision_changes_only_when_the_path_changes():
     assert q.step(30.0).assignments[0].revision == 42
 
 
-def test_keepout_from_traffic_removes_area_and_reroutes():
-    p = _planner()
-    p.observe(_obs(0, 0.0, 50.0, 0.0))
+def test_forecast_moves_the_agent_out_and_the_corridors_come_back():
+    """A helicopter forecast over the east of a long area: the agent sweeping a corridor there is moved out (its
+    current task dropped) to corridors that stay clear; the map's keep-out shows the forecast; when the track is
+    gone, the east corridors are given again."""
+    area = CoverageArea(((0, 0), (2000, 0), (2000, 100), (0, 100)))
+    cfg = PlannerConfig(**{**CFG.__dict__, "orientation_deg": 90.0})
+    p = Planner(cfg, cfg.mission(area), 0.0)
+    p.observe(_obs(0, 1750.0, 0.0, 0.0))
     p.step(0.0)
-    rev = p.map_revision
-    p.set_tracks([Track("ac1", (100.0, -50.0, 30.0), (0.0, 10.0, 0.0))], 1.0)    # crossing the area northbound
+    assert min(p.corridors[t.corridor_id].start[0] for t in p.plans[0].tasks) > 1600.0
+    p.set_tracks([_track("h1", (1850.0, 50.0, 30.0), (0.0, 0.0, 0.0), 1.0)], 1.0)
+    p.observe(_obs(0, 1750.0, 10.0, 1.0))
     out = p.step(1.0)
-    assert out.rebuilt and out.map.revision > rev and out.map.keepout
-    ko = shapely.Polygon(out.map.keepout[0])
-    for c in p.corridors.values():
-        assert ko.buffer(-1e-3).intersection(c.centerline()).length == 0.0
-    for t in p.plans[0].tasks:
-        assert not ko.buffer(-1e-3).contains(shapely.Point(t.exit))
-    p.set_tracks([Track("ac1", (100.0, 5000.0, 30.0), (0.0, 10.0, 0.0))], 2.0)    # gone
-    assert p.step(2.0).rebuilt and not p.keepout.area
-    p.set_tracks([Track("ac1", (100.0, -50.0, 30.0), (0.0, 10.0, 0.0))], 3.0)
-    assert p.step(3.0).rebuilt
-    assert p.step(3.0 + CFG.keepout_horizon + 1.0).rebuilt and not p.keepout.area    # stale picture dropped
+    assert p.moved_out == 1 and out.map.keepout and p.deferred
+    first = p.corridors[p.plans[0].tasks[0].corridor_id]
+    assert p.plans[0].tasks and first.start[0] < 1600.0     # west of the forecast: clear while it is swept
+    assert not p.leg_clear(first.id, 50.0, 61.0)            # ... but not a minute later (the forecast grows)
+    p.set_tracks([], 2.0)
+    p.observe(_obs(0, 1700.0, 10.0, 2.0))
+    p.step(2.0)
+    assert p.forecast is None and not p.step(2.0).map.keepout
 
 
 def test_state_file_roundtrip(tmp_path):
@@ -192,23 +202,22 @@ def test_set_mission_replaces_map_and_requeues():
 
 
 def test_dropped_tasks_publish_a_hold():
-    """A keep-out over the whole area drops every task: the agent is told to hold (empty path), not left flying
-    its old path; when the aircraft has gone, it gets corridors again."""
-    cfg = PlannerConfig(**{**CFG.__dict__, "keepout_radius": 1000.0})
-    p = _planner(cfg)
+    """A forecast over the whole area defers every corridor: the agent is told to hold (empty path), not left
+    flying its old path; when the aircraft has gone, it gets corridors again."""
+    p = _planner()
     p.observe(_obs(0, 0.0, 10.0, 0.0))
     assert p.step(0.0).assignments[0].waypoints
-    p.set_tracks([Track("ac1", (100.0, 50.0, 30.0), (0.0, 0.0, 0.0))], 1.0)
+    p.set_tracks([_track("ac1", (100.0, 50.0, 30.0), (0.0, 0.0, 0.0), 1.0)], 1.0)
     p.observe(_obs(0, 5.0, 10.0, 1.0))
     out = p.step(1.0)
-    assert not p.corridors and out.assignments[0].waypoints == ()
+    assert p.corridors and out.assignments[0].waypoints == ()
+    assert all(t == math.inf for t in p.deferred.values())   # a hovering helicopter: not clear within the horizon
     p.set_tracks([], 2.0)
     p.observe(_obs(0, 5.0, 10.0, 2.0))
     assert p.step(2.0).assignments[0].waypoints
 
 
-def test_geos_failure_on_a_keepout_layout_retries_snapped_then_keeps_the_previous_layout(monkeypatch):
-    import shapely
+def test_geos_failure_on_a_layout_retries_snapped_then_keeps_the_previous_layout(monkeypatch):
 
     import uas_planner.planner as planner_module
 

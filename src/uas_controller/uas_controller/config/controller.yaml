@@ -40,7 +40,7 @@ modes:
   takeoff_altitude: 30.0   # m above the start point
   takeoff_tolerance: 1.5   # m
   takeoff_timeout: 60.0    # s
-  alert_hold_time: 3.0     # s
+  alert_hold_time: 0.0     # s: EMERGENCY_AVOID ends as soon as the tubes and the probe are clear (issue #17)
   emergency_aircraft_severity: 3   # aircraft tube alerts >= this (3 NMAC) -> EMERGENCY_AVOID; milder -> caution
   well_clear_horizontal: 610.0  # m (2000 ft)
   well_clear_vertical: 76.0     # m (250 ft)

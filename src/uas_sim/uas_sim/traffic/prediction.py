@@ -49,6 +49,8 @@ MAX_AIRBORNE_DECEL = 0.15 * G0      # [m/s²] slow-down in the air (idle thrust 
 MAX_VERTICAL_ACCEL = 0.25 * G0      # [m/s²] change of the vertical rate (simulator: 1.0 / 1.5 m/s²)
 MIN_AIRBORNE_SPEED_FRACTION = 0.75  # fixed wing airborne ≥ 0.75 × min(Vr, touchdown speed) (stall ≈ Vtd / 1.15)
 MIN_ROTATION_S = 2.0                # [s] a fixed-wing take-off: lift-off at least this long after Vr (sim: 3 s)
+RUNWAY_EXIT_SPEED = 26.0            # [m/s] a ground track faster than this cannot leave its runway (50 kt: the design
+#                                     speed of rapid-exit taxiways, ICAO Aerodrome Design Manual part 2)
 SPEED_MARGIN = 1.1                  # ground speed ≤ 1.1 × the table's max_speed (wind)
 INCONSISTENT_SPEED = 1.5            # a reported speed above 1.5 × the max (or a ground track faster than 1.5 × Vr)
 #                                     is not believed: the velocity is treated as unknown within the envelope
@@ -279,6 +281,7 @@ class _Profile:
     Zlo: np.ndarray        # (K+1,) cumulative lower bound (a lower bound)
     gz_lo: np.ndarray      # (K,)
     liftoff: float         # earliest lift-off [s since the stamp] (0: airborne)
+    on_runway: float       # until then a ground track surely rolls faster than RUNWAY_EXIT_SPEED [s]
 
 
 def _profile(tr: TrackState, env: AircraftEnvelope, horizon: float, ds: float, dirs: np.ndarray,
@@ -348,7 +351,8 @@ def _profile(tr: TrackState, env: AircraftEnvelope, horizon: float, ds: float, d
     H = H0[None, :] + np.concatenate([np.zeros((1, len(dirs))), np.cumsum(g, axis=0)])
     # rounding of the sums: a few ulp of the magnitudes involved
     H = H + 8 * np.finfo(float).eps * (np.abs(H) + np.abs(H0)[None, :] + 1.0)
-    return _Profile(s, H, g, Zhi, gz_hi, Zlo, gz_lo, liftoff)
+    on_runway = max(0.0, (v0_lo - RUNWAY_EXIT_SPEED) / env.max_decel) if on_ground and believable else 0.0
+    return _Profile(s, H, g, Zhi, gz_hi, Zlo, gz_lo, liftoff, min(on_runway, liftoff))
 
 
 def _interval_bounds(p: _Profile, r0: float, r1: float) -> tuple[np.ndarray, float, float]:
@@ -379,7 +383,8 @@ def reachable(tr: TrackState, times: np.ndarray, *, envelope: AircraftEnvelope |
     """Sound sets over the absolute time intervals ``times`` (K, 2) [s], all at or after the track's stamp
     (earlier starts are clamped to it). ``ground_z`` [m]: the field elevation (an aircraft surely above it keeps
     its minimum airborne speed); ``runway``: the runway a ground track is rolling on (it stays within
-    ``runway_half_width`` + its position bound of the centreline until its earliest lift-off)."""
+    ``runway_half_width`` + its position bound of the centreline while it surely rolls too fast to turn off,
+    and before its earliest lift-off)."""
     env = envelope if envelope is not None else envelope_for(tr.category)
     times = np.asarray(times, dtype=float).reshape(-1, 2)
     if times.size == 0:
@@ -394,7 +399,7 @@ def reachable(tr: TrackState, times: np.ndarray, *, envelope: AircraftEnvelope |
     polys = polygon_from_supports(dirs, np.array([b[0] for b in bounds]))
     out = []
     for (t0, t1), r1, poly, (_, z_lo, z_hi) in zip(times, rel[:, 1], polys, bounds, strict=True):
-        if strip is not None and r1 <= prof.liftoff:
+        if strip is not None and r1 <= prof.on_runway:
             clipped = poly
             for d, hs in strip:
                 clipped = clip_halfplane(clipped, d, hs)
@@ -410,10 +415,12 @@ class IntentConfig:
     """How far an aircraft following its intent may deviate from the nominal path (forecast, not proof)."""
 
     lateral: float = 150.0            # [m] at the stamp (+ the track's position bound)
-    lateral_rate: float = 5.0         # [m/s] growth per second ahead
+    lateral_rate: float = 2.0         # [m/s] growth per second ahead
+    procedure_lateral: float = 60.0   # [m] on a procedure (take-off and climb-out, final approach): centreline ±
+    procedure_lateral_rate: float = 0.5  # [m/s]
     vertical: float = 30.0            # [m]
     vertical_rate: float = 1.0        # [m/s]
-    along_rate: float = 0.15          # fraction of the distance flown: speed ±15 % along the path
+    along_rate: float = 0.1           # fraction of the distance flown: speed ±10 % along the path
     align_deg: float = 30.0           # an airborne track within this of a runway course ...
     final_width: float = 300.0        # ... within this of its extended centreline ...
     final_length: float = 12000.0     # ... and this far before its threshold, descending, is on final approach
@@ -527,10 +534,15 @@ def intended(tr: TrackState, times: np.ndarray, runways: tuple[Runway, ...] = ()
     pb = float(np.hypot(*tr.position_bound[:2])) if np.isfinite(tr.position_bound[:2]).all() else math.inf
     out = []
     for k, (r1, st) in enumerate(zip(rel[:, 1], sound, strict=True)):
-        dist = float(np.hypot(*(pts[k, 1, :2] - tr.position[:2])))
-        lat = cfg.lateral + pb + cfg.lateral_rate * r1 + cfg.along_rate * dist
+        step = pts[k, 1, :2] - tr.position[:2]
+        dist = float(np.hypot(*step))
+        u = step / dist if dist > 1e-6 else np.zeros(2)
+        procedure = name.startswith(("departure", "approach"))
+        lat = pb + (cfg.procedure_lateral + cfg.procedure_lateral_rate * r1 if procedure else
+                    cfg.lateral + cfg.lateral_rate * r1)
         vert = cfg.vertical + float(tr.position_bound[2]) + cfg.vertical_rate * r1
-        h = np.max(pts[k, :, :2] @ dirs.T, axis=0) + lat
+        # the segment of nominal positions, widened by `lat` every way and by the speed error along the path
+        h = np.max(pts[k, :, :2] @ dirs.T, axis=0) + lat + cfg.along_rate * dist * np.abs(dirs @ u)
         poly = polygon_from_supports(dirs, np.minimum(h, (st.polygon @ dirs.T).max(axis=0))) \
             if math.isfinite(lat) else st.polygon
         poly = poly if np.isfinite(poly).all() else np.zeros((0, 2))

@@ -145,11 +145,12 @@ def test_turn_limit_makes_the_sets_much_smaller_than_the_acceleration_box():
 
 def test_take_off_roll_stays_on_its_runway_until_rotation():
     rwy = RUNWAYS["27"]
-    tr = TrackState([900, 200, 50], [-40, 0, 0], [10, 10, 5], [2, 2, 0.5], int(C.LARGE), True, 0.0)
+    tr = TrackState([900, 200, 50], [-60, 0, 0], [10, 10, 5], [2, 2, 0.5], int(C.LARGE), True, 0.0)
     sets = reachable(tr, [[0, 5], [5, 10]], runway=rwy, runway_half_width=30.0)
     lateral = np.abs(sets[0].polygon[:, 1] - 200.0)
     assert lateral.max() <= 30.0 + math.hypot(10, 10) + 1e-6
-    assert sets[0].z_hi <= 55.0 + 1e-9        # still on the ground (Vr 74.6 m/s not reachable in 5 s)
+    assert sets[0].z_hi <= 55.0 + 1e-9        # still on the ground (Vr 74.6 m/s + 2 s rotation not within 5 s)
+    assert np.abs(sets[1].polygon[:, 1] - 200.0).max() > 60.0   # it may have slowed to exit speed: no strip
 
 
 @pytest.mark.parametrize("velocity, vz_bound", [((240.0, 0.0, -72.0), 1.0), ((math.nan, 0.0, 0.0), 1.0),
