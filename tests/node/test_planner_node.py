@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 
 import pytest
-import shapely
 import yaml
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point32, Polygon
