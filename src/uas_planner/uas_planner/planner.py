@@ -119,6 +119,7 @@ class Planner:
         self.forecast: TrafficForecast | None = None
         self.deferred: dict[int, float] = {}  # corridor -> time it is forecast clear again (diagnostics, markers)
         self.moved_out = 0                    # current tasks dropped because the forecast stopped being clear
+        self._regions: dict[tuple, object] = {}
         self.tracks_stamp = -math.inf
         self.map_revision = 0
         self.layout_errors = 0  # layouts GEOS could not decompose (previous layout kept)
@@ -252,8 +253,13 @@ class Planner:
         self.keepout = fp.intersection(self.static_free) if not fp.is_empty else fp
 
     def _region(self, cid: int):
-        """A corridor's region for the forecast: its polygon grown by the sensor half-width (the swath)."""
-        return self.corridors[cid].polygon.buffer(0.5 * self.mission.sensor_range, quad_segs=2)
+        """A corridor's region for the forecast: its polygon grown by the sensor half-width (the swath); cached per
+        layout."""
+        c = self.corridors[cid]
+        key = (cid, c.u0, c.u1, c.v)
+        if key not in self._regions:
+            self._regions[key] = c.polygon.buffer(0.5 * self.mission.sensor_range, quad_segs=2)
+        return self._regions[key]
 
     def leg_clear(self, cid: int, t0: float, t1: float) -> bool:
         """The predicate of the plan (docs/planner.md, "Seam"): corridor `cid` may be swept over [t0, t1]; always
