@@ -25,6 +25,7 @@ from enum import Enum
 
 import numpy as np
 import shapely
+import shapely.ops
 
 from . import assignment as asg
 from .assignment import AgentPlan, Task, TaskKind, Waypoint
@@ -297,6 +298,22 @@ class Planner:
                 t, p = t1, task.exit
             plan.tasks = keep
 
+    def _refuges(self, now: float, idle: dict[int, tuple[float, float]]) -> dict[int, tuple[float, float]]:
+        """For agents left without a clear corridor and standing inside the forecast footprint (over the display
+        window): the nearest point of the area outside it, rounded to 1 m (moved out before the tactical layer has
+        to act; the agent holds there until a corridor is clear)."""
+        if self.forecast is None or not idle or self.keepout.is_empty:
+            return {}
+        outside = self.static_free.difference(self.keepout.buffer(self.config.waypoint_tolerance))
+        out = {}
+        for a, p in idle.items():
+            pt = shapely.Point(p)
+            if outside.is_empty or not self.keepout.contains(pt):
+                continue
+            q = shapely.ops.nearest_points(outside, pt)[0]
+            out[a] = (float(round(q.x)), float(round(q.y)))
+        return out
+
     def corridor_times(self) -> dict[int, float]:
         """Covered time of each corridor (-inf = never), judged on `covered_fraction` of its visible cells."""
         f = self.config.covered_fraction
@@ -351,13 +368,18 @@ class Planner:
         asg.fill(self.plans, pos, self.corridors, needs, due, cfg.tasks_per_agent, cfg.speed, self.router.route,
                  clear=lambda cid, t0, t1: self.leg_clear(cid, now + t0, now + t1))
         out = {}
+        refuges = self._refuges(now, {a: pos[a] for a in active if not self.plans[a].tasks})
         for a in sorted(active):
             plan = self.plans[a]
             key = tuple((t.corridor_id, t.entry, t.exit) for t in plan.tasks)
+            if a in refuges:
+                key = (("refuge", *refuges[a]),)
             old = self._published.get(a)
             if old is not None and old[self._done.get(a, 0):] == key:
                 continue          # only progress along the published path: the agent knows it already
             wps = asg.waypoints(plan, self.mission.altitude, cfg.speed)
+            if a in refuges:
+                wps = (Waypoint(*refuges[a], self.mission.altitude, cfg.speed, -1),)
             q = self._passed.get(a)
             if old is not None and q is not None and math.dist(q, pos[a]) < cfg.waypoint_tolerance:
                 # passed within tolerance but not yet at it: a new path keeps it first, so corners are not cut

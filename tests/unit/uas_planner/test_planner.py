@@ -147,6 +147,9 @@ def test_forecast_moves_the_agent_out_and_the_corridors_come_back():
     first = p.corridors[p.plans[0].tasks[0].corridor_id]
     assert p.plans[0].tasks and first.start[0] < 1600.0     # west of the forecast: clear while it is swept
     assert not p.leg_clear(first.id, 50.0, 61.0)            # ... but not a minute later (the forecast grows)
+    # an agent left without a clear corridor inside the forecast is sent to the nearest point outside it
+    x, y = p._refuges(1.0, {0: (1850.0, 50.0)})[0]
+    assert not p.keepout.contains(shapely.Point(x, y)) and x < 1850.0
     p.set_tracks([], 2.0)
     p.observe(_obs(0, 1700.0, 10.0, 2.0))
     p.step(2.0)
