@@ -102,6 +102,9 @@ def test_orca_mode_hands_the_emergency_escape_to_the_baseline_too():
 
     sc = small_scenario()
     sc["traffic"]["flights"][0].update(start=[-1500.0, -20.0, 25.0], duration=120.0)
+    # the planner's strategic deconfliction would move the agents out of the crosser's way before it arrives
+    # (uas_planner/forecast.py): forecast only 1 s ahead, so the tactical layer has to act
+    sc.setdefault("nodes", {}).setdefault("planner", {}).update(forecast_horizon=1.0, forecast_radius=0.0)
     r = BatchRun(parse_scenario(sc), "orca", orca_factory=lambda envelope: Hold()).run(duration=45.0)
     assert any(m is Mode.EMERGENCY_AVOID for modes in r.agent_mode.values() for m in modes)
     assert any(calls) and not all(calls)   # asked for the escape (hold target) and for the patrol
