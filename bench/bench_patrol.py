@@ -18,6 +18,8 @@ import json
 import time
 from dataclasses import replace
 
+import numpy as np
+
 from uas_bringup import batch_sim
 from uas_bringup.batch_sim import BatchConfig, BatchRun
 from uas_bringup.randomize import random_scenario
@@ -32,6 +34,10 @@ def patrol_row(result, label: str) -> dict:
     dt = 1.0 / cfg.control_rate
     airborne = sum(float((p[:, 2] > cfg.airborne_height).sum()) * dt for p in result.agent_pos.values())
     emergency = sum(dt * sum(md is Mode.EMERGENCY_AVOID for md in ms) for ms in result.agent_mode.values())
+    # EMERGENCY_AVOID while airborne (a landed escape waits on the ground in that mode: not airborne time)
+    em_air = sum(dt * float(((p[:, 2] > cfg.airborne_height)
+                             & np.array([md is Mode.EMERGENCY_AVOID for md in result.agent_mode[a]])).sum())
+                 for a, p in result.agent_pos.items())
     sc = result.scenario
     planner = batch_sim.planner_for(sc)
     ideal = min(1.0, planner.mission.sensor_range * planner.config.speed * airborne / planner.static_free.area)
@@ -40,7 +46,7 @@ def patrol_row(result, label: str) -> dict:
     return {"run": label, "mode": result.mode, "coverage": round(cov, 3), "ideal": round(ideal, 3),
             "eta": round(cov / ideal, 3) if ideal > 0 else None,
             "emergency_s": round(emergency, 1), "airborne_s": round(airborne, 1),
-            "emergency_share": round(emergency / airborne, 3) if airborne > 0 else None,
+            "emergency_airborne_share": round(em_air / airborne, 3) if airborne > 0 else None,
             "emergency_entries": m["emergency_entries"], "alerts": m["alerts"],
             "nmac": m["nmac"], "collisions": m["collisions"],
             "closest_aircraft_m": round(closest["distance"], 1) if closest else None,
@@ -83,11 +89,12 @@ def main() -> None:
         camp.append(pair)
     if camp:
         t, n = [c[0] for c in camp], [c[1] for c in camp]
-        em = sum(r["emergency_s"] for r in t) / max(sum(r["airborne_s"] for r in t), 1e-9)
+        em = sum(r["emergency_airborne_share"] * r["airborne_s"] for r in t) / max(sum(r["airborne_s"] for r in t),
+                                                                                     1e-9)
         eta_t = sum(r["eta"] or 0 for r in t) / len(t)
         eta_n = sum(r["eta"] or 0 for r in n) / len(n)
         print(f"campaign seed {args.seed}, {len(camp)} runs: mean eta {eta_t:.3f} (no traffic {eta_n:.3f}, ratio "
-              f"{eta_t / max(eta_n, 1e-9):.3f}); EMERGENCY_AVOID {100 * em:.1f} % of airborne time; NMAC "
+              f"{eta_t / max(eta_n, 1e-9):.3f}); EMERGENCY_AVOID {100 * em:.1f} % of airborne time (while airborne); NMAC "
               f"{sum(r['nmac'] for r in t)}; collisions {sum(r['collisions'] for r in t)}", flush=True)
     print(f"cpu {time.process_time() - started:.0f} s")
 
