@@ -94,7 +94,7 @@ def main() -> None:
         eta_t = sum(r["eta"] or 0 for r in t) / len(t)
         eta_n = sum(r["eta"] or 0 for r in n) / len(n)
         print(f"campaign seed {args.seed}, {len(camp)} runs: mean eta {eta_t:.3f} (no traffic {eta_n:.3f}, ratio "
-              f"{eta_t / max(eta_n, 1e-9):.3f}); EMERGENCY_AVOID {100 * em:.1f} % of airborne time (while airborne); NMAC "
+              f"{eta_t / max(eta_n, 1e-9):.3f}); EMERGENCY_AVOID {100 * em:.1f} % of airborne time; NMAC "
               f"{sum(r['nmac'] for r in t)}; collisions {sum(r['collisions'] for r in t)}", flush=True)
     print(f"cpu {time.process_time() - started:.0f} s")
 
