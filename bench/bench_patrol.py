@@ -68,6 +68,7 @@ def main() -> None:
     p.add_argument("--mode", default="full")
     p.add_argument("--campaign", type=int, default=0, help="random campaign scenarios to run (0: none)")
     p.add_argument("--seed", type=int, default=7, help="campaign seed (dev seed; not the held-out one)")
+    p.add_argument("--first", type=int, default=0, help="first campaign run index")
     p.add_argument("--skip-scenario", action="store_true")
     args = p.parse_args()
     rows = []
@@ -80,7 +81,7 @@ def main() -> None:
         if rows[1]["eta"]:
             print(f"eta ratio traffic/no_traffic: {rows[0]['eta'] / rows[1]['eta']:.3f}", flush=True)
     camp = []
-    for i in range(args.campaign):
+    for i in range(args.first, args.first + args.campaign):
         sc = random_scenario(args.seed, i)
         pair = [run(sc, args.mode, f"seed{args.seed}/{i}"),
                 run(without_traffic(sc), args.mode, f"seed{args.seed}/{i}/no_traffic")]
