@@ -30,9 +30,10 @@ from uas_sim.tracking import load_gains
 from uas_sim.vehicle_params import load_vehicle
 
 from . import conversions as conv
+from .aircraft import load_aircraft_model
 from .certificate import require_certificate
 from .config import ReachConfig
-from .models import KinematicEnvelope, load_aircraft_model
+from .models import KinematicEnvelope
 from .monitor import ReachMonitor
 
 STATE_TOPIC = re.compile(r"^/uav(\d+)/state$")

@@ -40,7 +40,7 @@ modes:
   takeoff_altitude: 30.0   # m above the start point
   takeoff_tolerance: 1.5   # m
   takeoff_timeout: 60.0    # s
-  alert_hold_time: 3.0     # s
+  alert_hold_time: 0.0     # s: EMERGENCY_AVOID ends as soon as the tubes and the probe are clear (issue #17)
   emergency_aircraft_severity: 3   # aircraft tube alerts >= this (3 NMAC) -> EMERGENCY_AVOID; milder -> caution
   well_clear_horizontal: 610.0  # m (2000 ft)
   well_clear_vertical: 76.0     # m (250 ft)
@@ -51,6 +51,7 @@ modes:
   conflict_sigmas: 2.0          # cylinder growth per track position sigma (radar-only: ~+-35 m horizontally)
   conflict_velocity_sigmas: 1.0 # escapes: and per velocity sigma x seconds ahead (radar-only: ~5 m/s)
   escape: search                # against aircraft: search (best worst-case separation) | away (from its path)
+  movement_area_margin: 150.0   # m: a landing escape never touches down this close to a runway (ICAO strip)
   home_tolerance: 2.0      # m
   land_speed: 1.0          # m/s
   landed_altitude: 0.3     # m
