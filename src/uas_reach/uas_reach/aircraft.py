@@ -149,8 +149,14 @@ def aircraft_tube(track: AircraftTrack, now: float, n_steps: int, dt: float, cfg
         p_half = np.maximum(p_half, cfg.radar_min_position_bound)
         v_half = np.maximum(v_half, cfg.radar_min_velocity_bound)
     rel = step_times(n_steps, dt, offset=age)
-    boxes = kinematic_position_sets(track.position, p_half, track.velocity, v_half, cfg.envelope(track.category),
-                                    rel)
+    env = cfg.envelope(track.category)
+    v_c = track.velocity
+    if not _velocity_consistent(v_c, v_half, env):
+        # the declared velocity box lies outside the category's envelope (a stale ADS-B velocity: issue 18's parked
+        # airliner at 240.8 m/s, -72.2 m/s): the velocity is unknown within the envelope, as in the prediction
+        v_c = np.zeros(3)
+        v_half = np.array([env.max_speed, env.max_speed, max(env.max_climb, env.max_descent)])
+    boxes = kinematic_position_sets(track.position, p_half, v_c, v_half, env, rel)
     state = TrackState(track.position, track.velocity, p_half, v_half, int(track.category), track.on_ground, 0.0)
     runway = runway_under(cfg.runways, track.position, track.velocity) if track.on_ground and cfg.runways else None
     turn = reachable(state, rel, envelope=cfg.prediction_envelope(track.category),
@@ -168,6 +174,13 @@ def aircraft_tube(track: AircraftTrack, now: float, n_steps: int, dt: float, cfg
         else:   # the acceleration box is smaller horizontally: it, with the tighter altitude interval
             sets.append(_capped(box, z_lo, z_hi))
     return ReachTube(rel - age + now, sets)
+
+
+def _velocity_consistent(v_c: np.ndarray, v_half: np.ndarray, env) -> bool:
+    """Whether some velocity of the declared box ``v_c ± v_half`` is within the envelope's speed and vertical rates."""
+    slowest = np.maximum(np.abs(v_c[:2]) - v_half[:2], 0.0)
+    return bool(np.hypot(*slowest) <= env.max_speed and v_c[2] + v_half[2] >= -env.max_descent
+                and v_c[2] - v_half[2] <= env.max_climb)
 
 
 def _capped(box: Zonotope, z_lo: float, z_hi: float) -> Zonotope:

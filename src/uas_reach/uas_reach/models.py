@@ -82,7 +82,9 @@ def kinematic_position_sets(
     s_lo = p_center - p_half - np.array([env.max_speed, env.max_speed, env.max_descent]) * t1
     s_hi = p_center + p_half + np.array([env.max_speed, env.max_speed, env.max_climb]) * t1
     lo, hi = np.maximum(h_lo, s_lo), np.minimum(h_hi, s_hi)
-    use_box = np.prod(hi - lo, axis=1) < np.prod(h_hi - h_lo, axis=1)
+    # An empty intersection means the declared state contradicts the envelope (e.g. a stale 240 m/s velocity of a
+    # parked aircraft): the acceleration set from the declared state alone is kept, never an empty interval.
+    use_box = (lo <= hi).all(axis=1) & (np.prod(hi - lo, axis=1) < np.prod(h_hi - h_lo, axis=1))
     sets = []
     for k in range(len(times)):
         if use_box[k]:

@@ -77,16 +77,25 @@ def test_config_validation_names_the_field():
         ReachConfig(vehicle="")
 
 
-def test_a_track_whose_tube_raises_gets_a_sound_hull_and_the_cycle_goes_on():
+def test_a_track_whose_tube_raises_gets_a_sound_hull_and_the_cycle_goes_on(monkeypatch):
     """Issue 18: a parked aircraft with a stale velocity beyond its envelope (240 m/s, -72 m/s on the ground)
-    made aircraft_tube raise and killed the node; now that track gets the acceleration-only hull, counted."""
-    from uas_reach.models import AircraftTrack, aircraft_tube
+    made aircraft_tube raise and killed the node. The aircraft prediction now takes such a velocity as unknown
+    (test_aircraft.py); whatever else makes a per-object tube raise, that track gets the acceleration-only hull,
+    counted, and the cycle goes on."""
+    from uas_reach import monitor as monitor_module
+    from uas_reach.aircraft import AircraftTrack, aircraft_tube
 
     cfg = ReachConfig()
     m = ReachMonitor(cfg, ENV, load_aircraft_model())
     bad = AircraftTrack(9, [200.0, 0.0, 0.0], [240.8, 0.0, -72.2], [10.0, 10.0, 10.0], [5.0, 5.0, 5.0], stamp=0.0)
-    with pytest.raises(ValueError):
-        aircraft_tube(bad, 0.5, cfg.n_steps, cfg.time_step, m.aircraft_model)
+    parked = aircraft_tube(bad, 0.5, cfg.n_steps, cfg.time_step, m.aircraft_model)   # no longer raises ...
+    assert len(parked) == cfg.n_steps   # ... and holds the truth: the aircraft is parked where it was reported
+    assert all(z.contains_points(bad.position[None]).all() for z in parked.sets)
+
+    def raising(*_args, **_kwargs):
+        raise ValueError("interval: lower bound must be <= upper bound")
+
+    monkeypatch.setattr(monitor_module, "aircraft_tube", raising)
     m.update_tracks([bad])
     m.update_agent(snap(1, [0, 0, 30], [0, 0, 0], 0.5))
     r = m.cycle(0.5)
