@@ -171,7 +171,10 @@ def limits_over(params, gains, h: np.ndarray, u_bar: np.ndarray, splits: int = 1
             z_hi = np.concatenate([h, u_bar])
             z_lo[6], z_hi[6] = edges[i] * h[6], edges[i + 1] * h[6]
             z_lo[7], z_hi[7] = edges[j] * h[7], edges[j + 1] * h[7]
-            out = [as_interval(v) for v in fn([Interval(a, b) for a, b in zip(z_lo, z_hi, strict=True)])]
+            try:
+                out = [as_interval(v) for v in fn([Interval(a, b) for a, b in zip(z_lo, z_hi, strict=True)])]
+            except (ValueError, ZeroDivisionError):  # the desired force's enclosure reaches 0: tilt unbounded
+                return False, (-math.inf, math.inf), math.inf
             fx, fy, fz = out[0:3]
             rot = Interval.stack(out[3:7])
             floor = 0.1 * params.mass * params.gravity  # tracking.FZ_FLOOR
