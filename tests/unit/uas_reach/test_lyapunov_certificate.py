@@ -83,7 +83,7 @@ def test_error_stays_in_the_proven_set_from_its_boundary(vehicle, small_proof):
     cert, _ = small_proof
     ode = lc._error_loop(params, gains)
     rng = np.random.default_rng(7)
-    n, dt, steps = 300, 0.004, 2000  # RK4 at 4 ms: |λ dt| <= 0.15 for the fastest mode (attitude, ~35 /s)
+    n, dt, steps = 300, 0.004, 2000  # RK4 at 4 ms: A's fastest mode is -12.4 /s, λ dt = 0.05
     y = rng.normal(size=(n, 12))
     chol = np.linalg.cholesky(cert.P)  # P = L Lᵀ; e = L⁻ᵀ y sqrt(level)/|y| lies on the boundary
     e = np.linalg.solve(chol.T, (y / np.linalg.norm(y, axis=1, keepdims=True)).T).T * np.sqrt(cert.level)
