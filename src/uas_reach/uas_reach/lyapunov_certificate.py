@@ -179,8 +179,8 @@ def limits_over(params, gains, h: np.ndarray, u_bar: np.ndarray, splits: int = 1
             rot = Interval.stack(out[3:7])
             floor = 0.1 * params.mass * params.gravity  # tracking.FZ_FLOOR
             horiz = fx * fx + fy * fy
-            tilt_tan = math.tan(params.max_tilt)
-            tilt_ok = bool(fz.lo > floor) and bool(horiz.hi < (fz * fz * (tilt_tan * tilt_tan)).lo)
+            tilt_tan = as_interval(math.tan(params.max_tilt))  # the float the tracker compares with
+            tilt_ok = bool(fz.lo > floor) and bool(horiz.hi < ((fz * tilt_tan) ** 2).lo)
             rotor_ok = bool(rot.lo.min() >= params.rotor_thrust_min) and bool(rot.hi.max() <= params.rotor_thrust_max)
             ok = ok and tilt_ok and rotor_ok
             lo_all, hi_all = min(lo_all, float(rot.lo.min())), max(hi_all, float(rot.hi.max()))
@@ -196,7 +196,7 @@ def box_hull(p: np.ndarray, level: float) -> np.ndarray:
     """h (12,) with {eᵀPe <= level} ⊆ [-h, h], each half-width verified (step 1 of the module docstring)."""
     h = np.sqrt(level * np.diag(np.linalg.inv(p))) * (1 + 1e-6) + 1e-12
     for i in range(N_STATES):
-        if not certainly_positive_definite(as_interval(p) - _unit(i) * (as_interval(level) / (h[i] * h[i]))):
+        if not certainly_positive_definite(as_interval(p) - _unit(i) * (as_interval(level) / as_interval(h[i]) ** 2)):
             raise ArithmeticError(f"lyapunov: could not verify the box hull in component {i}")
     return h
 
@@ -213,7 +213,7 @@ def projected_radius(p: np.ndarray, level: float, idx: tuple[int, ...]) -> float
     sel = list(idx)
     pinv = np.linalg.inv(p)[np.ix_(sel, sel)]
     r = math.sqrt(level * float(np.linalg.eigvalsh(pinv)[-1])) * (1 + 1e-6) + 1e-12
-    if not certainly_positive_definite(as_interval(p) - _unit(*idx) * (as_interval(level) / (r * r))):
+    if not certainly_positive_definite(as_interval(p) - _unit(*idx) * (as_interval(level) / as_interval(r) ** 2)):
         raise ArithmeticError(f"lyapunov: could not verify the radius of components {idx}")
     return r
 
