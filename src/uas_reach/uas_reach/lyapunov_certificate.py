@@ -117,8 +117,10 @@ def spectral_radius_upper(s: Interval) -> float:
     return float(ratio.hi.max())
 
 
-def lyapunov_matrix(a: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """P with AᵀP + PA = -Q (symmetrised; the proof uses P as given, so its rounding does not matter)."""
+def lyapunov_matrix(a: np.ndarray, q: np.ndarray, shift: float = 0.0) -> np.ndarray:
+    """P with (A + shift I)ᵀP + P(A + shift I) = -Q, so AᵀP + PA = -Q - 2 shift P: decay rate >= 2 shift in the
+    P-metric (needs shift < the slowest mode's rate). Symmetrised; the proof uses P as given, rounding is harmless."""
+    a = a + shift * np.eye(len(a))
     p = scipy.linalg.solve_continuous_lyapunov(a.T, -q)
     return 0.5 * (p + p.T)
 
@@ -285,19 +287,23 @@ def default_q(weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)) -> np
     return np.diag([wp, wp, wz, wv, wv, wvz, wa, wa, wa, wr, wr, wr])
 
 
-#: Q weights (position, vertical, velocity, vertical velocity, angles, rates) from a small search on the packaged
-#: gains (docs/reachability.md, "Proof attempt"): angles weighted up make the decay rate α of P largest.
+#: Q weights (position, vertical, velocity, vertical velocity, angles, rates) and the Lyapunov shift, from a small
+#: search on the packaged gains (docs/reachability.md, "Proof attempt"): the pair that closed for the largest
+#: envelope scale (shifts 0 / 1 / 2 / 2.4 s^-1 tried; the slowest mode of A decays at 2.62 s^-1).
 DEFAULT_Q_WEIGHTS = (1.0, 1.0, 1.0, 1.0, 30.0, 0.3)
+DEFAULT_SHIFT = 1.0
 
 
 def prove(params, gains, envelope: InputEnvelope, q_weights: tuple[float, ...] = DEFAULT_Q_WEIGHTS,
-          levels: np.ndarray | None = None, shrink_rounds: int = 4) -> tuple[LyapunovCertificate | None, list]:
-    """Try to prove an invariant sublevel set: P from AᵀP + PA = -Q; the first level of ``levels`` (ascending) at
-    which every step holds, then ``shrink_rounds`` re-proofs at 1.05 (2β/α)² (smaller set, tighter bounds). Returns
+          levels: np.ndarray | None = None, shrink_rounds: int = 4,
+          shift: float = DEFAULT_SHIFT) -> tuple[LyapunovCertificate | None, list]:
+    """Try to prove an invariant sublevel set: P from ``lyapunov_matrix(A, Q, shift)``; the first level of
+    ``levels`` (ascending) at which every step holds, then ``shrink_rounds`` re-proofs at 1.05 (2β/α)² (smaller set,
+    tighter bounds). Returns
     the certificate of the smallest closed level (None if none closed) and every attempt (the evidence)."""
     a, _ = linearisation(params, gains)
     q = default_q(q_weights)
-    p = lyapunov_matrix(a, q)
+    p = lyapunov_matrix(a, q, shift)
     attempts: list[ProofAttempt] = []
     best: LyapunovCertificate | None = None
     for level in np.logspace(-12, 0, 25) if levels is None else levels:

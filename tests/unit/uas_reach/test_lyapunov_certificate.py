@@ -1,7 +1,7 @@
 """Spec of the Lyapunov sublevel-set proof (uas_reach/lyapunov_certificate.py; docs/reachability.md, "Proof attempt").
 
-What is proven today is small: the proof closes only for an envelope about 3e-6 of the vehicle's (reference
-acceleration ~1e-5 m/s^2); for the real envelope it refuses. These tests pin both facts, test the proof's claim by
+What is proven today is small: the proof closes only for an envelope about 1e-4 of the vehicle's (reference
+acceleration 3e-4 m/s^2); for the real envelope it refuses. These tests pin both facts, test the proof's claim by
 simulation from the set's boundary, and check that the rigorous pieces (PD test, limits-inactive test) can fail.
 """
 
@@ -17,7 +17,7 @@ from uas_sim.vehicle_params import load_vehicle
 
 #: the certificate envelope of certificate.py (reference accel = the vehicle's max_accel per axis, wind, noise)
 FULL = lc.InputEnvelope((3.0, 3.0, 3.0), (0.7, 0.7, 0.3), (0.05,) * 6 + (0.01,) * 3 + (0.02,) * 3)
-CLOSING_SCALE = 3e-6  # the largest round scale of FULL at which the proof closes (docs: "Proof attempt")
+CLOSING_SCALE = 1e-4  # a round scale of FULL at which the proof closes (docs: "Proof attempt")
 
 
 @pytest.fixture(scope="module")
