@@ -11,13 +11,14 @@ Lyapunov sublevel set"):
    interval Jacobian of f over Z. Split [J] = J_c ± R (midpoint, radius), J_c = (J_e, J_u), R = (R_e, R_u).
 3. Derivative bound, for e ∈ H, u ∈ U with V = eᵀPe:
    V̇ <= eᵀ(J_eᵀP + PJ_e)e + |e|ᵀS|e| + 2|Pe|ᵀb,  S = |P|R_e + R_eᵀ|P|,  b = |J_u|ū + R_u ū + |f(0)|.
-   |e|ᵀS|e| <= σ eᵀDe (D = diag P, σ >= ρ(D^-½ S D^-½) by Collatz-Wielandt), and if
+   |e|ᵀS|e| <= σ eᵀDe (D = Q, diagonal; σ >= ρ(D^-½ S D^-½) by Collatz-Wielandt), and if
    N = -αP - (J_eᵀP + PJ_e) - σD ⪰ 0 (verified) then eᵀ(..)e + |e|ᵀS|e| <= -αV.
    2|Pe|ᵀb <= 2 sqrt(V) β, β² = bᵀ|P|b. So V̇ <= -αV + 2β sqrt(V) < 0 on V = c iff sqrt(c) > 2β/α.
 4. Limits inactive. Over Z the smooth law's desired force keeps f_z >= FZ_FLOOR m g and its tilt within max_tilt
    (the tilt limit of ``tracking._law`` is the identity there) and every rotor thrust A⁻¹u within the rotor range
    (``actuators.saturate`` is the identity): the smooth model is what the vehicle flies inside the set.
-Then no trajectory that starts in the set leaves it while the inputs stay in U (V̇ < 0 wherever V = c), whatever the
+P comes from the shifted Lyapunov equation (``lyapunov_matrix``); the proof uses it as given. Then no trajectory
+that starts in the set leaves it while the inputs stay in U (V̇ < 0 wherever V = c), whatever the
 inputs do (bang-bang included). A positive-definiteness check is Gershgorin on the interval congruence XᵀNX with X
 the floating eigenvectors of N's midpoint (if XᵀNX is PD, X is nonsingular and N is PD).
 
