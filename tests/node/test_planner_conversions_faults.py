@@ -1,6 +1,6 @@
 """Planner track conversion against the fault-test burst (issue #9): a picture with a duplicate id, a non-finite or
 huge position or a negative sigma is refused whole (before this, such a track became a keep-out that re-cut the
-corridors); good pictures pass."""
+corridors); good pictures pass, read at the picture's time."""
 
 from __future__ import annotations
 
@@ -24,9 +24,11 @@ def _track(track_id: int, x: float = 100.0, sigma: float = 5.0) -> TrafficTrack:
 ])
 def test_bad_pictures_are_refused_whole(tracks, cause):
     with pytest.raises(ValueError, match=cause):
-        conv.tracks(TrafficTracks(tracks=tracks))
+        conv.tracks(TrafficTracks(tracks=tracks), stamp=12.0)
 
 
 def test_a_good_picture_passes():
-    out = conv.tracks(TrafficTracks(tracks=[_track(1), _track(2, -500.0)]))
-    assert [t.id for t in out] == ["1", "2"] and out[1].position[0] == -500.0
+    out = conv.tracks(TrafficTracks(tracks=[_track(1), _track(2, -500.0)]), stamp=12.0)
+    assert [t.id for t in out] == ["1", "2"] and out[1].state.position[0] == -500.0
+    assert all(t.state.stamp == 12.0 for t in out)
+    assert list(out[0].state.position_bound) == [15.0, 15.0, 15.0]   # no declared bound: 3 sigma

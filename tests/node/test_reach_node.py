@@ -104,7 +104,8 @@ def test_aircraft_conflict_has_severity_and_bad_input_is_rejected(ros):
 
 def test_budget_overrun_publishes_grown_cached_tubes(ros):
     w = World(ros, budget_fraction=1e-9)
-    w.run(lambda: any(t.conservative_fallback for t in w.tubes), what="fallback tubes")
+    # the cycle runs in the node's worker thread, on wall time: a loaded host gives it fewer cycles per sim second
+    w.run(lambda: any(t.conservative_fallback for t in w.tubes), timeout=30.0, what="fallback tubes")
     status = w.diags[-1].status[0]
     assert status.level == status.WARN and "overrun" in status.message
     fb = next(t for t in w.tubes if t.conservative_fallback)

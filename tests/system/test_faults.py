@@ -225,7 +225,12 @@ def test_agent_killed_corridors_redistributed_and_reach_drops_it_after_its_state
     last_tube_1 = max(t_of(m.header.stamp) for m in tubes if m.owner_id == 1)
     print(f"agent 1 last state stamp {last_state:.2f} s, last tube {last_tube_1:.2f} s")
     assert last_state - 0.05 <= last_tube_1 <= last_state + 1.0 + 0.25
-    assert last_tube_1 >= last_state + 0.5, "the tube must outlive the last state (not dropped at once)"
+    # every reach cycle within state_timeout of the last state still predicts agent 1 (not dropped at once); the
+    # cycle runs on wall time in the node's worker, so a loaded host may leave fewer cycles in that window
+    cycles = {t_of(m.header.stamp) for m in tubes if last_state + 0.05 < t_of(m.header.stamp) < last_state + 0.9}
+    with_1 = {t_of(m.header.stamp) for m in tubes if m.owner_id == 1}
+    assert cycles, "no reach cycle within 0.9 s of sim time after the agent's last state"
+    assert cycles <= with_1, f"cycles without the dead agent's tube before state_timeout: {sorted(cycles - with_1)}"
     assert max(t_of(m.header.stamp) for m in tubes if m.owner_id == 0) > t_kill + 20.0
 
 
@@ -245,8 +250,10 @@ def test_traffic_feed_stops_tracks_coast_with_growing_tubes_then_agents_hold(fau
     tracks = [t for t, _tp, m in run.messages("/traffic/tracks") if m.tracks]
     assert tracks and max(tracks) <= t_kill + 0.1
     # reach: the track coasts, its tube's initial set grows with the age of the track, until track_timeout (10 s)
+    # (computed tubes only: a grown cached tube of a period that overran its budget is wider than the next computed
+    # one, so fallbacks on a loaded host would break the monotonicity below without anything being wrong)
     tubes = [(t_of(m.header.stamp), half_width(m.sets[0])) for _t, _tp, m in run.messages("/reach/tubes")
-             if m.owner_kind == m.OWNER_AIRCRAFT]
+             if m.owner_kind == m.OWNER_AIRCRAFT and not m.conservative_fallback]
     last_track = max(tracks)
     before = [w for t, w in tubes if last_track - 2.0 < t <= last_track]
     coast = [(t - last_track, w) for t, w in tubes if t > last_track + 0.5]
