@@ -134,7 +134,9 @@ MUTATIONS = {
 @pytest.mark.parametrize("mutation", sorted(MUTATIONS))
 def test_a_broken_table_is_caught_with_a_counterexample(storm, mutation):
     rules, prop = MUTATIONS[mutation]
-    result = check(rules, only=prop)[prop]
+    # with a hold time (the shipped one is 0 since #17: EMERGENCY_AVOID ends at once), so that a skipped hold timer
+    # is a reachable violation
+    result = check(rules, config=dataclasses.replace(CFG, alert_hold_time=3.0), only=prop)[prop]
     print(f"{mutation}: {prop} violated", *result.trace, sep="\n  ")
     assert not result.holds
     assert result.trace and result.trace[0].startswith("IDLE")
