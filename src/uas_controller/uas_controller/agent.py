@@ -474,8 +474,7 @@ class Agent:
             floor = np.where(self._lands, float(self.home[2]), float(self.home[2]) + self.config.descent.min_altitude)
             paths, t = pred.hypotheses()
             self._last_escape = best_escape(x, self._escapes, paths, t, *pred.cylinders(t),
-                                            floor, float(self.home[2]), self._last_escape, self._lands,
-                                            self._landing_spots_ok(x))
+                                            floor, float(self.home[2]), self._last_escape)
             v_des = self._escapes[self._last_escape].copy()
         else:
             self._last_escape = None
@@ -494,25 +493,6 @@ class Agent:
         if self._chose_landing:
             v_des[2] = min(v_des[2], self._escapes[self._last_escape][2])
         return v_des, ev
-
-    def _landing_spots_ok(self, x: np.ndarray) -> np.ndarray:
-        """Per escape candidate (M,): its touchdown spot (straight flight until the ground) is off the movement area
-        (every runway's strip, ``modes.movement_area_margin`` from the centreline and ends) and at least
-        ``modes.conflict_horizontal`` from every ground track; True for the airborne escapes."""
-        mc = self.config.modes
-        height = max(float(x[2] - self.home[2]), 0.0)
-        sink = np.maximum(-self._escapes[:, 2], 1e-6)
-        spot = x[:2] + self._escapes[:, :2] * np.minimum(height / sink, 1e6)[:, None]
-        ok = np.ones(len(self._escapes), bool)
-        for rwy in self.intent.runways:
-            d = spot - np.asarray(rwy.threshold[:2], float)
-            along, lateral = d @ np.asarray(rwy.direction[:2]), d @ np.asarray(rwy.right[:2])
-            m = mc.movement_area_margin
-            ok &= ~((np.abs(lateral) <= m) & (along >= -m) & (along <= rwy.length + m))
-        for mover in self._tracks.values():
-            if mover.on_ground:
-                ok &= np.hypot(*(spot - mover.pos[:2]).T) > mc.conflict_horizontal
-        return ok | ~self._lands
 
     def _alerts_by_priority(self) -> list[Alert]:
         """Aircraft before agents (piloted aircraft always have priority), then by severity."""

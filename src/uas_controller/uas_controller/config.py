@@ -145,8 +145,6 @@ class ModesConfig:
     conflict_sigmas: float = 2.0          # the cylinder grows by this many σ of each track's position (radar: ~±35 m)
     conflict_velocity_sigmas: float = 1.0  # escapes: and by this many σ of its velocity × look-ahead time
     escape: str = "search"                # against aircraft: "search" (conflict.best_escape) | "away" (from path)
-    movement_area_margin: float = 150.0   # [m] a landing escape never touches down within this of a runway's
-    #                                       centreline or ends (the runway strip, ICAO Annex 14: 150 m each side)
     home_tolerance: float = 2.0     # [m] RETURN → LAND when horizontally this close to home
     land_speed: float = 1.0         # [m/s] descent speed in LAND and when DISABLED lands
     landed_altitude: float = 0.3    # [m] LAND → IDLE below this height above the start point
@@ -166,7 +164,7 @@ class ModesConfig:
         s = "modes"
         if not isinstance(self.auto_takeoff, bool):
             raise ValueError(f"{s}.auto_takeoff: must be a bool, got {self.auto_takeoff!r}")
-        _positive(s, self, "movement_area_margin", "takeoff_altitude", "takeoff_tolerance", "takeoff_timeout",
+        _positive(s, self, "takeoff_altitude", "takeoff_tolerance", "takeoff_timeout",
                   "well_clear_horizontal",
                   "well_clear_vertical", "prediction_horizon", "conflict_horizontal", "conflict_vertical",
                   "home_tolerance", "land_speed", "landed_altitude",

@@ -175,8 +175,7 @@ def escape_scores(sep: np.ndarray) -> np.ndarray:
 
 def best_escape(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, t: np.ndarray,
                 horizontal: float | np.ndarray, vertical: float | np.ndarray, floor: float | np.ndarray,
-                ground: float = -np.inf, previous: int | None = None, lands: np.ndarray | None = None,
-                spot_ok: np.ndarray | None = None) -> int:
+                ground: float = -np.inf, previous: int | None = None) -> int:
     """The index of the candidate velocity that keeps the most aircraft (predicted paths (N, T, 3) at times t) out
     of the cylinder (escape_scores): a sum over aircraft of capped separations, so a conflict that no candidate can
     solve (a departure climbing through every altitude) does not decide the escape from the others. The `previous`
@@ -184,22 +183,10 @@ def best_escape(x: np.ndarray, candidates: np.ndarray, paths: np.ndarray, t: np.
     have): scores move a little with every track update, and an escape that flips between headings each period
     averages to hovering in the aircraft's path (campaign run 16: ~1 m/s net for 25 s).
 
-    The last line (issue #17): with `lands` (M,) marking the landing escapes, a landing is chosen only when no
-    airborne escape keeps every aircraft outside its cylinder, and only one whose touchdown spot is `spot_ok`
-    (M,) — off the movement area, away from ground traffic — unless no escape is left at all."""
-    sep = separation_scores(x, candidates, paths, t, horizontal, vertical, floor, ground)
-    scores = escape_scores(sep)
-    if lands is not None:
-        lands = np.asarray(lands, bool)
-        banned = np.zeros(len(candidates), bool)
-        if sep.shape[1] and ((sep.min(axis=1) >= 1.0) & ~lands).any():
-            banned |= lands                       # an airborne escape clears: no landing
-        if spot_ok is not None:
-            banned |= lands & ~np.asarray(spot_ok, bool)
-        if not banned.all():
-            scores = np.where(banned, -np.inf, scores)
-            if previous is not None and banned[previous]:
-                previous = None
+    Landings compete with the airborne escapes on their scores. Round 6 masked them when an airborne escape
+    scored clear or their touchdown spot was near a runway or a ground track (issue #17); on the first held-out
+    seed that gave 10 NMAC in 5 of 17 runs against 0 without it (docs/campaign.md, "Round 6"), so it was taken out."""
+    scores = escape_scores(separation_scores(x, candidates, paths, t, horizontal, vertical, floor, ground))
     best = int(np.argmax(scores))
     if previous is not None and scores[previous] >= scores[best] - SWITCH_MARGIN:
         return int(previous)

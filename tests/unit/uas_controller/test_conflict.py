@@ -193,21 +193,3 @@ def test_a_landing_stops_moving_over_the_ground_at_touchdown():
     paths = straight_paths(np.array([[1000.0, 0.0, 0.0]]), np.zeros((1, 3)), TS)
     sep = separation_scores(x, CANDIDATES[[east]], paths, TS, R, H, floor=0.0, ground=0.0)[0, 0]
     assert sep == pytest.approx(LANDED_SEPARATION + 1e-3 * (1000.0 - 2.0 * CANDIDATES[east, 0]) / R)
-
-
-def test_landing_only_when_no_airborne_escape_clears_and_only_on_a_checked_spot():
-    """The last line (issue #17): the helicopter low over the agent leaves no airborne escape, so it lands — but not
-    on a spot marked bad (the movement area, ground traffic); an aircraft an airborne escape clears: no landing."""
-    x = np.array([0.0, 0.0, 20.0])
-    floor = np.where(LANDS, 0.0, 2.0)
-    low = straight_paths(np.array([[1400.0, 0.0, 26.0]]), np.array([[-56.0, 0.0, 0.0]]), TS)
-    k = best_escape(x, CANDIDATES, low, TS, 300.0, 80.0, floor, 0.0, None, LANDS)
-    assert LANDS[k]
-    bad = np.ones(len(CANDIDATES), bool)
-    bad[k] = False                                       # that touchdown spot is on a runway
-    k2 = best_escape(x, CANDIDATES, low, TS, 300.0, 80.0, floor, 0.0, None, LANDS, bad)
-    assert k2 != k
-    # a departure 400 m to the side climbing through: a level escape away from it keeps it outside
-    side = straight_paths(np.array([[0.0, 400.0, 20.0]]), np.array([[60.0, 0.0, 4.0]]), TS)
-    assert (separation_scores(x, CANDIDATES, side, TS, R, H, floor, 0.0).min(axis=1)[~LANDS] >= 1.0).any()
-    assert not LANDS[best_escape(x, CANDIDATES, side, TS, R, H, floor, 0.0, None, LANDS)]

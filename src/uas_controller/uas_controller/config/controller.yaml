@@ -51,7 +51,6 @@ modes:
   conflict_sigmas: 2.0          # cylinder growth per track position sigma (radar-only: ~+-35 m horizontally)
   conflict_velocity_sigmas: 1.0 # escapes: and per velocity sigma x seconds ahead (radar-only: ~5 m/s)
   escape: search                # against aircraft: search (best worst-case separation) | away (from its path)
-  movement_area_margin: 150.0   # m: a landing escape never touches down this close to a runway (ICAO strip)
   home_tolerance: 2.0      # m
   land_speed: 1.0          # m/s
   landed_altitude: 0.3     # m
