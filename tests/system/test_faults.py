@@ -198,10 +198,21 @@ def test_agent_killed_corridors_redistributed_and_reach_drops_it_after_its_state
     assert owned, "agent 1 had corridors before it was killed"
     # the planner notices (no corridor assigned to agent 1 any more) and opens its corridors to the survivors
     t_lost = next(t for t, m in maps if t > t_kill and all(c.assigned_agent != 1 for c in m.corridors))
-    lost_wall = (t_lost - t_kill) / RTF
-    print(f"agent 1 (corridors {sorted(owned)}) killed at sim {t_kill:.2f} s; dropped by the planner at "
-          f"{t_lost:.2f} s ({lost_wall:.2f} s wall)")
-    assert lost_wall < 1.6, "the planner must notice a dead agent within about a second (liveliness 1 s)"
+    states = states_by_agent(run)
+    last_state = max(t_of(s.header.stamp) for _t, s in states[1])
+    print(f"agent 1 (corridors {sorted(owned)}) killed at sim {t_kill:.2f} s (last state {last_state:.2f} s); "
+          f"dropped by the planner at {t_lost:.2f} s ({(t_lost - t_kill) / RTF:.2f} s wall at the nominal RTF)")
+    # Two paths drop it: the liveliness lease (1 s wall, usually first) and `agent_timeout` (2 s of sim time since
+    # its last state). The second is sim time, so it holds however loaded the host: every map the planner computes
+    # later than that excludes agent 1 (the wall-time lease is not asserted — in CI a starved planner once computed
+    # no map for 2.3 s and then reported all three agents lost at once)
+    agent_timeout = 2.0  # planner config agent_timeout
+    # (a map is stamped after its step, so the first map stamped past the timeout may have been computed before it;
+    # the second was computed after the first was stamped)
+    late = [m for _t, m in maps if t_of(m.header.stamp) > last_state + agent_timeout + 0.01]
+    assert len(late) >= 2, "no corridor maps after agent_timeout"
+    assert all(c.assigned_agent != 1 for m in late[1:] for c in m.corridors), \
+        "the planner must drop a dead agent within agent_timeout"
     assert all(c.assigned_agent != 1 for t, m in maps if t >= t_lost for c in m.corridors)
     assert "agent 1 lost" in run.log("planner")
     # the survivors' assignments change, and agent 1's corridors go to them
@@ -214,13 +225,11 @@ def test_agent_killed_corridors_redistributed_and_reach_drops_it_after_its_state
     covered_after = {c.corridor_id for t, m in maps if t > t_lost for c in m.corridors
                      if c.status == c.STATUS_COVERED and t_of(c.last_covered) > t_lost}
     assert covered_after, "coverage must continue after the agent is lost"
-    states = states_by_agent(run)
     assert max(t for t, _s in states[1]) <= t_kill + 0.5
     assert all(s[-1][1].mode == AgentState.MODE_PATROL or s[-1][1].mode == AgentState.MODE_EMERGENCY_AVOID
                for i, s in states.items() if i != 1)
     # reach: the dead agent's tube is predicted while its last state is younger than state_timeout (1 s), then
     # dropped (docs/reachability.md); the survivors' tubes go on
-    last_state = max(t_of(s.header.stamp) for _t, s in states[1])
     tubes = [m for _t, _tp, m in run.messages("/reach/tubes") if m.owner_kind == m.OWNER_AGENT]
     last_tube_1 = max(t_of(m.header.stamp) for m in tubes if m.owner_id == 1)
     print(f"agent 1 last state stamp {last_state:.2f} s, last tube {last_tube_1:.2f} s")
@@ -252,17 +261,22 @@ def test_traffic_feed_stops_tracks_coast_with_growing_tubes_then_agents_hold(fau
     # reach: the track coasts, its tube's initial set grows with the age of the track, until track_timeout (10 s)
     # (computed tubes only: a grown cached tube of a period that overran its budget is wider than the next computed
     # one, so fallbacks on a loaded host would break the monotonicity below without anything being wrong)
-    tubes = [(t_of(m.header.stamp), half_width(m.sets[0])) for _t, _tp, m in run.messages("/reach/tubes")
-             if m.owner_kind == m.OWNER_AIRCRAFT and not m.conservative_fallback]
+    aircraft = [m for _t, _tp, m in run.messages("/reach/tubes") if m.owner_kind == m.OWNER_AIRCRAFT]
+    tubes = [(t_of(m.header.stamp), half_width(m.sets[0])) for m in aircraft if not m.conservative_fallback]
     last_track = max(tracks)
-    before = [w for t, w in tubes if last_track - 2.0 < t <= last_track]
+    # (the last fed tubes: in CI a stalled host once left no computed tube in the last 2 s before the kill)
+    before = [w for t, w in tubes if t <= last_track][-5:]
     coast = [(t - last_track, w) for t, w in tubes if t > last_track + 0.5]
-    assert before and coast
+    assert before, "no computed aircraft tube while the feed was up"
+    assert coast, "no computed aircraft tube while the track coasted"
     grows = [w for _age, w in sorted(coast)]
     print(f"aircraft tube half-width: {max(before):.0f} m fed, {grows[0]:.0f} m -> {grows[-1]:.0f} m coasting "
           f"{coast[0][0]:.1f}..{coast[-1][0]:.1f} s")
     assert grows[-1] > max(before) + 50.0 and all(b >= a - 1e-6 for a, b in itertools.pairwise(grows))
-    assert 9.0 <= coast[-1][0] <= 10.5, "the coasting track is dropped after track_timeout (10 s)"
+    # dropped after track_timeout (10 s): the last tube of the track, computed or grown from the cache, is at most
+    # 10 s (+ one period of stamping slack) after its last report, and a late one exists
+    ages = [t_of(m.header.stamp) - last_track for m in aircraft if t_of(m.header.stamp) > last_track]
+    assert 8.0 <= max(ages) <= 10.5, "the coasting track is dropped after track_timeout (10 s)"
     # agents: fly on while the track coasts, then hold (DISABLED, cause traffic lost) — never patrol on. Timed by the
     # agents' own stamps: on a loaded CI host the recorder received a state sent 5 s after the kill at 0.05 s, and
     # an agent stalled past both timeouts holds with cause "link lost" (checked first), the same fail-safe
