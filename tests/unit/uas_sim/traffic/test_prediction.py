@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 import shapely
+from unit.uas_sim.traffic.flight_library import RUNWAYS, SPECS
 
-from uas_sim.traffic.flights import FLIGHT_KINDS, FlightSpec, Runway
+from uas_sim.traffic.flights import FLIGHT_KINDS
 from uas_sim.traffic.performance import G0, PERFORMANCE
 from uas_sim.traffic.prediction import (
     BANK_MARGIN_DEG,
@@ -25,21 +26,6 @@ from uas_sim.traffic.prediction import (
 from uas_sim.traffic.track import EmitterCategory as C
 from uas_sim.traffic.trajectory import FlightBuilder
 
-RUNWAYS = {
-    "27": Runway("27", (1000.0, 200.0, 50.0), 270.0, 3000.0),
-    "09": Runway("09", (-2000.0, 200.0, 50.0), 90.0, 3000.0),
-}
-SPECS = [
-    FlightSpec("departure", runway="27", category=C.LARGE),
-    FlightSpec("departure", runway="09", category=C.LIGHT),
-    FlightSpec("departure", runway="27", category=C.SMALL),
-    FlightSpec("approach", runway="27", category=C.LARGE),
-    FlightSpec("approach", runway="09", category=C.HEAVY, glide_deg=3.5),
-    FlightSpec("pattern", runway="27", category=C.LIGHT, circuits=2, final_distance=1500, aim_distance=150),
-    FlightSpec("crossing", category=C.LIGHT, start=(-8000, 3000, 600), course_deg=100, duration=400),
-    FlightSpec("helicopter", category=C.ROTORCRAFT, start=(0, -500, 50),
-               waypoints=((2000, 2000), (4000, 0), (0, -3000))),
-]
 HORIZON, DT = 8.0, 0.2
 INTERVALS = np.stack([np.arange(0, HORIZON, DT), np.arange(DT, HORIZON + 1e-9, DT)], axis=1)
 
