@@ -1,0 +1,139 @@
+"""Why the tracking-error search grows (issue 16): an instrumented Monte Carlo of the certificate's loop, and the
+peak-to-peak bound of the hover-linearised cascade. Figures for docs/reachability.md ("Proof attempt: cascade").
+
+    nice -n 10 .venv/bin/python bench/bench_certificate_trace.py [samples=40] [seed=1] [horizon=8]   (~40 s CPU)
+
+1. The certificate's Monte Carlo (``certificate.measure``'s loop: bang-bang reference, wind and noise at their
+   bounds, 10 Hz sample-and-hold) from e = 0, with every control step split into the law's command and what the
+   rotor mixer applies: how often saturation acts and in which direction it moves the collective thrust.
+1b. One growing continuation: the search of ``certificate.compute_certificate`` (200 samples, 2 rounds), then 30
+   continuations from the state with the largest vertical error, the worst one printed every 0.1 s: the law's
+   collective command against what the mixer applies.
+2. Float (not a proof): the L1 norm of the impulse response of the hover-linearised cascade of one horizontal axis
+   (position PD -> desired tilt -> attitude PD -> thrust vector), i.e. its exact peak-to-peak gains.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import scipy.linalg
+
+from uas_reach import certificate as cert
+from uas_reach.montecarlo import simulate_steps
+from uas_sim.actuators import saturate_batch
+from uas_sim.tracking import FlatnessTracker, load_gains
+from uas_sim.vehicle_params import load_vehicle
+
+
+def saturation_trace(n: int, seed: int, horizon: float, e0: np.ndarray | None = None, label: str = "e = 0") -> None:
+    params, gains = load_vehicle("hummingbird"), load_gains()
+    env = cert.CertificationEnvelope()
+    tracker = FlatnessTracker(params, gains)
+    seen: dict = {}
+
+    def control_batch(X, R):  # what FlatnessTracker.control_batch does, keeping the command
+        seen["cmd"] = tracker.control_law(X, R, limit_tilt=True)
+        seen["free"] = tracker.control_law(X, R, limit_tilt=False)
+        seen["u"] = saturate_batch(seen["cmd"], params)
+        seen["b3z"] = np.cos(X[:, 6]) * np.cos(X[:, 7])
+        return seen["u"]
+
+    tracker.control_batch = control_batch
+    t0 = time.process_time()
+    sat, tilt, dz, ez = [], [], [], []
+    steps = simulate_steps(cert.scenario(params, env), params, tracker, np.zeros((n, 12)), n, horizon, env.dt,
+                           np.random.default_rng(seed), np.zeros((n, 12)) if e0 is None else e0,
+                           reference_period=env.reference_period,
+                           consistent_speed_limit=True)
+    for step in steps:
+        sat.append(np.any(np.abs(seen["u"] - seen["cmd"]) > 1e-9, axis=1))
+        tilt.append(np.abs(seen["cmd"][:, 0] - seen["free"][:, 0]) > 1e-9)
+        dz.append((seen["u"][:, 0] - seen["cmd"][:, 0]) * seen["b3z"] / params.mass)
+        ez.append(np.abs(cert.loop_errors(step)[:, 2]))
+    sat, tilt, dz, ez = map(np.array, (sat, tilt, dz, ez))
+    print(f"1. from {label}: {n} samples, {horizon} s, seed {seed} (CPU {time.process_time() - t0:.1f} s)")
+    print(f"   steps with rotor saturation {sat.mean():.3f}, with the tilt limit {tilt.mean():.3f}")
+    print(f"   saturated steps that RAISE the collective thrust: {(dz[sat] > 0).mean():.3f}; mean vertical "
+          f"acceleration the mixer adds when saturated {dz[sat].mean():+.2f} m/s^2 (range {dz.min():+.2f} .. "
+          f"{dz.max():+.2f})")
+    print(f"   largest vertical error {ez.max():.3f} m; vertical error at the end {np.median(ez[-1]):.3f} m (median)")
+
+
+def continuation_trace() -> None:
+    params, gains = load_vehicle("hummingbird"), load_gains()
+    env = cert.CertificationEnvelope()
+    rng = np.random.default_rng(0)
+    _, pool = cert.measure(params, gains, env, 200, 8.0, None, rng, keep_extremes=4)
+    for _ in range(2):
+        _, extremes = cert.measure(params, gains, env, len(pool), 8.0, pool[:, :12], rng, keep_extremes=4,
+                                   ref_vel=pool[:, 12:])
+        pool = np.concatenate([extremes, pool[rng.choice(len(pool), min(len(pool), 16), replace=False)]])
+    i = int(np.argmax(np.abs(pool[:, 5]) + np.abs(pool[:, 2])))
+    n = 30
+    e0, ref_vel = np.repeat(pool[i:i + 1, :12], n, 0), np.repeat(pool[i:i + 1, 12:], n, 0)
+    print(f"1b. continuation from e = {np.round(pool[i, :12], 2).tolist()}, reference velocity "
+          f"{np.round(pool[i, 12:], 2).tolist()}")
+    tracker = FlatnessTracker(params, gains)
+    seen: dict = {}
+
+    def control_batch(X, R):
+        seen["cmd"] = tracker.control_law(X, R, limit_tilt=True)
+        seen["u"] = saturate_batch(seen["cmd"], params)
+        seen["b3z"] = np.cos(X[:, 6]) * np.cos(X[:, 7])
+        return seen["u"]
+
+    tracker.control_batch = control_batch
+    x_meas = np.zeros((n, 12))
+    x_meas[:, 3:6] = ref_vel + e0[:, 3:6]
+    rows = []
+    for step in simulate_steps(cert.scenario(params, env), params, tracker, x_meas, n, 3.0, env.dt, rng, e0,
+                               reference_period=env.reference_period, consistent_speed_limit=True):
+        e = cert.loop_errors(step)
+        rows.append(np.column_stack([np.full(n, step.t), e[:, 2], e[:, 5], seen["cmd"][:, 0], seen["u"][:, 0],
+                                     seen["u"][:, 0] * seen["b3z"] / params.mass - params.gravity]))
+    rows = np.array(rows)
+    j = int(np.argmax(np.abs(rows[:, :, 1]).max(0)))
+    for t, ez, evz, f_cmd, f_app, az in rows[::50, j][:10]:
+        print(f"   t={t:.2f} e_z={ez:+.2f} m e_vz={evz:+.2f} m/s collective commanded {f_cmd:.2f} N applied "
+              f"{f_app:.2f} N (vertical thrust - g {az:+.2f} m/s^2)")
+
+
+def linear_cascade_peak_gains() -> None:
+    params, gains = load_vehicle("hummingbird"), load_gains()
+    kp, kd, k, c, g = gains.kp_xy, gains.kd_xy, gains.k_att[0], gains.k_rate[0], params.gravity
+    # x = (e, e', b, b') of one horizontal axis; inputs (a_ref, wind, eta);
+    # desired tilt b_d = (a_ref - kp e - kd e' + eta) / g
+    a = np.array([[0, 1, 0, 0], [0, 0, g, 0], [0, 0, 0, 1], [-k * kp / g, -k * kd / g, -k, -c]])
+    b = np.array([[0, 0, 0], [-1, 1, 0], [0, 0, 0], [k / g, 0, k / g]])
+    dt, x, l1 = 1e-4, b.copy(), np.zeros((4, 3))
+    phi = scipy.linalg.expm(a * dt)
+    for _ in range(int(12.0 / dt)):  # 12 s: slowest mode -2.6 1/s, e^-31
+        l1 += np.abs(x) * dt
+        x = phi @ x
+    print("2. hover-linearised cascade, one horizontal axis: L1 gains (rows e, e', tilt, tilt rate; "
+          "columns a_ref, wind, eta)")
+    print(np.array2string(l1, precision=4, suppress_small=True))
+    T, amax, vmax = 0.1, params.max_accel, params.max_speed
+    noise = kp * 0.05 + kd * 0.05
+    for name, eta in (("zero-order hold at max_speed", kp * (vmax * T + 0.5 * amax * T * T) + kd * amax * T + noise),
+                      ("extrapolated hold (noise only)", noise)):
+        print(f"   {name}: |eta| <= {eta:.2f} m/s^2 -> |e| <= {l1[0] @ np.array([amax, 0.7, eta]):.3f} m per axis")
+
+
+if __name__ == "__main__":
+    args = [float(a) for a in sys.argv[1:]]
+    saturation_trace(int(args[0]) if args else 40, int(args[1]) if len(args) > 1 else 1,
+                     args[2] if len(args) > 2 else 8.0)
+    # states the adversarial search reaches (the shipped certificate's measured maxima): roll/pitch 0.6 rad,
+    # roll/pitch rates 8 rad/s, position and velocity errors 0, random signs
+    rng = np.random.default_rng(7)
+    n = int(args[0]) if args else 40
+    e0 = np.zeros((n, 12))
+    e0[:, 6:8] = 0.6 * rng.choice([-1.0, 1.0], (n, 2))
+    e0[:, 9:11] = 8.0 * rng.choice([-1.0, 1.0], (n, 2))
+    saturation_trace(n, 2, 2.0, e0, "the search's extreme attitude states (0.6 rad, 8 rad/s)")
+    continuation_trace()
+    linear_cascade_peak_gains()
