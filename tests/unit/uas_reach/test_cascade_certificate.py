@@ -79,3 +79,29 @@ def test_the_cascade_has_no_fixed_point_for_the_packaged_gains(vehicle, hold, sc
     # at the full zero-order-hold envelope the held reference alone (|η| up to 6.6 m/s^2 at 5 m/s) nearly
     # cancels the desired force, before any iteration
     assert result.reason.startswith(("no fixed point", "the desired force may vanish"))
+
+
+def test_coupled_linear_model_is_the_hover_cascade_in_desired_direction_coordinates(vehicle):
+    """coupled_certificate.linear_model: a change of coordinates of the hover-linearised cascade (tilt b, its rate),
+    so its poles are that cascade's: per horizontal axis the four of (e, ė, b, ḃ), vertically the position PD and
+    the attitude PD (the vertical ξ is driven by remainders only)."""
+    from uas_reach import coupled_certificate as coupled
+
+    params, gains = vehicle
+    g, kp, kd, k, c = params.gravity, gains.kp_xy, gains.kd_xy, gains.k_att[0], gains.k_rate[0]
+    tilt = np.array([[0, 1, 0, 0], [0, 0, g, 0], [0, 0, 0, 1], [-k * kp / g, -k * kd / g, -k, -c]])
+    a, _ = coupled.linear_model(gains, g)
+    expected = np.concatenate([np.linalg.eigvals(tilt)] * 2 + [np.roots([1, gains.kd_z, gains.kp_z]),
+                                                                np.roots([1, c, k])])
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(a)), np.sort_complex(expected), atol=1e-9)
+
+
+def test_coupled_proof_refuses_the_full_envelope(vehicle):
+    """With the 10 Hz zero-order hold at 5 m/s and bang-bang noise the linear part alone gives attitude errors of
+    ~1.7 rad: the remainder cannot be bounded (docs: "Proof attempt: cascade")."""
+    from uas_reach import coupled_certificate as coupled
+
+    params, gains = vehicle
+    result = coupled.prove(params, gains, ENVELOPE)
+    assert not result.proven and result.bound is None
+    assert result.reason.startswith("no fixed point")
