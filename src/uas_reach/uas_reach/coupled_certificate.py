@@ -16,10 +16,12 @@ samples); v = ḃ3. Exact (``cascade_certificate`` derives the pieces):
         r_v = k(|ξ|²/2) b3 + k(P⊥(b3) θ − Pη_f/g) + r (b3 × v) − |v|² b3 + γ,  θ = b̂3_d − ŝ ∈ [J_n](s + [0,1]η_f) η_f
 with η_e = noise + hold terms of the error equation, η_f = η_e + (a_k − a_c) the controller's force error, δb the
 measured-attitude error (|δb| <= ε_R), J_n(x) = (I − x̂x̂ᵀ)/|x| the Jacobian of x ↦ x/|x|, γ the rate noise,
-reference-yaw-rate and gyroscopic terms (``cascade_certificate``). Proof: from E0 the linear system with inputs in
-the box U (including the remainder box) stays in E over [0, τ] and is back in E0 at τ (``reach_lti``, sound); the
-remainder over E × U lies in the assumed box; the tilt limit and rotor saturation are inactive over E; the yaw rate
-stays within R. By induction e(t) ∈ E for all t >= 0.
+reference-yaw-rate and gyroscopic terms (``cascade_certificate``). The vertical ξ and v are bounded from the
+geometry (b3, ŝ unit, v ⊥ b3), not by the linear model, whose vertical attitude states get no input.
+Proof: from e = 0 the linear system with inputs in the box U (including the remainder box) stays in E for all
+t >= 0 (``reach_lti`` over [0, τ], earlier windows through Φ(mτ), summed geometrically); the remainder over E × U
+lies in the assumed box; the tilt limit and rotor saturation are inactive over E; the yaw rate stays within R.
+Status: it refuses for every envelope tried (docs/reachability.md, "Proof attempt: cascade").
 """
 
 from __future__ import annotations
@@ -80,6 +82,13 @@ def _direction(v: list) -> tuple[list, Interval] | None:
     return [rx * z, ry * z, Interval(np.maximum(z.lo, 0.0), np.minimum(z.hi, 1.0))], v[2] * root
 
 
+def _radial_eta(b3: list, eta: list, a: int) -> Interval:
+    """Component a of −(e3e3ᵀ − b3b3ᵀ)η, with η_z collected once in the vertical component (interval dependency)."""
+    if a < 2:
+        return _dot(b3, eta) * b3[a]
+    return -eta[2] * (1.0 - b3[2] ** 2) + (b3[0] * eta[0] + b3[1] * eta[1]) * b3[2]
+
+
 def _cross(a: list, b: list) -> list:
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
@@ -124,8 +133,8 @@ def remainder(params, gains, env: CascadeEnvelope, box: np.ndarray, rem: np.ndar
     D = [gains.kd_xy, gains.kd_xy, gains.kd_z]
     e = [_sym(box[4 * a]) for a in range(3)]
     ed = [_sym(box[4 * a + 1]) for a in range(3)]
-    xi = [_sym(box[4 * a + 2]) for a in range(3)]
-    v = [_sym(box[4 * a + 3]) for a in range(3)]
+    xi = [_sym(box[4 * a + 2]) for a in range(2)]
+    v = [_sym(box[4 * a + 3]) for a in range(2)]
     ac = [_sym(env.max_accel)] * 3
     j = [_sym(ins[a, 0]) for a in range(3)]
     w = [_sym(ins[a, 1]) for a in range(3)]
@@ -140,14 +149,25 @@ def remainder(params, gains, env: CascadeEnvelope, box: np.ndarray, rem: np.ndar
     if d is None:
         return None, "the desired force may point down or vanish"
     sh, s_norm = d
+    # vertical components from the geometry (b3, ŝ unit, v ⊥ b3), not from the linear model: with
+    # β = max |b3_h|, σ = max |ŝ_h|: |ξ_z| = ||b3_h|² − |ŝ_h|²| / (b3_z + ŝ_z) <= |ξ_h| (β + σ) / (√(1−β²) + √(1−σ²)),
+    # |v_z| = |b3_h · v_h| / b3_z <= β |v_h| / √(1−β²)
+    sig = float(isqrt(_sq([sh[0], sh[1], as_interval(0.0)])).hi)
+    xi_h = float(isqrt(_sq([xi[0], xi[1], as_interval(0.0)])).hi)
+    beta = float((as_interval(sig) + xi_h).hi)
+    if not beta < 0.95:
+        return None, f"the thrust axis may tilt by more than asin(0.95) (|b3_h| <= {beta:.2f})"
+    cb, cs = isqrt(1.0 - as_interval(beta) ** 2), isqrt(1.0 - as_interval(sig) ** 2)
+    xi.append(_sym(float((xi_h * (beta + as_interval(sig)) / (cb + cs)).hi)))
+    v_h = float(isqrt(_sq([v[0], v[1], as_interval(0.0)])).hi)
+    v.append(_sym(float((beta * as_interval(v_h) / cb).hi)))
     b3 = [sh[a] + xi[a] for a in range(3)]
     xi2 = _sq(xi)
     fhat = [s[a] + eta_f[a] for a in range(3)]
     # r_e
-    b3eta = _dot(b3, eta_f)
     fdb = _dot(fhat, db)
     r_e = [(s_norm - g) * xi[a] + (g * xi[a] if a == 2 else 0.0) - s_norm * (xi2 / 2) * b3[a]
-           - ((eta_f[a] if a == 2 else 0.0) - b3eta * b3[a]) + fdb * b3[a] for a in range(3)]
+           + _radial_eta(b3, eta_f, a) + fdb * b3[a] for a in range(3)]
     # r_ξ
     el = [-K[a] * e[a] - D[a] * ed[a] + (g * xi[a] if a < 2 else 0.0) + w[a] + eta_e[a]
           - (eta_f[a] if a < 2 else 0.0) for a in range(3)]
@@ -212,7 +232,7 @@ def prove(params, gains, env: CascadeEnvelope, tau: float = 3.0, time_step: floa
         half = np.zeros(3 * N_IN)
         for ax in range(3):
             half[N_IN * ax:N_IN * ax + 4] = ins[ax]
-            half[N_IN * ax + 4:N_IN * ax + 7] = rem[[ax, 3 + ax, 6 + ax]]
+            half[N_IN * ax + 4:N_IN * ax + 7] = rem[[ax, 3 + ax, 6 + ax]] * (1.0, P_DIAG[ax], P_DIAG[ax])
         U = Zonotope(np.zeros(12), B * half[None, :])
         # from e = 0: x(t) = ∫Φ(t-σ)Bu; the last window of length τ lies in R([0, τ]), window m >= 1 before it in
         # Φ(mτ) R(τ), and Σ_m |Φ(τ)|^m h <= max(|Φ(τ)| h) / (1 - q) (Φ(τ) over-approximated by the engine)
