@@ -40,6 +40,7 @@ from uas_reach.zonotope import Zonotope
 
 P_DIAG = (1.0, 1.0, 0.0)
 N_IN = 7  # per axis: jerk, wind, eta_e, eta_f, r_e, r_xi, r_v
+_UP = 1.0 + 1e-9  # widening of the few bounds computed in plain floats (a handful of roundings each)
 
 
 def linear_model(gains, g: float) -> tuple[np.ndarray, np.ndarray]:
@@ -192,18 +193,18 @@ def remainder(params, gains, env: CascadeEnvelope, box: np.ndarray, rem: np.ndar
     v2 = _sq(v)
     sin_tilt = float(isqrt(_sq([b3[0], b3[1], as_interval(0.0)])).hi) + eps_r
     J = np.diag(params.inertia)
-    nw_h, nw_z = math.hypot(n[9], n[10]), n[11]
-    w_abs = math.sqrt(float(v2.hi) + R * R)
-    gyro = float(J.max() / J.min()) * (nw_h + nw_z) * (2 * w_abs + nw_h + nw_z)
-    gamma = k * eps_r + c * (nw_h + env.yaw_rate * sin_tilt) + gyro
-    r_v = [k * (xi2 / 2) * b3[a] + k * t3[a] + R * Interval(-1, 1) * bxv[a] - v2 * b3[a] + _sym(gamma * 1.0000001)
+    nw_h, nw_z = math.hypot(n[9], n[10]) * _UP, n[11]
+    w_abs = math.sqrt(float(v2.hi) + R * R) * _UP
+    gyro = float(J.max() / J.min()) * (nw_h + nw_z) * (2 * w_abs + nw_h + nw_z) * _UP
+    gamma = (k * eps_r + c * (nw_h + env.yaw_rate * sin_tilt) + gyro) * _UP
+    r_v = [k * (xi2 / 2) * b3[a] + k * t3[a] + R * Interval(-1, 1) * bxv[a] - v2 * b3[a] + _sym(gamma)
            for a in range(3)]
-    out = np.array([float(as_interval(r).mag) for r in r_e + r_xi + r_v])
+    out = np.array([float(as_interval(r).mag) for r in r_e + r_xi + r_v]) * _UP
     # quantities for the limit checks (norm bounds, as cascade_certificate._limits_inactive reads them)
     eta = float(isqrt(sum(as_interval(ins[a, 3]) ** 2 for a in range(3))).hi)
-    theta = eta / (float(s_norm.lo) - eta) if float(s_norm.lo) > eta else math.inf
+    theta = eta / (float(s_norm.lo) - eta) * _UP if float(s_norm.lo) > eta else math.inf
     xi_norm = float(isqrt(xi2).hi)
-    q = {"Eh": math.hypot(box[0], box[4]), "Vh": math.hypot(box[1], box[5]), "Ez": box[8], "Vz": box[9],
+    q = {"Eh": math.hypot(box[0], box[4]) * _UP, "Vh": math.hypot(box[1], box[5]) * _UP, "Ez": box[8], "Vz": box[9],
          "eta": as_interval(eta), "chord": as_interval(xi_norm + theta), "eps_r": as_interval(eps_r),
          "s_min": as_interval(float(s_norm.lo)), "f_max": as_interval(float(s_norm.hi) + eta),
          "Y": as_interval(math.sqrt(float(v2.hi))), "nw_h": nw_h, "nw_z": nw_z, "sin_tilt": sin_tilt,
@@ -254,7 +255,8 @@ def prove(params, gains, env: CascadeEnvelope, tau: float = 3.0, time_step: floa
                 gz = abs(J[1] - J[0]) / J[2] * 2 * (float(q["Y"].hi) + q["nw_h"]) ** 2
                 if not (a3 < 0 and lam * a3 + gz < 0):
                     ok, why = False, "the yaw-rate face condition fails"
-            bound = TrackingErrorBound(math.hypot(box[0], box[4]), box[8], math.hypot(box[1], box[5]), box[9])
+            bound = TrackingErrorBound(math.hypot(box[0], box[4]) * _UP, box[8], math.hypot(box[1], box[5]) * _UP,
+                                       box[9])
             return CoupledResult(ok, why, bound if ok else None, box, rem,
                                  {"tail": tail_bound, "q_tau": q_tau, "yaw_rate_bound": R, "yaw_lambda_min": lam})
         if not np.all(np.isfinite(new)) or new.max() > 1e4:

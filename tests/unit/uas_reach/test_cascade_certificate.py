@@ -105,3 +105,77 @@ def test_coupled_proof_refuses_the_full_envelope(vehicle):
     result = coupled.prove(params, gains, ENVELOPE)
     assert not result.proven and result.bound is None
     assert result.reason.startswith("no fixed point")
+
+
+#: the largest round scale of the envelope (acceleration, jerk, speeds, wind, noise; zero-order hold, no reference
+#: yaw rate) at which coupled_certificate.prove closes (docs: "Proof attempt: cascade"; 0.006 and above refuse)
+CLOSING_SCALE = 0.005
+
+
+def _closing_envelope() -> cc.CascadeEnvelope:
+    env = cc.CascadeEnvelope(**{**ENVELOPE.__dict__, "yaw_rate": 0.0})
+    s = CLOSING_SCALE
+    return env.scaled(max_accel=s, max_jerk=s, wind_bound=s, noise_bound=s, max_speed=s, max_vertical_speed=s)
+
+
+def test_coupled_proof_closes_for_a_small_envelope_and_the_simulator_stays_inside(vehicle):
+    """The proof's claim tested on the simulator's loop (tilt limit and rotor saturation on, RK4 at 200 Hz): 60
+    vehicles from e = 0 for 8 s, reference acceleration on the 10 Hz grid moving by the full jerk bound towards
+    bang-bang targets (speed kept in the envelope), the vehicle holding each sample (zero-order), wind bang-bang and
+    noise bang-bang every step at their bounds. The error stays within the proven bound and the limits never act."""
+    from uas_reach import coupled_certificate as coupled
+    from uas_sim.quadrotor import rk4_step_batch
+    from uas_sim.tracking import FlatnessTracker
+
+    params, gains = vehicle
+    env = _closing_envelope()
+    result = coupled.prove(params, gains, env)
+    assert result.proven, result.reason
+    b = result.bound
+    tracker = FlatnessTracker(params, gains)
+    rng = np.random.default_rng(11)
+    n, dt, T = 60, 0.005, env.reference_period
+    noise_b, wind_b = np.array(env.noise_bound), np.array(env.wind_bound)
+    vmax = np.array([env.max_speed / np.sqrt(2)] * 2 + [env.max_vertical_speed])
+    x, p, v, a = np.zeros((n, 12)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+    p_k, v_k, a_k, t_k = p, v, a, 0.0
+    target = rng.choice([-1.0, 1.0], (n, 3)) * env.max_accel / np.sqrt(3)
+    wind = rng.choice([-1.0, 1.0], (n, 3)) * wind_b
+    worst = np.zeros(4)
+    per = round(T / dt)
+    for k in range(round(8.0 / dt)):
+        if k % per == 0:  # a new sample: acceleration moves by <= jerk T towards its target, speed kept inside
+            flip = rng.uniform(size=(n, 3)) < 0.2
+            flip |= (np.abs(v) > 0.5 * vmax) & (np.sign(v) == np.sign(target))
+            target = np.where(flip, -target, target)
+            step = target - a
+            norm = np.linalg.norm(step, axis=1, keepdims=True)
+            a = a + step * np.minimum(1.0, env.max_jerk * T / np.maximum(norm, 1e-300))
+            a *= np.minimum(1.0, env.max_accel / np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-300))
+            p_k, v_k, a_k, t_k = p.copy(), v.copy(), a.copy(), 0.0
+        if rng.uniform() < dt / 0.3:
+            wind = rng.choice([-1.0, 1.0], (n, 3)) * wind_b
+        refs = np.concatenate([p_k, v_k, a_k, np.zeros((n, 2))], axis=1)
+        est = x + rng.choice([-1.0, 1.0], (n, 12)) * noise_b
+        u = tracker.control_batch(est, refs)
+        np.testing.assert_allclose(u, tracker.control_law(est, refs), rtol=0, atol=1e-12)  # limits inactive
+        x = rk4_step_batch(x, u, params, dt, wind)
+        t_k += dt
+        p, v = p_k + v_k * t_k + 0.5 * a_k * t_k ** 2, v_k + a_k * t_k  # the continuous reference
+        assert (np.hypot(v[:, 0], v[:, 1]) <= env.max_speed).all() and (np.abs(v[:, 2]) <= vmax[2]).all()
+        e = x[:, :6] - np.hstack([p, v])
+        worst = np.maximum(worst, [np.hypot(e[:, 0], e[:, 1]).max(), np.abs(e[:, 2]).max(),
+                                   np.hypot(e[:, 3], e[:, 4]).max(), np.abs(e[:, 5]).max()])
+    bound = np.array([b.horizontal, b.vertical, b.horizontal_velocity, b.vertical_velocity])
+    print("proven", bound.round(5), "simulated", worst.round(5), "ratio", (bound / worst).round(2))
+    assert (worst <= bound).all()
+
+
+def test_coupled_proof_refuses_just_above_the_closing_scale(vehicle):
+    from uas_reach import coupled_certificate as coupled
+
+    params, gains = vehicle
+    env = _closing_envelope()
+    s = 0.006 / CLOSING_SCALE
+    env = env.scaled(max_accel=s, max_jerk=s, wind_bound=s, noise_bound=s, max_speed=s, max_vertical_speed=s)
+    assert not coupled.prove(params, gains, env).proven
