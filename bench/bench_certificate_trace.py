@@ -1,7 +1,7 @@
 """Why the tracking-error search grows (issue 16): an instrumented Monte Carlo of the certificate's loop, and the
 peak-to-peak bound of the hover-linearised cascade. Figures for docs/reachability.md ("Proof attempt: cascade").
 
-    nice -n 10 .venv/bin/python bench/bench_certificate_trace.py [samples=40] [seed=1] [horizon=8]   (~40 s CPU)
+    nice -n 10 .venv/bin/python bench/bench_certificate_trace.py [samples=40] [seed=1] [horizon=8]   (~60 s CPU)
 
 1. The certificate's Monte Carlo (``certificate.measure``'s loop: bang-bang reference, wind and noise at their
    bounds, 10 Hz sample-and-hold) from e = 0, with every control step split into the law's command and what the
@@ -9,6 +9,7 @@ peak-to-peak bound of the hover-linearised cascade. Figures for docs/reachabilit
 1b. One growing continuation: the search of ``certificate.compute_certificate`` (200 samples, 2 rounds), then 30
    continuations from the state with the largest vertical error, the worst one printed every 0.1 s: the law's
    collective command against what the mixer applies.
+3. The coupled-LTI proof (``coupled_certificate.prove``) over envelope scales: where it closes and what it proves.
 2. Float (not a proof): the L1 norm of the impulse response of the hover-linearised cascade of one horizontal axis
    (position PD -> desired tilt -> attitude PD -> thrust vector), i.e. its exact peak-to-peak gains.
 """
@@ -123,6 +124,29 @@ def linear_cascade_peak_gains() -> None:
         print(f"   {name}: |eta| <= {eta:.2f} m/s^2 -> |e| <= {l1[0] @ np.array([amax, 0.7, eta]):.3f} m per axis")
 
 
+def coupled_proof_scales() -> None:
+    from uas_reach import coupled_certificate as coupled
+    from uas_reach.cascade_certificate import CascadeEnvelope
+
+    params, gains = load_vehicle("hummingbird"), load_gains()
+    print("3. coupled proof (envelope: max_accel 3, jerk 10, speeds 5 / 2, wind, noise; all scaled)")
+    for hold in ("zero_order", "extrapolated"):
+        for yaw_rate in (0.0, 1.0):
+            env0 = CascadeEnvelope(max_accel=params.max_accel, max_jerk=10.0, max_speed=params.max_speed,
+                                   max_vertical_speed=params.max_climb_rate, reference_period=0.1, hold=hold,
+                                   yaw_rate=yaw_rate)
+            for s in (1.0, 0.1, 0.01, 0.006, 0.005, 0.003):
+                env = env0.scaled(max_accel=s, max_jerk=s, wind_bound=s, noise_bound=s, max_speed=s,
+                                  max_vertical_speed=s)
+                r = coupled.prove(params, gains, env)
+                what = (f"PROVEN {r.bound.horizontal * 1e3:.1f} / {r.bound.vertical * 1e3:.1f} mm, "
+                        f"{r.bound.horizontal_velocity * 1e3:.1f} / {r.bound.vertical_velocity * 1e3:.1f} mm/s"
+                        if r.proven else r.reason[:90])
+                print(f"   {hold:12s} yaw rate {yaw_rate:.0f}  scale {s:<6}: {what}")
+                if r.proven:
+                    break
+
+
 if __name__ == "__main__":
     args = [float(a) for a in sys.argv[1:]]
     saturation_trace(int(args[0]) if args else 40, int(args[1]) if len(args) > 1 else 1,
@@ -137,3 +161,4 @@ if __name__ == "__main__":
     saturation_trace(n, 2, 2.0, e0, "the search's extreme attitude states (0.6 rad, 8 rad/s)")
     continuation_trace()
     linear_cascade_peak_gains()
+    coupled_proof_scales()
