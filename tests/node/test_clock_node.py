@@ -1,4 +1,5 @@
-"""Clock node: holds time until the named nodes are up, exits at stop_time, takes a new real-time factor live.
+"""Clock node: holds time until the named nodes are up, exits at stop_time, takes a new real-time factor live, and
+lags (never jumps) after a stall of the host.
 
 These are what let `ros2 launch` (every process started at once, the launch ends when the clock exits) run the
 same experiment as `uas-launch` (clock started last, run stopped at the duration).
@@ -6,11 +7,13 @@ same experiment as `uas-launch` (clock started last, run stopped at the duration
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -61,3 +64,26 @@ def test_the_clock_process_exits_cleanly_at_stop_time(ros_env):
                           env=ros_env, capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     assert "stop_time 2.0 s reached" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_a_stalled_host_makes_time_lag_instead_of_jump(ros, monkeypatch):
+    wall = [1000.0]
+    monkeypatch.setattr("uas_sim.clock_node.time.monotonic", lambda: wall[0])
+    clock = ClockNode(context=ros.context, parameter_overrides=[Parameter("real_time_factor", value=2.5)])
+    try:
+        published = []
+        clock._pub.publish = published.append
+        ticks = [0.01] * 10 + [3.0] + [0.01] * 10      # a 3 s stall between two ticks of 10 ms
+        for dt in ticks:
+            wall[0] += dt
+            clock._tick()
+        sim = [m.clock.sec + m.clock.nanosec * 1e-9 for m in published]
+        steps = [b - a for a, b in itertools.pairwise(sim)]
+        assert max(steps) <= 2.5 * clock.max_tick_gap + 1e-9       # the stall is one tick of max_tick_gap, not 7.5 s
+        assert min(steps) > 0                                        # time never stops or goes back
+        assert abs(sum(ticks) - clock.dropped_wall_s - sim[-1] / 2.5) < 1e-6   # every other wall second is sim time
+        assert abs(clock.dropped_wall_s - (3.0 - 0.2)) < 1e-9
+        with pytest.raises(ValueError, match=r"clock\.max_tick_gap: must be > 0"):
+            ClockNode(context=ros.context, parameter_overrides=[Parameter("max_tick_gap", value=0.0)])
+    finally:
+        clock.destroy_node()

@@ -1,7 +1,11 @@
 """Clock node: publishes /clock for accelerated, reproducible runs (every other node runs with use_sim_time).
 
 Sim time starts at `start_time` (0 = scenario time 0) and advances by `real_time_factor` x the wall time elapsed, in
-ticks of 1/`tick_rate` wall seconds. The node itself runs on the wall clock. Two parameters make a launch system
+ticks of 1/`tick_rate` wall seconds. The node itself runs on the wall clock. A tick never advances time by more than
+`max_tick_gap` wall seconds' worth: after a stall of the host (or of this process) time goes on from where it was,
+so a loaded machine slows the run down instead of making every node skip ahead at once. Why: sim time used to jump
+by RTF x the stall; at RTF 2.5 a 0.8 s stall is the planner's whole `agent_timeout` (2 s sim), and in CI the first
+planning cycle after one dropped every agent together. Two parameters make a launch system
 that starts every process at once (`ros2 launch`) behave like `uas-launch`, which starts the clock last:
 `wait_for_nodes` (fully qualified node names, space separated) holds time until each of them is in the graph, and
 `stop_time` (sim s, 0 = never) ends the node when sim time reaches it (a launch file shuts the run down on its exit).
@@ -33,8 +37,13 @@ class ClockNode(Node):
         super().__init__("clock", **kwargs)
         self.rtf = declare_runtime(self, "real_time_factor", 1.0, _positive_rtf, self._set_rtf,
                                    "sim seconds per wall second")
-        p = declare_fixed(self, {"tick_rate": 100.0, "start_time": 0.0, "wait_for_nodes": "", "stop_time": 0.0},
+        # max_tick_gap 0.2 s wall: 0.5 s of sim time at the fault tests' RTF 2.5, half the reach node's state_timeout
+        # (1 s, the shortest sim-time timeout of the nodes), so no single tick can time a live input out
+        p = declare_fixed(self, {"tick_rate": 100.0, "start_time": 0.0, "wait_for_nodes": "", "stop_time": 0.0,
+                                 "max_tick_gap": 0.2},
                           {"tick_rate": "[Hz, wall] /clock messages per second",
+                           "max_tick_gap": "[s, wall] most wall time one tick turns into sim time (longer gaps are "
+                                           "dropped: the run lags instead of jumping)",
                            "start_time": "[s] sim time of the first tick",
                            "wait_for_nodes": "node names (space separated) that must be in the graph before time runs",
                            "stop_time": "[s, sim] exit when sim time reaches it (0 = never)"})
@@ -43,9 +52,13 @@ class ClockNode(Node):
             raise ValueError(f"clock.tick_rate: must be > 0, got {p['tick_rate']}")
         if not (self.stop_time == 0.0 or self.stop_time > self.start):
             raise ValueError(f"clock.stop_time: must be 0 (never) or > start_time, got {self.stop_time}")
+        if not p["max_tick_gap"] > 0:
+            raise ValueError(f"clock.max_tick_gap: must be > 0, got {p['max_tick_gap']}")
+        self.max_tick_gap = p["max_tick_gap"]
+        self.dropped_wall_s = 0.0   # wall time of stalls not turned into sim time
         self.waiting = set(p["wait_for_nodes"].replace(",", " ").split())
         self._pub = self.create_publisher(Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        self._wall0 = time.monotonic()
+        self._wall0 = self._last_tick = time.monotonic()
         self.create_timer(1.0 / p["tick_rate"], self._tick)
         if self.waiting:
             self.get_logger().info(f"holding time until {sorted(self.waiting)} are up")
@@ -58,6 +71,19 @@ class ClockNode(Node):
             self.start, self._wall0 = self.sim_now_ns() * 1e-9, time.monotonic()
         self.rtf = rtf
 
+    def _hold_back_stall(self) -> None:
+        """Drop the part of the wall time since the last tick beyond `max_tick_gap` (logged at the first stall)."""
+        wall = time.monotonic()
+        excess = wall - self._last_tick - self.max_tick_gap
+        self._last_tick = wall
+        if excess > 0:
+            if self.dropped_wall_s == 0.0:
+                self.get_logger().warning(f"tick {excess + self.max_tick_gap:.2f} s after the last one (host stalled):"
+                                          f" time lags instead of jumping (max_tick_gap {self.max_tick_gap} s; "
+                                          "further stalls are not logged)")
+            self._wall0 += excess
+            self.dropped_wall_s += excess
+
     def _tick(self) -> None:
         if self.waiting:
             up = {f"{ns.rstrip('/')}/{name}" for name, ns in self.get_node_names_and_namespaces()}
@@ -65,7 +91,8 @@ class ClockNode(Node):
             if self.waiting:
                 return
             self.get_logger().info("all nodes up: time runs")
-            self._wall0 = time.monotonic()
+            self._wall0 = self._last_tick = time.monotonic()
+        self._hold_back_stall()
         now = self.sim_now_ns()
         sec, nanosec = divmod(now, 1_000_000_000)
         self._pub.publish(Clock(clock=TimeMsg(sec=sec, nanosec=nanosec)))
