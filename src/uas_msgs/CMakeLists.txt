@@ -39,6 +39,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ReachTube.msg"
   "msg/TubeAlert.msg"
   "msg/ModeCommand.msg"
+  "msg/TruthBody.msg"
+  "msg/SimTruth.msg"
   "srv/SetCoverageArea.srv"
   "srv/SetAgentMode.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs

@@ -1,13 +1,16 @@
 """Names resolve to the system's without remaps: a node started bare (`ros2 run uas_sim traffic_node`, no
-`-r __ns:=`) takes its default namespace, so it publishes /traffic/tracks and not /tracks beside it."""
+`-r __ns:=`) takes its default namespace, so it publishes /traffic/tracks and not /tracks beside it; an agent
+started bare takes /uav<agent_id> from its agent_id parameter."""
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
+import pytest
 from rclpy.parameter import Parameter
 
+from uas_controller.agent_node import AgentNode
 from uas_planner.planner_node import PlannerNode
 from uas_reach.reach_node import ReachNode
 from uas_sim.traffic.traffic_node import TrafficNode
@@ -31,6 +34,51 @@ def test_nodes_built_without_a_namespace_use_the_system_names(ros):
             assert topics <= published and not {"/tracks", "/corridors", "/tubes", "/alerts"} & published
         finally:
             node.destroy_node()
+
+
+def names(node) -> tuple[set[str], set[str], set[str]]:
+    """(published topics, subscribed topics, services) of a node, as the graph shows them."""
+    n, ns = node.get_name(), node.get_namespace()
+    return ({t for t, _ in node.get_publisher_names_and_types_by_node(n, ns)},
+            {t for t, _ in node.get_subscriber_names_and_types_by_node(n, ns)},
+            {s for s, _ in node.get_service_names_and_types_by_node(n, ns)})
+
+
+def test_planner_service_and_subscriptions_resolve_to_the_system_names(ros):
+    node = PlannerNode(context=ros.context)
+    try:
+        _pub, subs, services = names(node)
+        assert "/traffic/tracks" in subs and "/planner/set_coverage_area" in services
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize("args", [{"parameter_overrides": [Parameter("agent_id", value=3)]},
+                                  {"cli_args": ["--ros-args", "-p", "agent_id:=3"]}],   # what `ros2 run ... -p` gives
+                         ids=["override", "command_line"])
+def test_agent_built_without_a_namespace_takes_it_from_its_agent_id(ros, args):
+    node = AgentNode(context=ros.context, **args)
+    try:
+        assert node.get_fully_qualified_name() == "/uav3/agent"
+        pubs, subs, services = names(node)
+        assert {"/uav3/state", "/uav3/pose", "/uav3/path", "/diagnostics"} <= pubs
+        assert {"/uav3/assignment", "/uav3/alert", "/uav3/mode_cmd", "/traffic/tracks", "/reach/tubes",
+                "/planner/corridors"} <= subs
+        assert "/uav3/set_mode" in services
+        assert not {"/state", "/assignment", "/alert"} & (pubs | subs)
+    finally:
+        node.destroy_node()
+    assert ("agent", "/") not in ros.helper_node("probe_left").get_node_names_and_namespaces()
+
+
+def test_agent_remap_wins_and_a_namespace_of_another_id_is_refused(ros):
+    node = AgentNode(context=ros.context, cli_args=["--ros-args", "-r", "__ns:=/uav5", "-p", "agent_id:=5"])
+    try:
+        assert node.get_fully_qualified_name() == "/uav5/agent"
+    finally:
+        node.destroy_node()
+    with pytest.raises(ValueError, match=r"agent\.agent_id: 2 does not match the namespace /uav5"):
+        AgentNode(context=ros.context, cli_args=["--ros-args", "-r", "__ns:=/uav5", "-p", "agent_id:=2"])
 
 
 def test_a_remap_still_wins_over_the_default_namespace(ros):

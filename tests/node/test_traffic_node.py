@@ -15,8 +15,8 @@ from pymavlink import mavutil
 from rclpy.event_handler import SubscriptionEventCallbacks
 from visualization_msgs.msg import Marker, MarkerArray
 
-from uas_msgs.msg import AgentState, TrafficTrack, TrafficTracks
-from uas_sim import qos
+from uas_msgs.msg import AgentState, SimTruth, TrafficTrack, TrafficTracks
+from uas_sim import qos, truth
 from uas_sim.traffic.traffic_node import TrafficNode
 
 T0 = 1000.0  # the harness clock starts here; scripted flights are in sim time
@@ -63,6 +63,8 @@ class Probe:
         )
         self.node.create_subscription(MarkerArray, "/traffic/traffic/markers", self.markers.append, qos.newest())
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, qos.newest())
+        self.truth: list[SimTruth] = []
+        self.node.create_subscription(SimTruth, truth.TOPIC, self.truth.append, truth.truth_qos())
 
     def _liveliness(self, event):
         if event.alive_count_change < 0:
@@ -106,6 +108,17 @@ def test_scripted_tracks_at_fixed_rate_with_markers_and_diagnostics(ros):
     assert markers[1].type == Marker.LINE_LIST and len(markers[1].points) == 2 * len(last.tracks)
     names = {s.name for d in probe.diag for s in d.status}
     assert {"traffic: tracker_rejected", "traffic: scripted_radar", "traffic: node"} <= names
+    # /sim/truth: the scripted flights exactly, with every picture; complete (no replay or live source)
+    last_truth = probe.truth[-1]
+    assert len(probe.truth) == pytest.approx(60, abs=2) and last_truth.header.stamp == last.header.stamp
+    assert last_truth.kind == SimTruth.KIND_AIRCRAFT and last_truth.complete
+    states = {i: a.state(now) for i, a in enumerate(node.service.aircraft)}
+    assert sorted(b.id for b in last_truth.bodies) == sorted(i for i, st in states.items() if st is not None) == [0, 1]
+    for b in last_truth.bodies:
+        st = states[b.id]
+        np.testing.assert_allclose([b.position.x, b.position.y, b.position.z], st.pos, atol=1e-9)
+        np.testing.assert_allclose([b.velocity.x, b.velocity.y, b.velocity.z], st.vel, atol=1e-9)
+        assert b.on_ground == st.on_ground
 
 
 def test_replay_and_mavlink_sources_combine(ros, tmp_path):
@@ -134,6 +147,7 @@ def test_replay_and_mavlink_sources_combine(ros, tmp_path):
         assert icaos[0x3C6444].source == TrafficTrack.SOURCE_ADSB
         assert icaos[0x4B18FF].source == TrafficTrack.SOURCE_MAVLINK and icaos[0x4B18FF].callsign == "MAV1"
         assert 0x4B1801 in icaos  # scripted traffic still there
+        assert probe.truth and not probe.truth[-1].complete   # the replayed and MAVLink aircraft have no truth
     finally:
         peer.close()
 

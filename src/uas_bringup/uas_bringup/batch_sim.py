@@ -41,7 +41,7 @@ import numpy as np
 
 from uas_bringup.coverage_sweep import FootprintSweep
 from uas_bringup.launch_plan import ProcessSpec, node_parameters
-from uas_bringup.safety_metrics import PairSeries, closest, in_cylinder, in_sphere, violations
+from uas_bringup.safety_metrics import AIRBORNE_HEIGHT, closest, in_cylinder, in_sphere, truth_pairs, violations
 from uas_bringup.scenario import Scenario
 from uas_controller.agent import Agent, Alert, OwnState, Prediction
 from uas_controller.config import AgentNodeConfig, load_controller_config
@@ -73,7 +73,7 @@ class BatchConfig:
     control_rate: float = 10.0       # [Hz] agent control (AgentNodeConfig.control_rate), also the metric sampling
     physics_rate: float = 200.0      # [Hz] SimVehicle inner rate (AgentNodeConfig.physics_rate)
     collision_distance: float = 0.5  # [m] agent-agent collision: about 2 x arm length (0.17 m) + rotor radius
-    airborne_height: float = 0.5     # [m] an agent lower than this (truth) is on the ground, not in the airspace
+    airborne_height: float = AIRBORNE_HEIGHT   # [m] an agent lower than this (truth) is on the ground
     coverage_sample: float = 1.0     # [s] sampling of the coverage / idleness series
     reach_period: float = 1.0        # [s] reach cycle in mode full (node default 0.1 s; docs/campaign.md, "Cost")
 
@@ -129,14 +129,7 @@ class RunResult:
         cfg = config or BatchConfig()
         s = self.scenario.safety
         dt = 1.0 / cfg.control_rate
-        airborne = {a: p[:, 2] > cfg.airborne_height for a, p in self.agent_pos.items()}
-        ids = sorted(self.agent_pos)
-        aa = [ps for i, a in enumerate(ids) for b in ids[i + 1:]
-              if (ps := PairSeries.from_positions(a, b, self.t, self.agent_pos[a], self.agent_pos[b],
-                                                  airborne[a] | airborne[b])) is not None]
-        ac = [ps for a in ids for c, pc in sorted(self.aircraft_pos.items())
-              if (ps := PairSeries.from_positions(a, c, self.t, self.agent_pos[a], pc,
-                                                  airborne[a] & np.isfinite(pc[:, 0]))) is not None]
+        aa, ac = truth_pairs(self.t, self.agent_pos, self.aircraft_pos, cfg.airborne_height)
         emergency = {a: dt * sum(m is Mode.EMERGENCY_AVOID for m in ms) for a, ms in self.agent_mode.items()}
         wc = violations(ac, in_cylinder(s.well_clear_horizontal, s.well_clear_vertical), "aircraft")
         nmac = violations(ac, in_cylinder(s.nmac_horizontal, s.nmac_vertical), "aircraft")

@@ -140,8 +140,8 @@ def _progress_line(mon, duration: float) -> str:
     ac = f"{s['min_agent_aircraft']:.0f} m" if math.isfinite(s["min_agent_aircraft"]) else "-"
     modes = " ".join(f"{k}:{v}" for k, v in sorted(s["modes"].items()))
     return (f"t={s['sim_time']:6.1f}/{duration:.0f} s  coverage {100 * s['coverage']:5.1f} %  "
-            f"closest agent-agent {sep}  agent-aircraft {ac}  alerts {s['alerts']}  tracks {s['tracks']}  "
-            f"[{modes}]")
+            f"closest ({s['safety_source']}) agent-agent {sep}  agent-aircraft {ac}  alerts {s['alerts']}  "
+            f"tracks {s['tracks']}  [{modes}]")
 
 
 def run(scenario: Scenario, out: Path | None = None, domain_id: int | None = None,

@@ -6,13 +6,20 @@ Times are the messages' header stamps (the time the data refers to; a replay kee
 reproduces the report), or the log time for messages without a stamp.
 
 Metrics (issue #8 item 4; thresholds from the scenario's `safety` section, see `Thresholds`); pair series,
-episodes and closest approach are uas_bringup.safety_metrics (shared with the batch campaign):
-- closest approach agent–agent and agent–aircraft: minimum 3-D distance with its horizontal / vertical parts;
+episodes and closest approach are uas_bringup.safety_metrics (shared with the batch campaign). The safety figures
+(closest approach, violations) are computed on one of two sources, named in `safety_source`:
+- **truth** (/sim/truth, uas_sim/truth.py) when it covers the run — every agent with states has truth and the
+  aircraft truth is complete (no replay or live traffic): the campaign's definitions exactly
+  (`safety_metrics.truth_pairs`: an agent is airborne above AIRBORNE_HEIGHT, an agent pair counts while either is,
+  an aircraft counts while in the air), every body linearly interpolated onto the union of the agents' truth times,
+  never across a gap longer than `max_track_gap`;
+- **estimates** otherwise (a real vehicle, replayed traffic, an old recording), and `safety_source.why` says why:
   agents are compared at the first agent's state times, aircraft tracks (~1–2 Hz) are linearly interpolated onto
-  the agent's state times (~10–20 Hz), never across a track gap longer than `max_track_gap`;
+  the agent's state times (~10–20 Hz), never across a track gap longer than `max_track_gap`; only airborne agents
+  count, by mode (not IDLE / DISABLED), for both agents of a pair;
+- closest approach agent–agent and agent–aircraft: minimum 3-D distance with its horizontal / vertical parts;
 - violations, counted as episodes (entries into the volume) per pair, plus the time spent inside: well clear
-  (horizontal < 610 m AND vertical < 76 m), NMAC (152 m / 30 m), agent–agent separation (3-D < agent_separation).
-  Only airborne agents count (mode not IDLE / DISABLED: an agent parked on the ground is not in the airspace);
+  (horizontal < 610 m AND vertical < 76 m), NMAC (152 m / 30 m), agent–agent separation (3-D < agent_separation);
 - alerts per severity (from /reach/alerts; from the per-agent /uavN/alert copies only when that is absent);
 - alert-to-EMERGENCY latency per agent and per class of alert: first TubeAlert of the class for the agent -> first
   AgentState of that agent in MODE_EMERGENCY_AVOID at or after it (header stamps: includes the reach computation).
@@ -41,7 +48,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from uas_bringup.coverage_sweep import FootprintSweep
-from uas_bringup.safety_metrics import PairSeries, closest, in_cylinder, in_sphere, violations
+from uas_bringup.safety_metrics import PairSeries, closest, in_cylinder, in_sphere, truth_pairs, violations
 from uas_planner.coverage import CoverageGrid
 from uas_planner.metrics import coverage_fraction, ideal_sweep_fraction, idleness
 from uas_reach.zonotope import Zonotope
@@ -157,6 +164,9 @@ class RunData:
     t_start: float = math.nan
     t_end: float = math.nan
     sweep_speed: float | None = None   # [m/s] largest commanded speed of a corridor leg in the Assignments
+    truth_agents: dict[int, Track] = field(default_factory=dict)     # /sim/truth of simulated vehicles
+    truth_aircraft: dict[int, Track] = field(default_factory=dict)   # scripted flights; NaN while on the ground
+    aircraft_truth_complete: bool | None = None   # None: no aircraft truth message; False: one said incomplete
 
     def mode_value(self, name: str) -> int | None:
         return next((v for v, n in self.mode_names.items() if n == name), None)
@@ -195,6 +205,8 @@ def extract(messages: Iterable[tuple[str, float, Any]], options: ReportOptions =
     agents: dict[int, list] = {}
     aircraft: dict[int, list] = {}
     per_agent_alerts: list[Alert] = []
+    truth_agents: dict[int, list] = {}
+    truth_aircraft: dict[int, list] = {}
     tubes: dict[tuple[str, int], list[np.ndarray]] = {}
     t_lo, t_hi = math.inf, -math.inf
     for topic, log_time, msg in messages:
@@ -218,6 +230,8 @@ def extract(messages: Iterable[tuple[str, float, Any]], options: ReportOptions =
                 data.severity_names = _constants(type(msg), "SEVERITY_")
             a = Alert(t, int(msg.agent_id), int(msg.other_id), int(msg.other_kind), int(msg.severity))
             (data.alerts if topic == "/reach/alerts" else per_agent_alerts).append(a)
+        elif kind == "SimTruth":
+            _extract_truth(msg, t, truth_agents, truth_aircraft, data)
         elif kind == "CorridorMap":
             data.map = map_info(msg)
         elif kind == "Assignment":
@@ -247,9 +261,28 @@ def extract(messages: Iterable[tuple[str, float, Any]], options: ReportOptions =
     for ident, rows in aircraft.items():
         a = np.unique(np.array(rows), axis=0)   # sorted by time; duplicates from repeated pictures removed
         data.aircraft[ident] = Track(a[:, 0], a[:, 1:4])
+    for into, rows_of in ((data.truth_agents, truth_agents), (data.truth_aircraft, truth_aircraft)):
+        for ident, rows in rows_of.items():
+            a = np.array(sorted(rows, key=lambda r: r[0]))
+            into[ident] = Track(a[:, 0], a[:, 1:4])
     data.tubes = [(k, i, polys) for (k, i), polys in list(tubes.items())[-options.max_tubes:]]
     data.t_start, data.t_end = (t_lo, t_hi) if t_lo <= t_hi else (math.nan, math.nan)
     return data
+
+
+def _extract_truth(msg: Any, t: float, agents: dict[int, list], aircraft: dict[int, list], data: RunData) -> None:
+    """Rows (t, x, y, z) of one SimTruth message; an aircraft on the ground is a NaN row (not in the airspace)."""
+    is_agent = msg.kind == type(msg).KIND_AGENT
+    if not is_agent:
+        data.aircraft_truth_complete = bool(msg.complete) and data.aircraft_truth_complete is not False
+    for b in msg.bodies:
+        p = _xyz(b.position)
+        if not all(math.isfinite(v) for v in p):
+            continue
+        if is_agent:
+            agents.setdefault(int(b.id), []).append((t, *p))
+        else:
+            aircraft.setdefault(int(b.id), []).append((t, *((math.nan,) * 3 if b.on_ground else p)))
 
 
 # ---------------------------------------------------------------------------------------------------- geometry
@@ -290,6 +323,32 @@ def pair_series(data: RunData, options: ReportOptions) -> tuple[list[PairSeries]
     ac = [s for a in ids for b in sorted(data.aircraft)
           if (s := series(a, b, data.agents[a], data.aircraft[b], lambda t: np.ones(t.size, bool))) is not None]
     return aa, ac
+
+
+def safety_source(data: RunData) -> tuple[str, str]:
+    """("truth" | "estimates", why): truth when it covers the run (module docstring)."""
+    if not data.truth_agents:
+        return "estimates", "no /sim/truth of the agents in the recording"
+    if missing := sorted(set(data.agents) - set(data.truth_agents)):
+        return "estimates", f"no truth of agents {missing} (not simulated)"
+    if data.aircraft_truth_complete is False:
+        return "estimates", "the aircraft truth is incomplete (replayed or live traffic)"
+    if data.aircraft_truth_complete is None and data.aircraft:
+        return "estimates", "tracks but no aircraft truth (traffic not simulated)"
+    return "truth", "every agent and aircraft is simulated: /sim/truth"
+
+
+def truth_pair_series(data: RunData, options: ReportOptions) -> tuple[list[PairSeries], list[PairSeries]]:
+    """The campaign's pair series (safety_metrics.truth_pairs) on the recorded truth, every body interpolated onto
+    the union of the agents' truth times (NaN outside its span and across gaps longer than max_track_gap)."""
+    t = np.unique(np.concatenate([tr.t for tr in data.truth_agents.values()]))
+
+    def at_t(track: Track) -> np.ndarray:
+        p, ok = interpolate(track, t, options.max_track_gap)
+        p[~ok] = np.nan
+        return p
+    return truth_pairs(t, {a: at_t(tr) for a, tr in data.truth_agents.items()},
+                       {c: at_t(tr) for c, tr in data.truth_aircraft.items()})
 
 
 # ---------------------------------------------------------------------------------------------------- coverage
@@ -391,7 +450,9 @@ def compute_report(data: RunData, thresholds: Thresholds = Thresholds(),
                                                                       CoverageResult | None]:
     """The metrics dict (JSON-ready) plus the series the figures draw."""
     th = thresholds
-    aa, ac = pair_series(data, options)
+    source, why = safety_source(data)
+    aa, ac = truth_pair_series(data, options) if source == "truth" else pair_series(data, options)
+    other = "aircraft" if source == "truth" else "track"   # truth: the flight's index; estimates: the track id
     cov = coverage(data, options)
     severities: dict[str, int] = {n.lower(): 0 for n in data.severity_names.values()}
     for al in data.alerts:
@@ -402,11 +463,12 @@ def compute_report(data: RunData, thresholds: Thresholds = Thresholds(),
         "time": {"start": data.t_start, "end": data.t_end, "duration": data.t_end - data.t_start},
         "counts": {"agents": len(data.agents), "aircraft": len(data.aircraft), "alerts": len(data.alerts)},
         "thresholds": asdict(th),
+        "safety_source": {"used": source, "why": why},
         "closest_approach": {"agent_agent": closest(aa, "agent_a", "agent_b"),
-                             "agent_aircraft": closest(ac, "agent", "track")},
+                             "agent_aircraft": closest(ac, "agent", other)},
         "violations": {
-            "well_clear": violations(ac, in_cylinder(th.well_clear_horizontal, th.well_clear_vertical), "track"),
-            "nmac": violations(ac, in_cylinder(th.nmac_horizontal, th.nmac_vertical), "track"),
+            "well_clear": violations(ac, in_cylinder(th.well_clear_horizontal, th.well_clear_vertical), other),
+            "nmac": violations(ac, in_cylinder(th.nmac_horizontal, th.nmac_vertical), other),
             "agent_separation": violations(aa, in_sphere(th.agent_separation), "other_agent"),
         },
         "alerts": {"total": len(data.alerts), "by_severity": severities},

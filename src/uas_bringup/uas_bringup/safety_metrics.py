@@ -1,7 +1,7 @@
 """Pairwise safety metrics on sampled positions (core: numpy only) — the one place for them.
 
-Used by the batch campaign (on simulated truth) and meant for the run report (on recorded states) alike, so that a
-"violation" means the same thing everywhere:
+Used by the batch campaign (on simulated truth), the run report and the launcher's live view (on /sim/truth when the
+recording has it, else on the recorded estimates) alike, so that a "violation" means the same thing everywhere:
 
 * a pair series holds the 3-D, horizontal and vertical distances of one pair (agent–agent or agent–aircraft) at
   common sample times, restricted to the samples where both are in the airspace;
@@ -9,7 +9,10 @@ Used by the batch campaign (on simulated truth) and meant for the run report (on
   ASTM F3442 / DESIGN.md) or of a sphere (3-D < d: agent separation, collision) is counted as *encounters*:
   entries into the volume per pair (rising edges; a series that starts inside counts once), plus the time inside
   (sample-and-hold);
-* the closest approach is the minimum 3-D distance over all pairs, with its horizontal / vertical parts.
+* the closest approach is the minimum 3-D distance over all pairs, with its horizontal / vertical parts;
+* on truth (`truth_pairs`): an agent is in the airspace when higher than AIRBORNE_HEIGHT; an agent pair counts while
+  either of the two is (a collision with a parked agent is one), an agent–aircraft pair while the agent is and the
+  aircraft is in the air (not on the ground, not absent).
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+AIRBORNE_HEIGHT = 0.5  # [m] an agent lower than this (truth, world z) is on the ground: ground z 0 in every scenario
 
 
 @dataclass
@@ -87,3 +92,19 @@ def closest(pairs: Sequence[PairSeries], a_name: str = "agent", b_name: str = "o
             best = {"distance": float(s.d3[k]), "horizontal": float(s.dh[k]), "vertical": float(s.dv[k]),
                     "time": float(s.t[k]), a_name: s.a, b_name: s.b}
     return best
+
+
+def truth_pairs(t: np.ndarray, agents: dict[int, np.ndarray], aircraft: dict[int, np.ndarray],
+                airborne_height: float = AIRBORNE_HEIGHT) -> tuple[list[PairSeries], list[PairSeries]]:
+    """(agent–agent, agent–aircraft) pair series of truth sampled at common times t (n,): agents {id: (n, 3)} [m ENU],
+    NaN where unknown; aircraft {id: (n, 3)}, NaN where absent or on the ground (the rules in the module docstring)."""
+    known = {a: np.isfinite(p).all(axis=1) for a, p in agents.items()}
+    air = {a: known[a] & (np.nan_to_num(p[:, 2], nan=-np.inf) > airborne_height) for a, p in agents.items()}
+    ids = sorted(agents)
+    aa = [ps for i, a in enumerate(ids) for b in ids[i + 1:]
+          if (ps := PairSeries.from_positions(a, b, t, agents[a], agents[b],
+                                              (air[a] | air[b]) & known[a] & known[b])) is not None]
+    ac = [ps for a in ids for c, pc in sorted(aircraft.items())
+          if (ps := PairSeries.from_positions(a, c, t, agents[a], pc, air[a] & np.isfinite(pc).all(axis=1)))
+          is not None]
+    return aa, ac

@@ -1,5 +1,9 @@
 """Agent node: one vehicle, one OS process, namespace /uavN. Wires ROS to ``agent.Agent`` and a ``Vehicle`` backend.
 
+Namespace: the one given (``-r __ns:=/uavN`` or the constructor's), else ``/uav<agent_id>`` — so a bare
+``ros2 run uas_controller agent_node --ros-args -p agent_id:=3`` has the system's names; a namespace ``/uavN`` with
+another agent_id is a configuration error (its topics would not be its own).
+
 Timers: control (mode machine + descent → reference, ``control_rate``), dynamics (``vehicle.step``,
 ``dynamics_rate``), state publication (``state_rate``), neighbour discovery (``discovery_period``). All follow the
 node clock, so with ``use_sim_time`` the node runs on /clock. Topics and QoS: docs/controller.md, "Agent node".
@@ -17,6 +21,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
@@ -29,19 +34,42 @@ from uas_msgs.srv import SetAgentMode
 from uas_sim import qos
 from uas_sim.node_main import run_node
 from uas_sim.parameters import declare_config
-from uas_sim.vehicle import make_vehicle
+from uas_sim.truth import Body, SimTruth, TruthPublisher
+from uas_sim.vehicle import SimVehicle, make_vehicle
 from uas_sim.vehicle_params import load_vehicle
+from uas_sim.watchdog import PublicationWatchdog
 
 STATE_TOPIC = re.compile(r"/uav(\d+)/state")
 RUNTIME_PARAMETERS = ("battery_endurance",)  # the node reads these at every use; the rest is fixed at start
 MAX_STEP = 0.5  # [s] a clock jump (or a stalled process) larger than this is not integrated in one go
 
 
+def default_namespace(**kwargs) -> str:
+    """``/uav<agent_id>`` for a node built without a namespace, read by a short-lived probe node with the same
+    arguments (command line, params files, overrides), so the id is read as the agent node will read it; a
+    ``__ns`` remap, if any, is returned as is (rcl applies it over any constructor namespace anyway)."""
+    probe = Node("agent", **{k: v for k, v in kwargs.items() if k != "namespace"}, start_parameter_services=False,
+                 enable_rosout=False)
+    try:
+        if probe.get_namespace() != "/":
+            return probe.get_namespace()
+        value = probe.declare_parameter("agent_id", AgentNodeConfig.agent_id,
+                                        ParameterDescriptor(dynamic_typing=True)).value
+    finally:
+        probe.destroy_node()
+    ok = isinstance(value, int) and not isinstance(value, bool) and value >= 0
+    return f"/uav{value}" if ok else "/"   # a bad id: the config check below names the field
+
+
 class AgentNode(Node):
     def __init__(self, **kwargs) -> None:
-        super().__init__("agent", **kwargs)
+        super().__init__("agent", **{**kwargs, "namespace": kwargs.get("namespace") or default_namespace(**kwargs)})
         self.cfg = self._declare_config()
         cfg = self.cfg
+        ns = STATE_TOPIC.fullmatch(f"{self.get_namespace()}/state")
+        if ns is not None and int(ns.group(1)) != cfg.agent_id:
+            raise ValueError(f"agent.agent_id: {cfg.agent_id} does not match the namespace {self.get_namespace()} "
+                             f"(its topics would be another agent's)")
         params = load_vehicle(cfg.vehicle)
         self._static_obstacles = cfg.obstacles
         self.core = Agent(cfg.agent_id, cfg.controller(load_controller_config(cfg.controller_config or None)),
@@ -55,10 +83,13 @@ class AgentNode(Node):
         self._published_path: np.ndarray | None = None
         self._completed_revision = -1
         self._neighbour_subs: dict[int, object] = {}
-        self._state_pub = self.create_publisher(AgentState, "state", qos.periodic())
+        self._state_pub = self.create_publisher(AgentState, "state", qos.states())
         self._pose_pub = self.create_publisher(PoseStamped, "pose", qos.periodic())
         self._path_pub = self.create_publisher(Path, "path", qos.latched())
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos.newest())
+        # /sim/truth for evaluation (uas_sim/truth.py): only a simulated vehicle has a truth to tell
+        self._truth = TruthPublisher(self, SimTruth.KIND_AGENT) if isinstance(self.vehicle, SimVehicle) else None
+        self._watchdog = PublicationWatchdog(self, "state publication")  # no silent stop
         self.create_subscription(Assignment, "assignment", self._on_assignment, qos.latched())
         self.create_subscription(TubeAlert, "alert", self._on_alert, qos.events())
         self.create_subscription(ModeCommand, "mode_cmd", self._on_mode_cmd, qos.events())
@@ -239,6 +270,10 @@ class AgentNode(Node):
                                              modes.since, self.core.carrot.position(), self._battery(), health,
                                              detail, self.core.revision))
         self._pose_pub.publish(cv.pose_msg(t, vs))
+        self._watchdog.beat()
+        if self._truth is not None:
+            true = self.vehicle.true_state()
+            self._truth.publish(t, [Body(self.cfg.agent_id, true.pos, true.vel)])
 
     def _publish_diagnostics(self) -> None:
         fault, degraded = self.vehicle.fault(), self.core.degraded(self._now())
@@ -255,6 +290,7 @@ class AgentNode(Node):
                                                   fault or ", ".join(degraded) or "ok", values))
 
     def destroy_node(self) -> None:
+        self._watchdog.stop()
         self.vehicle.shutdown()
         super().destroy_node()
 

@@ -22,7 +22,7 @@ from uas_msgs.msg import AgentState, Assignment, CorridorMap, TrafficTracks
 from uas_msgs.srv import SetCoverageArea
 from uas_sim.node_main import run_node
 from uas_sim.parameters import declare_config, declare_fixed, declare_runtime
-from uas_sim.qos import latched, newest, periodic
+from uas_sim.qos import SampleLoss, latched, newest, periodic, states
 
 from . import conversions as conv
 from .config import PlannerConfig, load_mission
@@ -57,6 +57,7 @@ class PlannerNode(Node):
         self.create_subscription(TrafficTracks, "/traffic/tracks", self._on_tracks, periodic())
         self.create_service(SetCoverageArea, "set_coverage_area", self._on_set_area)
         self.agents: dict[int, tuple] = {}          # agent id -> (state subscription, assignment publisher)
+        self.state_loss: dict[int, SampleLoss] = {}  # agent id -> samples of its state this subscription never got
         self.rejected: dict[str, int] = {}
         self._last_save = -1e18
         self._told_adoption = False
@@ -100,14 +101,18 @@ class PlannerNode(Node):
             events = SubscriptionEventCallbacks(
                 liveliness=lambda info, a=aid: self.planner and self.planner.set_alive(a, info.alive_count > 0),
                 deadline=lambda _info: self._reject("agent state deadline missed"))
-            sub = self.create_subscription(AgentState, f"/uav{aid}/state", lambda msg, a=aid: self._on_state(a, msg),
-                                           periodic(), event_callbacks=events)
+            self.state_loss[aid] = SampleLoss()
+            sub = self.create_subscription(AgentState, f"/uav{aid}/state",
+                                           lambda msg, info, a=aid: self._on_state(a, msg, info), states(),
+                                           event_callbacks=events)
             pub = self.create_publisher(Assignment, f"/uav{aid}/assignment", latched())
             self.agents[aid] = (sub, pub)
             self.get_logger().info(f"agent {aid} discovered")
         return self.agents[aid]
 
-    def _on_state(self, aid: int, msg: AgentState) -> None:
+    def _on_state(self, aid: int, msg: AgentState, info: dict | None = None) -> None:
+        if info is not None and self.state_loss[aid].observe(info):
+            self.get_logger().warning(f"samples of /uav{aid}/state lost (counted in diagnostics)", once=True)
         if self.planner is None:
             return None
         if msg.agent_id != aid:
@@ -178,7 +183,10 @@ class PlannerNode(Node):
                                                                     "map_revision": out.map.revision,
                                                                     "corridors": len(out.map.corridors),
                                                                     "agents": len(self.planner.plans),
-                                                                    "cycle_ms": f"{ms:.1f}", **self.rejected}))
+                                                                    "cycle_ms": f"{ms:.1f}",
+                                                                    "states_lost_total": sum(
+                                                                        c.lost for c in self.state_loss.values()),
+                                                                    **self.rejected}))
 
 
 def main() -> None:

@@ -25,7 +25,7 @@ from visualization_msgs.msg import MarkerArray
 from uas_msgs.msg import AgentState, ReachTube, TrafficTracks, TubeAlert
 from uas_sim.node_main import run_node
 from uas_sim.parameters import declare_config
-from uas_sim.qos import events, newest, periodic
+from uas_sim.qos import SampleLoss, events, newest, periodic, states
 from uas_sim.tracking import load_gains
 from uas_sim.vehicle_params import load_vehicle
 
@@ -73,6 +73,7 @@ class ReachNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", newest())
         self.create_subscription(TrafficTracks, "/traffic/tracks", self._on_tracks, periodic())
         self.agents: dict[int, tuple] = {}  # id -> (state subscription, alert publisher)
+        self.state_loss: dict[int, SampleLoss] = {}  # id -> samples of /uavN/state this subscription never got
         self.rejected: dict[str, int] = {}
         self._count_lock = threading.Lock()
         self.overruns = 0
@@ -107,11 +108,15 @@ class ReachNode(Node):
             m = STATE_TOPIC.match(name)
             if m and int(m.group(1)) not in self.agents:
                 i = int(m.group(1))
-                sub = self.create_subscription(AgentState, name, lambda msg, i=i: self._on_state(i, msg), periodic())
+                self.state_loss[i] = SampleLoss()
+                sub = self.create_subscription(AgentState, name, lambda msg, info, i=i: self._on_state(i, msg, info),
+                                               states())
                 self.agents[i] = (sub, self.create_publisher(TubeAlert, f"/uav{i}/alert", events()))
                 self.get_logger().info(f"tracking agent {i} ({name})")
 
-    def _on_state(self, topic_id: int, msg: AgentState) -> None:
+    def _on_state(self, topic_id: int, msg: AgentState, info: dict | None = None) -> None:
+        if info is not None and self.state_loss[topic_id].observe(info):
+            self.get_logger().warning(f"samples of /uav{topic_id}/state lost (counted in diagnostics)", once=True)
         try:
             snap = conv.agent_snapshot(msg, self.cfg.sigma_to_bound)
         except ValueError as e:
@@ -235,6 +240,7 @@ class ReachNode(Node):
             "agents": str(len(res.agent_tubes)),
             "aircraft": str(len(res.aircraft_tubes)),
             "conflicts": str(len(res.conflicts)),
+            "states_lost_total": str(sum(c.lost for c in list(self.state_loss.values()))),
             "tracking_error_bound": self._bound_status(),
             **{f"rejected[{k}]": str(v) for k, v in self._rejected_copy().items()},
         }

@@ -32,8 +32,10 @@ from uas_msgs.msg import (
     CorridorMap,
     Obstacle,
     ReachTube,
+    SimTruth,
     TrafficTrack,
     TrafficTracks,
+    TruthBody,
     TubeAlert,
     Waypoint,
     Zonotope,
@@ -259,3 +261,65 @@ def test_empty_and_malformed_inputs_give_a_report_not_a_crash(tmp_path):
              for k in range(1, 4)]
     report, *_ = compute_report(extract(msgs))
     assert report["counts"]["agents"] == 1 and report["coverage"]["final_fraction"] > 0.0
+
+
+# ---- safety on /sim/truth: the campaign's definitions (safety_metrics.truth_pairs) --------------------------------
+def _truth(ns: int, kind: int, bodies: list[tuple[int, tuple, bool]], complete: bool = True) -> SimTruth:
+    m = SimTruth(kind=kind, complete=complete, bodies=[
+        TruthBody(id=i, position=Point(x=float(p[0]), y=float(p[1]), z=float(p[2])), on_ground=g)
+        for i, p, g in bodies])
+    m.header.stamp = _time(ns)
+    return m
+
+
+def truth_messages(agents=(0, 1, 2), complete: bool = True) -> list[tuple[str, int, object]]:
+    """The scene's truth: the agents where their states say (uav2 is IDLE by mode but 8 m up: airborne by height);
+    flight 0 = aircraft 7 at 2 Hz, flight 1 taxiing at (50, 0, 10) ("on the ground": never counts)."""
+    out = []
+    for k in range(101):
+        ns, t = T0_NS + k * 10**8, k / 10
+        pos = {0: (10 * t, 0, 10), 1: (50, 3, 10), 2: (50, 1, 8)}
+        for a in agents:
+            out.append(("/sim/truth", ns, _truth(ns, SimTruth.KIND_AGENT, [(a, pos[a], False)])))
+        if k % 5 == 0:
+            out.append(("/sim/truth", ns, _truth(ns, SimTruth.KIND_AIRCRAFT, [
+                (0, (50, 100 * (t - 5), 35), False), (1, (50, 0, 10), True)], complete)))
+    return out
+
+
+def report_of(messages) -> dict:
+    report, *_ = compute_report(extract([(tp, ns * 1e-9, m) for tp, ns, m in sorted(messages, key=lambda x: x[1])]),
+                                options=ReportOptions(coverage_cell=2.0))
+    return report
+
+
+@pytest.fixture(scope="module")
+def truth_report() -> dict:
+    return report_of(scene_messages() + truth_messages())
+
+
+def test_truth_is_used_when_it_covers_the_run_and_the_report_says_so(truth_report, metrics):
+    assert truth_report["safety_source"]["used"] == "truth"
+    assert metrics["safety_source"] == {"used": "estimates", "why": "no /sim/truth of the agents in the recording"}
+
+
+def test_on_truth_an_agent_is_airborne_by_height_as_in_the_campaign(truth_report):
+    # uav2 (IDLE by mode, 8 m up) now counts: separation with uav0 while sqrt((10 t - 50)² + 1 + 4) < 5, and with
+    # uav1 (2.8 m away) all the time
+    sep = truth_report["violations"]["agent_separation"]
+    assert sep["count"] == 3 and {(p["agent"], p["other_agent"]) for p in sep["by_pair"]} == {(0, 1), (0, 2), (1, 2)}
+    assert sep["time_s"] == pytest.approx(0.1 * (_samples_in(4.6, 5.4) + _samples_in(5 - 0.447, 5 + 0.447)) + 10.0)
+    ca = truth_report["closest_approach"]["agent_aircraft"]   # flight 0 at 2 Hz, interpolated: 25 m above uav0
+    assert (ca["agent"], ca["aircraft"]) == (0, 0) and ca["distance"] == pytest.approx(25.0, abs=1e-6)
+    # the taxiing flight 1 (10 m from uav2) is on the ground: in no volume; uav0, uav1, uav2 meet flight 0 only
+    assert {p["aircraft"] for p in truth_report["violations"]["nmac"]["by_pair"]} == {0}
+    assert truth_report["violations"]["nmac"]["count"] == 3
+
+
+@pytest.mark.parametrize(("agents", "complete", "why"), [
+    ((0, 2), True, "no truth of agents [1] (not simulated)"),
+    ((0, 1, 2), False, "the aircraft truth is incomplete (replayed or live traffic)")])
+def test_estimates_are_used_when_truth_does_not_cover_the_run(metrics, agents, complete, why):
+    report = report_of(scene_messages() + truth_messages(agents, complete))
+    assert report["safety_source"] == {"used": "estimates", "why": why}
+    assert report["violations"] == metrics["violations"] and report["closest_approach"] == metrics["closest_approach"]

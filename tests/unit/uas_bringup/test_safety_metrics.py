@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uas_bringup.safety_metrics import PairSeries, closest, episodes, in_cylinder, in_sphere, violations
+from uas_bringup.safety_metrics import (
+    PairSeries,
+    closest,
+    episodes,
+    in_cylinder,
+    in_sphere,
+    truth_pairs,
+    violations,
+)
 
 NMAC = in_cylinder(152.0, 30.0)
 
@@ -72,3 +80,22 @@ def test_from_positions_keeps_only_valid_samples():
     s = PairSeries.from_positions(1, 2, t, p, q, valid=np.array([False, True, False, True]))
     assert list(s.t) == [1.0, 3.0] and list(s.d3) == [1.0, 3.0]
     assert PairSeries.from_positions(1, 2, t, p, q, valid=np.zeros(4, bool)) is None
+
+
+def test_truth_pairs_follow_the_campaigns_airspace_rules():
+    """An agent is in the airspace above AIRBORNE_HEIGHT; an agent pair counts while either is (a collision with a
+    parked agent is one), an agent–aircraft pair while the agent is and the aircraft is present (not NaN)."""
+    t = np.arange(4.0)
+    flying = np.array([[0, 0, 10.0]] * 4)
+    landing = np.array([[3, 0, 10.0], [3, 0, 5.0], [3, 0, 0.4], [3, 0, 0.0]])   # below 0.5 m from t = 2
+    parked = np.array([[0, 4, 0.0]] * 4)
+    aircraft = np.array([[0, 50, 10.0], [np.nan] * 3, [0, 50, 10.0], [0, 50, 10.0]])   # absent at t = 1
+    aa, ac = truth_pairs(t, {0: flying, 1: landing, 2: parked}, {5: aircraft})
+    by = {(s.a, s.b): s.t.tolist() for s in aa}
+    assert by == {(0, 1): [0, 1, 2, 3], (0, 2): [0, 1, 2, 3], (1, 2): [0, 1]}   # both parked from t = 2: none
+    assert {(s.a, s.b): s.t.tolist() for s in ac} == {(0, 5): [0, 2, 3], (1, 5): [0]}
+    assert closest(aa, "a", "b")["distance"] == pytest.approx(3.0)
+    with_unknown = flying.copy()
+    with_unknown[3] = np.nan                                                    # e.g. a gap in recorded truth
+    aa, _ = truth_pairs(t, {0: with_unknown, 2: parked}, {})
+    assert aa[0].t.tolist() == [0, 1, 2]

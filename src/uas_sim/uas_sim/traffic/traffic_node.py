@@ -3,7 +3,8 @@
 Declare, wire, convert, delegate, publish: the work is in service.py (sources + track manager); this file reads
 parameters (config.py), ticks the service on a timer (sim time when use_sim_time), publishes TrafficTracks with the
 periodic QoS (deadline + liveliness, uas_sim/qos.py), markers on ~/markers and counters on /diagnostics, and
-optionally announces our agents (/uavN/state) as MAVLink ADSB_VEHICLE.
+optionally announces our agents (/uavN/state) as MAVLink ADSB_VEHICLE, and publishes the scripted flights' truth on
+/sim/truth (uas_sim/truth.py; `complete` false when a replay or live source also feeds the picture).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from uas_sim.traffic import conversions
 from uas_sim.traffic.config import DEFAULT_PARAMETERS, config_from_parameters
 from uas_sim.traffic.mavlink_adsb import AgentBroadcast, MavlinkAdsbPublisher
 from uas_sim.traffic.service import TrafficService
+from uas_sim.truth import Body, SimTruth, TruthPublisher
 
 AGENT_STALE_S = 2.0  # agent states older than this are not announced
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -43,6 +45,8 @@ class TrafficNode(Node):
         self._tracks_pub = self.create_publisher(TrafficTracks, "tracks", qos.periodic(), event_callbacks=events)
         self._markers_pub = self.create_publisher(MarkerArray, "~/markers", qos.newest())
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos.newest())
+        self._truth = TruthPublisher(self, SimTruth.KIND_AIRCRAFT)
+        self._truth_complete = all(name.startswith("scripted_") for name in self.service.sources)
         self._agents: dict[int, tuple[float, AgentBroadcast]] = {}
         self._mavlink_out = MavlinkAdsbPublisher(cfg.origin, cfg.mavlink_out) if cfg.mavlink_out else None
         for agent_id in cfg.broadcast_agents:
@@ -66,6 +70,9 @@ class TrafficNode(Node):
         tracks = self.service.tick(now)
         stamp = conversions.time_msg(now + self._offset)
         self._tracks_pub.publish(conversions.tracks_to_msg(tracks, stamp, self._offset))
+        self._truth.publish(now + self._offset, [Body(i, st.pos, st.vel, st.on_ground)
+                                                 for i, a in enumerate(self.service.aircraft)
+                                                 if (st := a.state(now)) is not None], self._truth_complete)
         if now - self._last_markers >= MARKERS_PERIOD_S:
             self._last_markers = now
             self._markers_pub.publish(conversions.tracks_to_markers(tracks, stamp))
