@@ -77,9 +77,9 @@ def run(args: argparse.Namespace) -> Path:
         for b in busy:
             stop_group(b, grace_s=2.0)
     cpu1 = os.times()
-    print(f"[soak] wall {time.monotonic() - started:.0f} s, launcher exit {proc.returncode}, busy-load CPU "
+    print(f"[soak] wall {time.monotonic() - started:.0f} s, launcher exit {proc.returncode}, CPU of all children "
           f"{cpu1.children_user + cpu1.children_system - cpu0.children_user - cpu0.children_system:.0f} s "
-          f"(all children), load average {os.getloadavg()[0]:.1f}", flush=True)
+          f"(busy-load + the run), load average {os.getloadavg()[0]:.1f}", flush=True)
     return out / "run"
 
 
