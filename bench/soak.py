@@ -109,13 +109,15 @@ def analyse(run_dir: Path) -> dict:
         stopped = end - ts[-1] > STOP_MARGIN_S
         log = (run_dir / "logs" / f"agent{a}.log")
         said = stopped and log.is_file() and "state publication stalled" in log.read_text(errors="replace")
-        diag_said = any("state publication stalled" in msg
-                        for _t0, _lvl, msg, _v in diag.get(f"/uav{a}/agent: state publication", []))
+        stalls = diag.get(f"/uav{a}/agent: state publication", [])
+        diag_said = any("state publication stalled" in msg for _t0, _lvl, msg, _v in stalls)
         silent = stopped and not (said and diag_said)
         figures["silent_stops"] += int(silent)
         figures["agents"][a] = {"samples": len(ts), "last_s": ts[-1], "max_gap_s": max(gaps, default=0.0),
-                                "stopped_early": stopped, "silent": silent}
-        print(f"  agent {a}: {len(ts)} states, last at {ts[-1]:.1f} s, largest stamp gap {max(gaps, default=0):.2f} s"
+                                "stopped_early": stopped, "silent": silent, "watchdog_stalls": len(stalls)}
+        print(f"  agent {a}: {len(ts)} states, last at {ts[-1]:.1f} s, largest stamp gap {max(gaps, default=0):.2f} s, "
+              f"publication stalls reported {len(stalls)}"
+              + "".join(f"\n      {msg}" for _t0, _lvl, msg, _v in stalls)
               + (f", STOPPED {end - ts[-1]:.1f} s before the end ({'silent' if silent else 'explained'})"
                  if stopped else ""))
     for node in ("reach", "planner"):

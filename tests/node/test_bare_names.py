@@ -53,10 +53,13 @@ def test_planner_service_and_subscriptions_resolve_to_the_system_names(ros):
         node.destroy_node()
 
 
-@pytest.mark.parametrize("args", [{"parameter_overrides": [Parameter("agent_id", value=3)]},
-                                  {"cli_args": ["--ros-args", "-p", "agent_id:=3"]}],   # what `ros2 run ... -p` gives
-                         ids=["override", "command_line"])
-def test_agent_built_without_a_namespace_takes_it_from_its_agent_id(ros, args):
+@pytest.mark.parametrize("how", ["override", "command_line", "params_file"])
+def test_agent_built_without_a_namespace_takes_it_from_its_agent_id(ros, how, tmp_path):
+    params = tmp_path / "params.yaml"   # a section any agent matches (docs/development.md, "Node names")
+    params.write_text("/**/agent:\n  ros__parameters:\n    agent_id: 3\n")
+    args = {"override": {"parameter_overrides": [Parameter("agent_id", value=3)]},
+            "command_line": {"cli_args": ["--ros-args", "-p", "agent_id:=3"]},   # what `ros2 run ... -p` gives
+            "params_file": {"cli_args": ["--ros-args", "--params-file", str(params)]}}[how]
     node = AgentNode(context=ros.context, **args)
     try:
         assert node.get_fully_qualified_name() == "/uav3/agent"
