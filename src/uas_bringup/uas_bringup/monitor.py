@@ -93,12 +93,14 @@ class RunMonitor:
             self.truth_aircraft = {int(b.id): np.full(3, np.nan) if b.on_ground else
                                    np.array([b.position.x, b.position.y, b.position.z]) for b in msg.bodies}
             return
+        t = np.array([stamp])
         for b in msg.bodies:
-            self.truth_agents[int(b.id)] = (stamp, np.array([b.position.x, b.position.y, b.position.z]))
-            fresh = {a: p[None] for a, (t, p) in self.truth_agents.items() if abs(stamp - t) <= TRUTH_FRESH_S}
-            aa, ac = truth_pairs(np.array([stamp]), fresh, {c: p[None] for c, p in self.truth_aircraft.items()})
-            for key, pairs in (("agent_agent", [s for s in aa if int(b.id) in (s.a, s.b)]),
-                               ("agent_aircraft", [s for s in ac if s.a == int(b.id)])):
+            me, p = int(b.id), np.array([[b.position.x, b.position.y, b.position.z]])
+            self.truth_agents[me] = (stamp, p[0])
+            aa = [s for a, (ta, q) in self.truth_agents.items() if a != me and abs(stamp - ta) <= TRUTH_FRESH_S
+                  for s in truth_pairs(t, {me: p, a: q[None]}, {})[0]]   # this agent's pairs only: O(n) a message
+            _, ac = truth_pairs(t, {me: p}, {c: q[None] for c, q in self.truth_aircraft.items()})
+            for key, pairs in (("agent_agent", aa), ("agent_aircraft", ac)):
                 if (c := closest(pairs)) is not None:
                     self.truth_min[key] = min(self.truth_min[key], c["distance"])
 
