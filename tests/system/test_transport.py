@@ -69,7 +69,7 @@ def test_console_script_exits_cleanly_on_sigint(ros, processes):
     _hz_until_sigint(processes, [str(BIN / "uas-topic")], ros)
 
 
-@pytest.mark.slow
+@pytest.mark.long   # a real colcon build (CMake + rosidl for uas_msgs): minutes; CI checks the ament index instead
 def test_colcon_build_and_lib_executable(ros, processes, tmp_path):
     """`colcon build` builds all six packages; the executable in install/<pkg>/lib/<pkg>/ runs (ros2 run path)."""
     colcon = BIN / "colcon"

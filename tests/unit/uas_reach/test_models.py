@@ -63,7 +63,7 @@ def test_agent_tube_contains_closed_loop_simulation_1k():
     assert 1.0 <= ratio < 10.0
 
 
-@pytest.mark.slow
+@pytest.mark.long   # ~80 s of CPU; the 1k test above runs in CI
 def test_agent_tube_contains_closed_loop_simulation_10k():
     escapes, _, _ = agent_campaign(10_000, seed=4)
     assert escapes == 0
