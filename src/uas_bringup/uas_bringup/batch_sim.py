@@ -39,9 +39,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from uas_bringup import detection_latency as dl
 from uas_bringup.coverage_sweep import FootprintSweep
 from uas_bringup.launch_plan import ProcessSpec, node_parameters
-from uas_bringup.safety_metrics import PairSeries, closest, in_cylinder, in_sphere, violations
+from uas_bringup.safety_metrics import PairSeries, closest, cylinder_margin, in_cylinder, in_sphere, violations
 from uas_bringup.scenario import Scenario
 from uas_controller.agent import Agent, Alert, OwnState, Prediction
 from uas_controller.config import AgentNodeConfig, load_controller_config
@@ -123,6 +124,9 @@ class RunResult:
     timings: dict[str, float]              # [s] per component
     faults: dict[int, str]
     errors: dict[str, int]                 # exceptions raised by a component's core, by cause (counted, run goes on)
+    aircraft_tracked: dict[int, np.ndarray] = field(default_factory=dict)   # index -> (n,) bool: in the picture
+    aircraft_cooperative: dict[int, bool] = field(default_factory=dict)     # index -> ADS-B equipped
+    probe: dl.Probe | None = None          # the shipped look-ahead (modes.conflict_*): detection_latency.py
 
     def metrics(self, config: BatchConfig | None = None) -> dict[str, Any]:
         """The per-run safety / coverage figures (JSON-ready), on the simulated truth."""
@@ -145,14 +149,18 @@ class RunResult:
         for pair in nmac["by_pair"]:  # warning: from the aircraft's first airborne sample to the first NMAC entry
             seen = np.isfinite(self.aircraft_pos[pair["aircraft"]][:, 0])
             pair["warning_s"] = pair["first_s"] - float(self.t[int(np.argmax(seen))])
+        lookahead = [] if self.probe is None else dl.encounters(
+            self.t, self.agent_pos, self.agent_mode, airborne, self.aircraft_pos, self.aircraft_tracked,
+            self.aircraft_cooperative, self.probe)
         return {
             "scenario": self.scenario.name, "mode": self.mode, "duration": float(self.t[-1]) if self.t.size else 0.0,
             "agents": len(self.agent_pos), "aircraft": len(self.aircraft_pos),
             "obstacles": len(self.scenario.area.obstacles),
             "nmac": nmac["count"], "well_clear": wc["count"], "separation": sep["count"], "collisions": col["count"],
-            "nmac_pairs": nmac["by_pair"], "collision_pairs": col["by_pair"],
+            "nmac_pairs": nmac["by_pair"], "collision_pairs": col["by_pair"], "lookahead_encounters": lookahead,
             "well_clear_time_s": wc["time_s"], "nmac_time_s": nmac["time_s"],
             "closest_agent_aircraft": closest(ac, "agent", "aircraft"),
+            "nmac_margin": cylinder_margin(ac, s.nmac_horizontal, s.nmac_vertical),   # < 1: an NMAC
             "closest_agent_agent": closest(aa, "agent", "other_agent"),
             "alerts": dict(self.alerts), "alerts_total": int(sum(self.alerts.values())),
             "emergency_entries": dict(self.emergency_causes),
@@ -253,6 +261,9 @@ class BatchRun:
         self.traffic = traffic_service(scenario)
         self.planner = planner_for(scenario)
         base = load_controller_config(None)
+        # the look-ahead of the time-to-first-track metric: the shipped probe, whatever the mode flies
+        self.probe = dl.Probe(base.modes.conflict_lookahead, base.modes.conflict_horizontal,
+                              base.modes.conflict_vertical)
         self.agents: dict[int, Agent] = {}
         self.vehicles: dict[int, SimVehicle] = {}
         for spec in scenario.agents:
@@ -294,6 +305,8 @@ class BatchRun:
         records = {a: AgentRecord() for a in ids}
         aircraft = self.traffic.aircraft
         aircraft_pos = {c: np.full((steps, 3), np.nan) for c in range(len(aircraft))}
+        tracked = {c: np.zeros(steps, bool) for c in range(len(aircraft))}
+        association, tracked_now = dl.TrackAssociation(), set()
         refs = {}
         truth_grid = CoverageGrid(self.planner.static_free, self.planner.grid.cell, 0.0,
                                   self.planner.config.redundancy_window)
@@ -318,6 +331,9 @@ class BatchRun:
             if t >= next_traffic - 1e-9:
                 next_traffic += traffic_period
                 tracks, picture_time = self.traffic.tick(t), t
+                truth = {c: (ac.icao, None if (now := ac.state(t)) is None or now.on_ground else np.asarray(now.pos))
+                         for c, ac in enumerate(aircraft)}
+                tracked_now = association.observe(tracks, truth)
                 for agent in self.agents.values():
                     agent.update_tracks(_track_tuples(tracks, t), t)
                 self.planner.set_tracks(_planner_tracks(tracks, t), t)
@@ -382,6 +398,7 @@ class BatchRun:
                 s = ac.state(t)
                 if s is not None and not s.on_ground:
                     aircraft_pos[c][k] = s.pos
+                tracked[c][k] = c in tracked_now
             if (k + 1) % max(1, round(cfg.coverage_sample / dt)) == 0:
                 idl = idleness(truth_grid, t)
                 cov_t.append(t)
@@ -406,7 +423,9 @@ class BatchRun:
             agent_pos={a: np.array(r.pos).reshape(-1, 3) for a, r in records.items()},
             agent_mode={a: r.mode for a, r in records.items()}, aircraft_pos=aircraft_pos, coverage=coverage,
             alerts=alerts, emergency_causes=causes, wall_time=wall, cpu_time=cpu, timings=dict(timings),
-            faults={a: f for a, v in self.vehicles.items() if (f := v.fault()) is not None}, errors=dict(errors))
+            faults={a: f for a, v in self.vehicles.items() if (f := v.fault()) is not None}, errors=dict(errors),
+            aircraft_tracked=tracked, aircraft_cooperative={c: bool(ac.cooperative) for c, ac in enumerate(aircraft)},
+            probe=self.probe)
 
 
 _SEVERITIES = {0: "clear", 1: "separation", 2: "well_clear", 3: "nmac"}

@@ -41,10 +41,12 @@ from tqdm import tqdm
 from uas_bringup import batch_sim
 from uas_bringup import campaign_provenance as prov
 from uas_bringup import campaign_stats as cs
+from uas_bringup import detection_latency as dl
 from uas_bringup.batch_sim import MODES, BatchConfig, BatchRun
 from uas_bringup.campaign_engine import ProcessPoolEngine, RayEngine
 from uas_bringup.campaign_table import write_parquet
 from uas_bringup.randomize import RandomizeConfig, random_scenario
+from uas_controller.config import load_controller_config
 
 MAX_JOBS = os.cpu_count() or 1     # local worker processes: one per core
 DEFAULT_JOBS = min(2, MAX_JOBS)
@@ -52,6 +54,17 @@ DEV_SEED = 1                       # the development seed: five rounds of tuning
 # An NMAC that begins less than this after the aircraft first appeared airborne left no time to escape: a quadrotor
 # level with it needs 30 m / 2 m/s = 15 s to climb out of the NMAC volume, plus detection and reaction (~5 s).
 LATE_WARNING_S = 20.0
+
+
+def detection_deadlines() -> tuple[float, float]:
+    """(track, alert) deadlines [s] after an aircraft enters an agent's look-ahead (docs/model-checking.md,
+    "Detection in time"): the agent's picture must hold a track within look-ahead (the shipped
+    `modes.conflict_lookahead`, 40 s) − LATE_WARNING_S − one control period = 19.9 s, so that EMERGENCY_AVOID, one
+    period later, still leaves LATE_WARNING_S; the alert within look-ahead − LATE_WARNING_S = 20 s. The DTMCs'
+    deadline is 0.5 s shorter: they count sensor reports, and the picture that carries a confirmed track is
+    published up to one picture period (0.5 s) later."""
+    lookahead = load_controller_config(None).modes.conflict_lookahead
+    return lookahead - LATE_WARNING_S - 1.0 / BatchConfig().control_rate, lookahead - LATE_WARNING_S
 
 
 def mode_available(mode: str) -> str | None:
@@ -144,6 +157,8 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
 
         ca = [r["closest_agent_aircraft"]["distance"] for r in rs if r["closest_agent_aircraft"]]
         cg = [r["closest_agent_agent"]["distance"] for r in rs if r["closest_agent_agent"]]
+        # η of issue #17 (uas_planner.metrics.patrol_efficiency, in every row since batch_sim has it; not in older)
+        eta = [r["patrol_efficiency"] for r in rs if r.get("patrol_efficiency") is not None]
         out[mode] = {
             "runs": len(rs), "failed_runs": failed.get(mode, 0),
             "agents": int(col("agents").sum()), "aircraft": int(col("aircraft").sum()),
@@ -158,6 +173,7 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "alerts": int(col("alerts_total").sum()),
             "emergency_time_s_per_run": float(col("emergency_time_s").mean()),
             "coverage_fraction_mean": float(col("coverage_fraction").mean()),
+            "patrol_efficiency_mean": float(np.mean(eta)) if eta else None,
             "idleness_average_s_mean": float(col("idleness_average_s").mean()),
             "idleness_worst_s_mean": float(col("idleness_worst_s").mean()),
             "planner_errors": int(sum(sum(r.get("errors", {}).values()) for r in rs)),
@@ -166,9 +182,33 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "sim_time_s_per_run": float(col("duration").mean()),
             "airborne_agent_h": sum(r["airborne_agent_s"] for r in rs) / 3600.0
             if all("airborne_agent_s" in r for r in rs) else None,
-            **_rates(rs, "nmac"), **_rates(rs, "collisions"),
+            **_rates(rs, "nmac"), **_rates(rs, "collisions"), **_detection(rs),
         }
     return out
+
+
+def _detection(rs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Look-ahead encounters (detection_latency.py) by source: how many had no track / no alert within the
+    deadlines (`detection_deadlines`) of entering the look-ahead, with exact bounds, and the latencies. Censored
+    encounters (the run ended first) are left out. Rows without the field (before it was recorded): nothing."""
+    if not all("lookahead_encounters" in r for r in rs):
+        return {"detection": None}
+    out: dict[str, Any] = {}
+    track_deadline, alert_deadline = detection_deadlines()
+    for source, coop in (("adsb", True), ("radar_only", False)):
+        es = [e for r in rs for e in r["lookahead_encounters"] if e["cooperative"] is coop]
+        entry: dict[str, Any] = {"encounters": len(es), "aircraft": len({(r["index"], e["aircraft"]) for r in rs
+                                                                        for e in r["lookahead_encounters"]
+                                                                        if e["cooperative"] is coop})}
+        for key, what, deadline in (("first_track_s", "track", track_deadline),
+                                    ("first_alert_s", "alert", alert_deadline)):
+            late = [x for e in es if (x := dl.is_late(e, key, deadline)) is not None]
+            lat = [x for e in es if (x := dl.latency(e, key)) is not None]
+            entry[f"late_{what}"] = cs.clopper_pearson(sum(late), len(late)).as_dict() if late else None
+            entry[f"{what}_latency_s"] = ({"median": float(np.median(lat)), "p95": float(np.percentile(lat, 95)),
+                                           "max": float(max(lat))} if lat else None)
+        out[source] = entry
+    return {"detection": out}
 
 
 def _closest(r: dict[str, Any]) -> float:
@@ -208,6 +248,8 @@ def compare(rows: Iterable[dict[str, Any]], modes: Sequence[str]) -> list[dict[s
 
 def summary_markdown(summary: dict[str, dict[str, Any]], header: str = "") -> str:
     modes = [m for m in MODES if m in summary]
+    conf = f"{100 * cs.CONFIDENCE:.0f} %"
+    track_deadline, alert_deadline = detection_deadlines()
     rows = [
         ("runs (failed)", lambda s: f"{s['runs']} ({s['failed_runs']})"),
         ("NMAC encounters (152 m / 30 m)", lambda s: f"{s['nmac']} in {s['runs_with_nmac']} runs"),
@@ -221,6 +263,7 @@ def summary_markdown(summary: dict[str, dict[str, Any]], header: str = "") -> st
         ("tube alert messages (conflicts x reach periods)", lambda s: str(s["alerts"])),
         ("time in EMERGENCY_AVOID per run [agent·s]", lambda s: _fmt(s["emergency_time_s_per_run"])),
         ("coverage fraction (mean)", lambda s: _fmt(s["coverage_fraction_mean"], 3)),
+        ("patrol efficiency η = coverage / ideal sweep (mean)", lambda s: _fmt(s.get("patrol_efficiency_mean"), 3)),
         ("idleness average / worst (mean) [s]",
          lambda s: f"{_fmt(s['idleness_average_s_mean'])} / {_fmt(s['idleness_worst_s_mean'])}"),
         ("planner exceptions (counted, run continued)", lambda s: str(s["planner_errors"])),
@@ -229,7 +272,15 @@ def summary_markdown(summary: dict[str, dict[str, Any]], header: str = "") -> st
                    f"({_fmt(s['sim_time_s_per_run'], 0)})"),
         ("exposure: airborne agent hours", lambda s: _fmt(s.get("airborne_agent_h"), 2)),
     ]
-    conf = f"{100 * cs.CONFIDENCE:.0f} %"
+    for source, name in (("adsb", "ADS-B"), ("radar_only", "radar-only")):
+        rows += [(f"look-ahead encounters, {name} (agent–aircraft pairs / aircraft)",
+                  lambda s, k=source: _detection_cell(s, k, lambda d: f"{d['encounters']} / {d['aircraft']}")),
+                 (f"... no track within {track_deadline:.1f} s of entry [exact {conf} CI]",
+                  lambda s, k=source: _detection_cell(s, k, lambda d: _proportion_cell(d["late_track"]))),
+                 ("... time to first track, median / p95 / max [s]",
+                  lambda s, k=source: _detection_cell(s, k, lambda d: _latency_cell(d["track_latency_s"]))),
+                 (f"... no EMERGENCY_AVOID within {alert_deadline:.0f} s of entry [exact {conf} CI]",
+                  lambda s, k=source: _detection_cell(s, k, lambda d: _proportion_cell(d["late_alert"])))]
     for event, name in (("nmac", "NMAC"), ("collisions", "agent collision")):
         rows += [(f"runs with an {name}: fraction [exact {conf} CI], one-sided {conf} upper bound",
                   lambda s, e=event: _proportion_cell(s.get(f"{e}_per_run"))),
@@ -242,13 +293,25 @@ def summary_markdown(summary: dict[str, dict[str, Any]], header: str = "") -> st
 
 
 def _pct(x: float) -> str:
-    return f"{100 * x:.2g} %" if x > 0 else "0 %"
+    """Two significant digits, and never an exponent (100 %, not 1e+02 %)."""
+    if x <= 0:
+        return "0 %"
+    return f"{100 * x:.0f} %" if x >= 0.1 else f"{100 * x:.2g} %"
 
 
 def _proportion_cell(p: dict | None) -> str:
     if p is None:
         return "–"
     return f"{p['k']}/{p['n']} = {_pct(p['estimate'])} [{_pct(p['low'])}, {_pct(p['high'])}], ≤ {_pct(p['upper'])}"
+
+
+def _detection_cell(s: dict, source: str, cell) -> str:
+    d = (s.get("detection") or {}).get(source)
+    return "– (not recorded)" if d is None else cell(d)
+
+
+def _latency_cell(lat: dict | None) -> str:
+    return "–" if lat is None else f"{lat['median']:.1f} / {lat['p95']:.1f} / {lat['max']:.1f}"
 
 
 def _rate_cell(r: dict | None) -> str:

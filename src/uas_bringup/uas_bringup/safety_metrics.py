@@ -87,3 +87,14 @@ def closest(pairs: Sequence[PairSeries], a_name: str = "agent", b_name: str = "o
             best = {"distance": float(s.d3[k]), "horizontal": float(s.dh[k]), "vertical": float(s.dv[k]),
                     "time": float(s.t[k]), a_name: s.a, b_name: s.b}
     return best
+
+
+def cylinder_margin(pairs: Sequence[PairSeries], radius: float, half_height: float) -> float | None:
+    """Closest approach in units of a cylinder: min over pairs and samples of max(horizontal / radius, vertical /
+    half_height). Below 1 exactly when a sample is inside (`in_cylinder`); None without pairs. A continuous score of
+    how near a run came to the event, for the rare-event search (rare_event.py)."""
+    best = None
+    for s in pairs:
+        m = float(np.min(np.maximum(s.dh / radius, s.dv / half_height)))
+        best = m if best is None else min(best, m)
+    return best

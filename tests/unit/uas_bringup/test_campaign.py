@@ -97,3 +97,16 @@ def test_resume_reads_complete_lines_only(tmp_path):
     f.write_text(json.dumps(row("full", 0)) + "\n" + '{"seed": 1, "ind')
     assert [r["index"] for r in _read_rows(f)] == [0]
     assert _read_rows(tmp_path / "missing.jsonl") == []
+
+
+def test_summary_table_has_the_detection_rows():
+    late = {"agent": 0, "aircraft": 1, "cooperative": False, "appeared_s": 40.0, "entry_s": 40.0,
+            "first_track_s": 65.0, "first_alert_s": None, "end_s": 90.0}
+    rows = [{**row("full", 0), "lookahead_encounters": [late]}, {**row("full", 1), "lookahead_encounters": []}]
+    lines = summary_markdown(summarize(rows)).splitlines()
+    assert "| look-ahead encounters, radar-only (agent–aircraft pairs / aircraft) | 1 / 1 |" in lines
+    assert "| ... no track within 19.9 s of entry [exact 95 % CI] | 1/1 = 100 % [2.5 %, 100 %], ≤ 100 % |" \
+        in lines
+    assert "| look-ahead encounters, ADS-B (agent–aircraft pairs / aircraft) | 0 / 0 |" in lines
+    assert "| ... time to first track, median / p95 / max [s] | 25.0 / 25.0 / 25.0 |" in lines
+    assert "not recorded" in summary_markdown(summarize([row("full", 0)]))   # older rows

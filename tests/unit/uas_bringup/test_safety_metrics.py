@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uas_bringup.safety_metrics import PairSeries, closest, episodes, in_cylinder, in_sphere, violations
+from uas_bringup.safety_metrics import (
+    PairSeries,
+    closest,
+    cylinder_margin,
+    episodes,
+    in_cylinder,
+    in_sphere,
+    violations,
+)
 
 NMAC = in_cylinder(152.0, 30.0)
 
@@ -72,3 +80,15 @@ def test_from_positions_keeps_only_valid_samples():
     s = PairSeries.from_positions(1, 2, t, p, q, valid=np.array([False, True, False, True]))
     assert list(s.t) == [1.0, 3.0] and list(s.d3) == [1.0, 3.0]
     assert PairSeries.from_positions(1, 2, t, p, q, valid=np.zeros(4, bool)) is None
+
+
+def test_cylinder_margin_is_below_one_exactly_inside():
+    t = np.arange(3.0)
+    # horizontal 300, 152, 76 m at 60, 30, 15 m vertical: max(dh/152, dv/30) = 2, 1, 0.5
+    pa = np.zeros((3, 3))
+    pb = np.array([[300.0, 0.0, 60.0], [152.0, 0.0, 30.0], [76.0, 0.0, 15.0]])
+    s = PairSeries.from_positions(0, 1, t, pa, pb)
+    assert cylinder_margin([s], 152.0, 30.0) == pytest.approx(0.5)
+    assert cylinder_margin([PairSeries.from_positions(0, 1, t[:2], pa[:2], pb[:2])], 152.0, 30.0) == 1.0
+    assert not in_cylinder(152.0, 30.0)(PairSeries.from_positions(0, 1, t[1:2], pa[1:2], pb[1:2])).any()
+    assert cylinder_margin([], 152.0, 30.0) is None
