@@ -110,3 +110,11 @@ def test_summary_table_has_the_detection_rows():
     assert "| look-ahead encounters, ADS-B (agent–aircraft pairs / aircraft) | 0 / 0 |" in lines
     assert "| ... time to first track, median / p95 / max [s] | 25.0 / 25.0 / 25.0 |" in lines
     assert "not recorded" in summary_markdown(summarize([row("full", 0)]))   # older rows
+
+
+def test_summary_has_the_mean_patrol_efficiency():
+    rows = [{**row("full", 0), "patrol_efficiency": 0.2}, {**row("full", 1), "patrol_efficiency": 0.4}]
+    s = summarize(rows)
+    assert s["full"]["patrol_efficiency_mean"] == pytest.approx(0.3)
+    assert "| patrol efficiency η = coverage / ideal sweep (mean) | 0.300 |" in summary_markdown(s).splitlines()
+    assert summarize([row("full", 0)])["full"]["patrol_efficiency_mean"] is None   # rows before η was recorded
