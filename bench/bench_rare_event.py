@@ -1,0 +1,60 @@
+"""Rare-event search against uniform random sampling on the same one-encounter space (issue #20, item 4): NMAC
+encounters found per CPU hour by each, and the probability estimates with their intervals.
+
+Target: the cross-entropy search finds NMAC encounters at >= 10x the rate per CPU hour of uniform sampling. Both
+run in this process one after the other (CPU time: `time.process_time` around each run, scenario building
+included); the found encounters are written as scenario YAML under --out/<method>/encounters/.
+
+    nice -n 10 .venv/bin/python bench/bench_rare_event.py --out /tmp/rare                  # 4 x 12 CE, 48 uniform
+    nice -n 10 .venv/bin/python bench/bench_rare_event.py --out /tmp/rare --mode daa --stages 3 --samples 16
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from uas_bringup import rare_event as rare
+from uas_bringup.encounter_space import EncounterSpace
+from uas_bringup.rare_event_search import run_search
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--mode", default="full")
+    p.add_argument("--base", default="1:0", help="patrol setup: campaign SEED:INDEX")
+    p.add_argument("--seed", type=int, default=2)
+    p.add_argument("--samples", type=int, default=12, help="CE samples per stage (and in the final stage)")
+    p.add_argument("--stages", type=int, default=3, help="CE adaptation stages")
+    p.add_argument("--uniform", type=int, default=None, help="uniform samples (default: as many as the CE's)")
+    p.add_argument("--method", choices=("both", "ce", "uniform"), default="both",
+                   help="both (default), or one: run the two in parallel processes and compare their bench.json")
+    p.add_argument("--space-draws", type=int, default=1000, help="geometry-only draws for P(in the space)")
+    a = p.parse_args()
+    base_seed, base_index = (int(x) for x in a.base.split(":"))
+    space = EncounterSpace(base_seed, base_index)
+    ce = rare.CEConfig(samples_per_stage=a.samples, stages=a.stages, final_samples=a.samples)
+    n_uniform = a.uniform or a.samples * (a.stages + 1)
+    results = {}
+    for method in ("ce", "uniform") if a.method == "both" else (a.method,):
+        results[method] = s = run_search(method, space, a.mode, a.out / method, a.seed, ce, n_uniform,
+                                         a.space_draws)
+        est = s["p_per_encounter"]
+        print(f"{method:8s} {a.mode}: {s['samples']} samples, {s['runs']} runs, {s['events']} with an NMAC, "
+              f"{s['cpu_s']:.0f} s CPU -> {s['events_per_cpu_hour']:.2f} NMAC runs per CPU hour; "
+              f"P(NMAC per encounter) = {est['estimate']:.3g} [{est['low']:.3g}, {est['high']:.3g}] "
+              f"(approx. 95 %; {s['p_event_and_in_space']['effective_samples']:.1f} effective samples); "
+              f"P(in space) {s['p_in_space']['fraction']:.3f}; closest score {s['min_score']:.3f}", flush=True)
+    if len(results) == 2:
+        ce_rate, mc_rate = results["ce"]["events_per_cpu_hour"], results["uniform"]["events_per_cpu_hour"]
+        ratio = "inf (uniform found none)" if mc_rate == 0 and ce_rate > 0 else \
+            "undefined (neither found one)" if mc_rate == 0 else f"{ce_rate / mc_rate:.1f}x"
+        print(f"CE / uniform NMAC runs per CPU hour: {ratio}")
+    (a.out / f"bench-{a.method}.json").write_text(json.dumps(
+        {m: {k: v for k, v in s.items() if k != "proposals"} for m, s in results.items()}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
