@@ -204,9 +204,11 @@ def cross_entropy_search(evaluate: Evaluator, pi0: Sequence[float], dims: int, c
                 on_sample(s)
         if stage == cfg.stages:
             break
-        scores = np.array([s.score for s in drawn])
-        gamma = max(cfg.level, float(np.quantile(scores, cfg.rho)))
-        ranked = sorted(drawn, key=lambda s: s.score)
+        # samples outside the space (score inf, no run) carry no information on where the event is: never elites
+        ranked = sorted((s for s in drawn if math.isfinite(s.score)), key=lambda s: s.score)
+        if not ranked:
+            continue   # nothing in the space this stage: keep q
+        gamma = max(cfg.level, float(np.quantile([s.score for s in ranked], cfg.rho)))
         elites = [s for s in ranked if s.score <= gamma]
         q = ce_update(q, elites if len(elites) >= cfg.min_elites else ranked[:cfg.min_elites], cfg)
     mixture_weights(samples, proposals, nominal)

@@ -114,3 +114,17 @@ def test_points_outside_the_interior_are_not_in_the_space(space):
         assert (built is None) == (not space.inner.contains(corner))
     fraction, n = space.in_space_fraction(20, np.random.default_rng(2))
     assert n == 20 and 0.2 < fraction <= 1.0
+
+
+def test_samples_outside_the_space_are_never_elites():
+    """Half the space is "not in it" (score inf, as a scenario that cannot be built): the search still moves to
+    the event, which lies in the other half, and no proposal is built from the infinite scores."""
+    def half(k: int, u: np.ndarray) -> tuple[float, dict]:
+        return (np.inf, {}) if u[1] < 0.5 else toy(2, np.r_[u[0], 0.99, u[2]])
+
+    cfg = rare.CEConfig(samples_per_stage=100, stages=4, final_samples=100)
+    samples, proposals = rare.cross_entropy_search(half, PI0, 3, cfg, np.random.default_rng(4))
+    assert all(np.isfinite(q.alpha).all() and np.isfinite(q.beta).all() for q in proposals)
+    assert proposals[-1].alpha[1] / (proposals[-1].alpha[1] + proposals[-1].beta[1]) > 0.6   # toward u1 >= 0.5
+    est = rare.importance_estimate(samples)
+    assert est.events > 20 and est.low <= 0.5 * 0.01 <= est.high   # P = P(u1 >= 0.5) P(u0 > 0.99)
