@@ -113,8 +113,12 @@ def main() -> None:
               f"{3600 * a.runs / wall:6.0f} runs/h; tree CPU {cpu.used:6.1f} s = {3600 * a.runs / cpu.used:6.0f} "
               f"runs/CPU-h (run CPU {run_cpu:.1f} s = {3600 * a.runs / run_cpu:.0f} runs/CPU-h); engine start-up "
               f"{startup:.1f} s, not included; load avg {load:.1f}", flush=True)
-    first = next(iter(results.values()))
+    first_name, first = next(iter(results.items()))
     print("rows identical across engines:", all(r == first for r in results.values()))
+    for name, rows in results.items():   # what differs, so a mismatch can be told from an edit (code_hash)
+        diff = sorted({k for key in first for k in first[key] if rows.get(key, {}).get(k) != first[key][k]})
+        if diff:
+            print(f"  {name} vs {first_name}: fields differ: {', '.join(diff)}")
 
 
 if __name__ == "__main__":
