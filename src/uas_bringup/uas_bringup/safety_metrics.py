@@ -94,12 +94,18 @@ def closest(pairs: Sequence[PairSeries], a_name: str = "agent", b_name: str = "o
     return best
 
 
+def airborne_series(agents: dict[int, np.ndarray], airborne_height: float = AIRBORNE_HEIGHT) -> dict[int, np.ndarray]:
+    """{id: (n,) bool}: the agent is in the airspace (known position above `airborne_height`) at each sample."""
+    return {a: np.isfinite(p).all(axis=1) & (np.nan_to_num(p[:, 2], nan=-np.inf) > airborne_height)
+            for a, p in agents.items()}
+
+
 def truth_pairs(t: np.ndarray, agents: dict[int, np.ndarray], aircraft: dict[int, np.ndarray],
                 airborne_height: float = AIRBORNE_HEIGHT) -> tuple[list[PairSeries], list[PairSeries]]:
     """(agent–agent, agent–aircraft) pair series of truth sampled at common times t (n,): agents {id: (n, 3)} [m ENU],
     NaN where unknown; aircraft {id: (n, 3)}, NaN where absent or on the ground (the rules in the module docstring)."""
     known = {a: np.isfinite(p).all(axis=1) for a, p in agents.items()}
-    air = {a: known[a] & (np.nan_to_num(p[:, 2], nan=-np.inf) > airborne_height) for a, p in agents.items()}
+    air = airborne_series(agents, airborne_height)
     ids = sorted(agents)
     aa = [ps for i, a in enumerate(ids) for b in ids[i + 1:]
           if (ps := PairSeries.from_positions(a, b, t, agents[a], agents[b],
@@ -108,3 +114,14 @@ def truth_pairs(t: np.ndarray, agents: dict[int, np.ndarray], aircraft: dict[int
           if (ps := PairSeries.from_positions(a, c, t, agents[a], pc, air[a] & np.isfinite(pc).all(axis=1)))
           is not None]
     return aa, ac
+
+
+def cylinder_margin(pairs: Sequence[PairSeries], radius: float, half_height: float) -> float | None:
+    """Closest approach in units of a cylinder: min over pairs and samples of max(horizontal / radius, vertical /
+    half_height). Below 1 exactly when a sample is inside (`in_cylinder`); None without pairs. A continuous score of
+    how near a run came to the event, for the rare-event search (rare_event.py)."""
+    best = None
+    for s in pairs:
+        m = float(np.min(np.maximum(s.dh / radius, s.dv / half_height)))
+        best = m if best is None else min(best, m)
+    return best

@@ -8,6 +8,7 @@ import pytest
 from uas_bringup.safety_metrics import (
     PairSeries,
     closest,
+    cylinder_margin,
     episodes,
     in_cylinder,
     in_sphere,
@@ -99,3 +100,15 @@ def test_truth_pairs_follow_the_campaigns_airspace_rules():
     with_unknown[3] = np.nan                                                    # e.g. a gap in recorded truth
     aa, _ = truth_pairs(t, {0: with_unknown, 2: parked}, {})
     assert aa[0].t.tolist() == [0, 1, 2]
+
+
+def test_cylinder_margin_is_below_one_exactly_inside():
+    t = np.arange(3.0)
+    # horizontal 300, 152, 76 m at 60, 30, 15 m vertical: max(dh/152, dv/30) = 2, 1, 0.5
+    pa = np.zeros((3, 3))
+    pb = np.array([[300.0, 0.0, 60.0], [152.0, 0.0, 30.0], [76.0, 0.0, 15.0]])
+    s = PairSeries.from_positions(0, 1, t, pa, pb)
+    assert cylinder_margin([s], 152.0, 30.0) == pytest.approx(0.5)
+    assert cylinder_margin([PairSeries.from_positions(0, 1, t[:2], pa[:2], pb[:2])], 152.0, 30.0) == 1.0
+    assert not in_cylinder(152.0, 30.0)(PairSeries.from_positions(0, 1, t[1:2], pa[1:2], pb[1:2])).any()
+    assert cylinder_margin([], 152.0, 30.0) is None
