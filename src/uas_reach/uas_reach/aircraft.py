@@ -27,16 +27,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import yaml
 
-from uas_reach.models import KinematicEnvelope, _vec3, kinematic_position_sets, step_times
+from uas_reach.models import KinematicEnvelope, _vec3, kinematic_position_arrays, step_times
 from uas_reach.tube import ReachTube
-from uas_reach.zonotope import Zonotope
 from uas_sim.traffic.prediction import (
     UNKNOWN_ENVELOPE,
     AircraftEnvelope,
     TrackState,
     envelope_for,
     point_mass_envelope,
-    reachable,
+    reachable_arrays,
     runway_under,
 )
 from uas_sim.traffic.track import EmitterCategory
@@ -125,24 +124,30 @@ def load_aircraft_model(path: str | None = None) -> AircraftModelConfig:
         raise ValueError(f"aircraft: malformed envelope configuration ({exc})") from None
 
 
-def _course_box(poly: np.ndarray, z_lo: float, z_hi: float, course: np.ndarray) -> tuple[Zonotope, float]:
-    """The box aligned with the unit horizontal `course` (2,) enclosing the polygon's vertices and [z_lo, z_hi],
-    outward-rounded; and its horizontal area."""
+def _course_boxes(polys: np.ndarray, z_lo: np.ndarray, z_hi: np.ndarray, course: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per interval, the box aligned with the unit horizontal `course` (2,) enclosing the polygon's vertices (K, M, 2)
+    and [z_lo, z_hi] (K,), outward-rounded: centres (K, 3), generators (K, 3, 3) and horizontal areas (K,)."""
     n = np.array([-course[1], course[0]])
-    u_ext, n_ext = poly @ course, poly @ n
-    tol = 8 * np.finfo(float).eps * (np.abs(poly).max() + 1.0)
-    u0, u1 = u_ext.min() - tol, u_ext.max() + tol
-    n0, n1 = n_ext.min() - tol, n_ext.max() + tol
-    ztol = 8 * np.finfo(float).eps * (abs(z_lo) + abs(z_hi) + 1.0)
+    u_ext, n_ext = polys @ course, polys @ n
+    tol = 8 * np.finfo(float).eps * (np.abs(polys).max(axis=(1, 2)) + 1.0)
+    u0, u1 = u_ext.min(axis=1) - tol, u_ext.max(axis=1) + tol
+    n0, n1 = n_ext.min(axis=1) - tol, n_ext.max(axis=1) + tol
+    ztol = 8 * np.finfo(float).eps * (np.abs(z_lo) + np.abs(z_hi) + 1.0)
     z0, z1 = z_lo - ztol, z_hi + ztol
-    c = np.array([*(0.5 * (u0 + u1) * course + 0.5 * (n0 + n1) * n), 0.5 * (z0 + z1)])
-    g = np.zeros((3, 3))
-    g[:2, 0], g[:2, 1], g[2, 2] = 0.5 * (u1 - u0) * course, 0.5 * (n1 - n0) * n, 0.5 * (z1 - z0)
-    return Zonotope._raw(c, g), (u1 - u0) * (n1 - n0)
+    c = np.empty((len(polys), 3))
+    c[:, :2] = (0.5 * (u0 + u1))[:, None] * course + (0.5 * (n0 + n1))[:, None] * n
+    c[:, 2] = 0.5 * (z0 + z1)
+    g = np.zeros((len(polys), 3, 3))
+    g[:, :2, 0], g[:, :2, 1] = (0.5 * (u1 - u0))[:, None] * course, (0.5 * (n1 - n0))[:, None] * n
+    g[:, 2, 2] = 0.5 * (z1 - z0)
+    return c, g, (u1 - u0) * (n1 - n0)
 
 
 def aircraft_tube(track: AircraftTrack, now: float, n_steps: int, dt: float, cfg: AircraftModelConfig) -> ReachTube:
-    """Position tube from ``now`` over ``n_steps`` of ``dt``; the initial set is the track at its stamp (age >= 0)."""
+    """Position tube from ``now`` over ``n_steps`` of ``dt``; the initial set is the track at its stamp (age >= 0).
+    Vectorised over the intervals (issue 16); per interval the smaller (horizontally) of the course-aligned box of
+    the turn-limited set and the acceleration box, both with the tighter altitude interval."""
     age = max(0.0, now - track.stamp)
     p_half, v_half = track.position_bound, track.velocity_bound
     if track.radar_only:
@@ -156,24 +161,31 @@ def aircraft_tube(track: AircraftTrack, now: float, n_steps: int, dt: float, cfg
         # airliner at 240.8 m/s, -72.2 m/s): the velocity is unknown within the envelope, as in the prediction
         v_c = np.zeros(3)
         v_half = np.array([env.max_speed, env.max_speed, max(env.max_climb, env.max_descent)])
-    boxes = kinematic_position_sets(track.position, p_half, v_c, v_half, env, rel)
+    box_c, box_g = kinematic_position_arrays(track.position, p_half, v_c, v_half, env, rel)
     state = TrackState(track.position, track.velocity, p_half, v_half, int(track.category), track.on_ground, 0.0)
     runway = runway_under(cfg.runways, track.position, track.velocity) if track.on_ground and cfg.runways else None
-    turn = reachable(state, rel, envelope=cfg.prediction_envelope(track.category),
-                     ds=min(dt, cfg.prediction_step), ground_z=cfg.ground_z, runway=runway)
+    polys, z_lo, z_hi = reachable_arrays(state, rel, envelope=cfg.prediction_envelope(track.category),
+                                         ds=min(dt, cfg.prediction_step), ground_z=cfg.ground_z, runway=runway)
     speed = float(np.hypot(*track.velocity[:2]))
     course = track.velocity[:2] / speed if speed > 1e-6 else np.array([1.0, 0.0])
-    sets = []
-    for box, st in zip(boxes, turn, strict=True):
-        hull = box.interval_hull()
-        lo, hi = hull.lo.reshape(-1), hull.hi.reshape(-1)
-        z_lo, z_hi = max(st.z_lo, lo[2]), min(st.z_hi, hi[2])
-        oriented, area = _course_box(st.polygon, z_lo, z_hi, course)
-        if area < (hi[0] - lo[0]) * (hi[1] - lo[1]):
-            sets.append(oriented)
-        else:   # the acceleration box is smaller horizontally: it, with the tighter altitude interval
-            sets.append(_capped(box, z_lo, z_hi))
-    return ReachTube(rel - age + now, sets)
+    r = np.abs(box_g).sum(axis=2)   # the acceleration boxes' hulls, rounded outward (Interval.from_mid_rad)
+    lo, hi = np.nextafter(box_c - r, -np.inf), np.nextafter(box_c + r, np.inf)
+    z_lo, z_hi = np.maximum(z_lo, lo[:, 2]), np.minimum(z_hi, hi[:, 2])
+    if isinstance(polys, list):   # runway-clipped polygons have other vertex counts: repeat a vertex
+        m = max(len(p) for p in polys)
+        polys = np.array([np.vstack([p, np.repeat(p[:1], m - len(p), axis=0)]) for p in polys])
+    c_or, g_or, area = _course_boxes(polys, z_lo, z_hi, course)
+    oriented = area < (hi[:, 0] - lo[:, 0]) * (hi[:, 1] - lo[:, 1])
+    # else the acceleration box is smaller horizontally: its horizontal projection × [z_lo, z_hi], which contains
+    # the box ∩ {z_lo ≤ z ≤ z_hi}
+    c_cap = box_c.copy()
+    c_cap[:, 2] = 0.5 * (z_lo + z_hi)
+    g_cap = np.concatenate([box_g, np.zeros((len(rel), 3, 1))], axis=2)
+    g_cap[:, 2, :] = 0.0
+    g_cap[:, 2, -1] = 0.5 * (z_hi - z_lo)
+    g_or = np.concatenate([g_or, np.zeros((len(rel), 3, 2))], axis=2)
+    return ReachTube.from_arrays(rel - age + now, np.where(oriented[:, None], c_or, c_cap),
+                                 np.where(oriented[:, None, None], g_or, g_cap))
 
 
 def _velocity_consistent(v_c: np.ndarray, v_half: np.ndarray, env) -> bool:
@@ -181,12 +193,3 @@ def _velocity_consistent(v_c: np.ndarray, v_half: np.ndarray, env) -> bool:
     slowest = np.maximum(np.abs(v_c[:2]) - v_half[:2], 0.0)
     return bool(np.hypot(*slowest) <= env.max_speed and v_c[2] + v_half[2] >= -env.max_descent
                 and v_c[2] - v_half[2] <= env.max_climb)
-
-
-def _capped(box: Zonotope, z_lo: float, z_hi: float) -> Zonotope:
-    """The kinematic set's horizontal projection × [z_lo, z_hi]: contains the set ∩ {z_lo ≤ z ≤ z_hi}."""
-    c, g = box.c.copy(), box.G.copy()
-    g[2, :] = 0.0
-    g = np.hstack([g, np.array([[0.0], [0.0], [0.5 * (z_hi - z_lo)]])])
-    c[2] = 0.5 * (z_lo + z_hi)
-    return Zonotope._raw(c, g)

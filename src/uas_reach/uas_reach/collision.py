@@ -108,8 +108,8 @@ _FAN /= np.linalg.norm(_FAN, axis=1, keepdims=True)
 
 def _tube_boxes(tube: ReachTube) -> tuple[np.ndarray, np.ndarray]:
     """Interval hulls (K, 3) of the sets, widened by a relative 1e-12 (covers the rounding of the sums)."""
-    c = np.array([z.c for z in tube.sets])
-    r = np.array([np.abs(z.G).sum(axis=1) for z in tube.sets])
+    c, g = tube.arrays
+    r = np.abs(g).sum(axis=2)
     r = r * (1 + 1e-12) + 1e-12 * np.abs(c)
     return c - r, c + r
 
@@ -131,30 +131,46 @@ def sweep_candidates(
     return out
 
 
-def _exact_steps(
-    a: ReachTube, b: ReachTube, volume: Zonotope, half_widths: np.ndarray, steps: np.ndarray, boxes_a, boxes_b
-) -> list:
-    """Steps (subset of ``steps``) where ``(A_k ⊕ V) ∩ B_k ≠ ∅``; box pre-filter, then exact zonotope test."""
+def _first_step(
+    a: ReachTube, b: ReachTube, volume: Zonotope, half_widths: np.ndarray, n_steps: int, boxes_a, boxes_b
+) -> int | None:
+    """The first step k < n_steps with ``(A_k ⊕ V) ∩ B_k ≠ ∅`` (None: none): the box pre-filter, then the exact
+    zonotope test in time order, stopping at the first hit — the earliest step is all a conflict reports."""
     (alo, ahi), (blo, bhi) = boxes_a, boxes_b
-    box_hit = ((alo - half_widths <= bhi) & (blo <= ahi + half_widths)).all(axis=1)
-    return [int(k) for k in steps if box_hit[k] and (a.sets[k] + volume).intersects(b.sets[k])]
+    box_hit = ((alo[:n_steps] - half_widths <= bhi[:n_steps]) & (blo[:n_steps] <= ahi[:n_steps] + half_widths)).all(
+        axis=1)
+    for k in np.flatnonzero(box_hit):
+        if (a.sets[k] + volume).intersects(b.sets[k]):
+            return int(k)
+    return None
 
 
-def _gap_and_escape(za: Zonotope, zb: Zonotope) -> tuple[float, np.ndarray]:
-    """Best separating gap (lower bound of the distance) and the agent's escape direction (away from ``zb``)."""
-    d = zb.c - za.c
-    dirs = _FAN if np.linalg.norm(d) == 0 else np.vstack([_FAN, d / np.linalg.norm(d)])
-    gaps = za.separating_gap(zb, dirs)
-    best = int(np.argmax(gaps))
-    return float(max(gaps[best], 0.0)), -dirs[best]
+def _gaps(a: ReachTube, b: ReachTube, dirs: np.ndarray, per_step: bool = False) -> np.ndarray:
+    """``min_{y in B_k} d.y - max_{x in A_k} d.x``: (K, D) for directions (D, 3), or (K,) for one direction per
+    step (``per_step``: dirs (K, 3))."""
+    (ca, ga), (cb, gb) = a.arrays, b.arrays
+    if not per_step:
+        return (cb - ca) @ dirs.T - np.abs(dirs @ gb).sum(axis=2) - np.abs(dirs @ ga).sum(axis=2)
+    return (np.einsum("ki,ki->k", cb - ca, dirs) - np.abs(np.einsum("ki,kig->kg", dirs, gb)).sum(axis=1)
+            - np.abs(np.einsum("ki,kig->kg", dirs, ga)).sum(axis=1))
 
 
-def _conflict(
-    agent_id: int, other_id: int, kind: OtherKind, sev: Severity, a: ReachTube, b: ReachTube, steps: list
-) -> Conflict:
-    first = steps[0]
-    lb = min(_gap_and_escape(a.sets[k], b.sets[k])[0] for k in range(len(a)))
-    _, escape = _gap_and_escape(a.sets[first], b.sets[first])
+def _gaps_and_escape(a: ReachTube, b: ReachTube, first: int) -> tuple[float, np.ndarray]:
+    """Lower bound of the distance between the (uninflated) sets over the horizon — the best separating gap per step
+    over the fan and the centre direction, at least 0 — and the agent's escape direction at step ``first`` (the
+    direction of the best gap, away from the other); vectorised over the steps."""
+    d = b.arrays[0] - a.arrays[0]
+    norm = np.linalg.norm(d, axis=1)
+    centre = d / np.where(norm > 0, norm, 1.0)[:, None]
+    gaps = np.concatenate([_gaps(a, b, _FAN), _gaps(a, b, centre, per_step=True)[:, None]], axis=1)
+    gaps[norm == 0, -1] = -np.inf   # no centre direction where the centres coincide
+    best = int(np.argmax(gaps[first]))
+    return float(max(gaps.max(axis=1).min(), 0.0)), -(_FAN[best] if best < len(_FAN) else centre[first])
+
+
+def _conflict(agent_id: int, other_id: int, kind: OtherKind, sev: Severity, a: ReachTube, b: ReachTube,
+              first: int) -> Conflict:
+    lb, escape = _gaps_and_escape(a, b, first)
     return Conflict(agent_id, other_id, kind, sev, float(a.times[first, 0] - a.times[0, 0]), lb, escape)
 
 
@@ -181,30 +197,31 @@ def check_all(
     step_a = [_tube_boxes(t) for t in a_tubes]
     lo_a, hi_a = np.array([b[0].min(axis=0) for b in step_a]), np.array([b[1].max(axis=0) for b in step_a])
     conflicts: list[Conflict] = []
-    all_steps = np.arange(len(a_tubes[0]))
 
     sep = cfg.agent_separation
     sep_z = sep.zonotope(s)
-    k = len(all_steps) if cfg.agent_steps is None else max(1, min(cfg.agent_steps, len(all_steps)))
+    k = len(a_tubes[0]) if cfg.agent_steps is None else max(1, min(cfg.agent_steps, len(a_tubes[0])))
     lo_k, hi_k = np.array([b[0][:k].min(axis=0) for b in step_a]), np.array([b[1][:k].max(axis=0) for b in step_a])
     for i, j in sweep_candidates(lo_k - sep.half_widths, hi_k + sep.half_widths, lo_k, hi_k, same=True):
-        steps = _exact_steps(a_tubes[i], a_tubes[j], sep_z, sep.half_widths, all_steps[:k], step_a[i], step_a[j])
-        if steps:
+        first = _first_step(a_tubes[i], a_tubes[j], sep_z, sep.half_widths, k, step_a[i], step_a[j])
+        if first is not None:
             ai, aj = a_ids[i], a_ids[j]
-            conflicts.append(_conflict(ai, aj, OtherKind.AGENT, Severity.SEPARATION, a_tubes[i], a_tubes[j], steps))
-            conflicts.append(_conflict(aj, ai, OtherKind.AGENT, Severity.SEPARATION, a_tubes[j], a_tubes[i], steps))
+            conflicts.append(_conflict(ai, aj, OtherKind.AGENT, Severity.SEPARATION, a_tubes[i], a_tubes[j], first))
+            conflicts.append(_conflict(aj, ai, OtherKind.AGENT, Severity.SEPARATION, a_tubes[j], a_tubes[i], first))
 
     if c_tubes:
         step_c = [_tube_boxes(t) for t in c_tubes]
         lo_c, hi_c = np.array([b[0].min(axis=0) for b in step_c]), np.array([b[1].max(axis=0) for b in step_c])
         wc, nm = cfg.well_clear, cfg.nmac
         wc_z, nm_z = wc.zonotope(s), nm.zonotope(s)
+        n = len(a_tubes[0])
         for i, j in sweep_candidates(lo_a - wc.half_widths, hi_a + wc.half_widths, lo_c, hi_c, same=False):
-            steps = _exact_steps(a_tubes[i], c_tubes[j], wc_z, wc.half_widths, all_steps, step_a[i], step_c[j])
-            if not steps:
+            first = _first_step(a_tubes[i], c_tubes[j], wc_z, wc.half_widths, n, step_a[i], step_c[j])
+            if first is None:
                 continue
-            nmac = _exact_steps(a_tubes[i], c_tubes[j], nm_z, nm.half_widths, np.array(steps), step_a[i], step_c[j])
-            sev = Severity.NMAC if nmac else Severity.WELL_CLEAR
+            # NMAC ⊂ well clear, so an NMAC step is a well-clear step: no need to list every well-clear step
+            nmac = _first_step(a_tubes[i], c_tubes[j], nm_z, nm.half_widths, n, step_a[i], step_c[j])
+            sev = Severity.NMAC if nmac is not None else Severity.WELL_CLEAR
             # time: the earliest possible well-clear entry; severity: the worst volume possibly entered
-            conflicts.append(_conflict(a_ids[i], c_ids[j], OtherKind.AIRCRAFT, sev, a_tubes[i], c_tubes[j], steps))
+            conflicts.append(_conflict(a_ids[i], c_ids[j], OtherKind.AIRCRAFT, sev, a_tubes[i], c_tubes[j], first))
     return conflicts

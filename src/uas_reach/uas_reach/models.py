@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from uas_reach.interval import Interval
 from uas_reach.reach_nonlinear import SymbolicODE
 from uas_reach.tube import ReachTube
 from uas_reach.zonotope import Zonotope
@@ -63,12 +62,28 @@ def kinematic_position_sets(
     env: KinematicEnvelope,
     times: np.ndarray,
 ) -> list[Zonotope]:
-    """Position sets over time intervals ``times`` (K, 2) [s after the state] of ``p'' = a``.
+    """The sets of :func:`kinematic_position_arrays` as zonotopes."""
+    c, g = kinematic_position_arrays(p_center, p_half, v_center, v_half, env, times)
+    return [Zonotope._raw(c[k], g[k]) for k in range(len(c))]
+
+
+def kinematic_position_arrays(
+    p_center: np.ndarray,
+    p_half: np.ndarray,
+    v_center: np.ndarray,
+    v_half: np.ndarray,
+    env: KinematicEnvelope,
+    times: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Position sets over time intervals ``times`` (K, 2) [s after the state] of ``p'' = a``: centres (K, 3) and
+    generators (K, 3, 4) (the segment ``v_c [t0, t1]``, then the box's three half-widths).
 
     ``p(t) = p0 + v0 t + ∫_0^t (t - s) a(s) ds`` with ``p0 ∈ p_c ⊕ P``, ``v0 ∈ v_c ⊕ V``, ``|a_i| <= a_i,max`` (box ⊇
     the envelope's ball): over ``[t0, t1]`` this lies in ``p_c ⊕ P ⊕ v_c·[t0, t1] ⊕ t1 V ⊕ ½ t1² A`` (the last
     three sets contain 0, so they grow with t). It also lies in the speed box ``p_c ⊕ P ⊕ [-v_max t1, v_max t1]``
-    (vertical: ``[-descent t1, climb t1]``); where that box is smaller, the intersection of the two boxes is used.
+    (vertical: ``[-descent t1, climb t1]``); where that box is smaller, the intersection of the two boxes is used
+    (its segment generator is then 0). Vectorised over the K intervals: per-interval zonotopes cost more in Python
+    overhead than in arithmetic (issue 16).
     """
     a_half = np.array([env.max_accel, env.max_accel, env.max_vertical_accel])
     times = np.asarray(times, dtype=float)
@@ -84,14 +99,13 @@ def kinematic_position_sets(
     lo, hi = np.maximum(h_lo, s_lo), np.minimum(h_hi, s_hi)
     # An empty intersection means the declared state contradicts the envelope (e.g. a stale 240 m/s velocity of a
     # parked aircraft): the acceleration set from the declared state alone is kept, never an empty interval.
-    use_box = (lo <= hi).all(axis=1) & (np.prod(hi - lo, axis=1) < np.prod(h_hi - h_lo, axis=1))
-    sets = []
-    for k in range(len(times)):
-        if use_box[k]:
-            sets.append(Zonotope.from_interval(Interval(lo[k], hi[k])))
-        else:
-            sets.append(Zonotope._raw(centre[k], np.hstack([seg[k][:, None], np.diag(box[k])])))
-    return sets
+    use_box = ((lo <= hi).all(axis=1) & (np.prod(hi - lo, axis=1) < np.prod(h_hi - h_lo, axis=1)))[:, None]
+    mid = 0.5 * lo + 0.5 * hi  # the box as a zonotope: midpoint and a radius rounded up over it
+    rad = np.nextafter(np.maximum(hi - mid, mid - lo), np.inf)
+    g = np.zeros((len(times), 3, 4))
+    g[:, :, 0] = np.where(use_box, 0.0, seg)
+    g[:, [0, 1, 2], [1, 2, 3]] = np.where(use_box, rad, box)
+    return np.where(use_box, mid, centre), g
 
 
 def step_times(n_steps: int, dt: float, offset: float = 0.0) -> np.ndarray:
@@ -162,7 +176,7 @@ def agent_tube(
     """
     age = max(0.0, now - snap.stamp)
     rel = step_times(n_steps, dt, offset=age)
-    ref = kinematic_position_sets(
+    c, g = kinematic_position_arrays(
         snap.position,
         snap.position_noise + error.position,
         snap.velocity,
@@ -170,7 +184,8 @@ def agent_tube(
         env,
         rel,
     )
-    return ReachTube(rel - age + now, [z.add_box(error.position) for z in ref])
+    e = np.broadcast_to(np.diag(error.position), (len(c), 3, 3))  # ⊕ E: three more generators per set
+    return ReachTube.from_arrays(rel - age + now, c, np.concatenate([g, e], axis=2))
 
 
 def closed_loop_error_ode(params, gains, noise_components: Sequence[int] = ()) -> SymbolicODE:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -42,6 +43,27 @@ class ReachTube:
     def from_steps(cls, t0: float, dt: float, sets: Sequence[Zonotope], points=None) -> ReachTube:
         k = np.arange(len(sets))
         return cls(np.stack([t0 + k * dt, t0 + (k + 1) * dt], axis=1), tuple(sets), points)
+
+    @classmethod
+    def from_arrays(cls, times: np.ndarray, centres: np.ndarray, generators: np.ndarray) -> ReachTube:
+        """Tube of the sets ``<centres[k], generators[k]>`` (centres (K, n), generators (K, n, p)): what the
+        vectorised tube builders return. The arrays are made read-only and shared by the sets (no copies)."""
+        c, g = np.asarray(centres, dtype=float), np.asarray(generators, dtype=float)
+        c.setflags(write=False)
+        g.setflags(write=False)
+        tube = cls(times, tuple(Zonotope._raw(c[k], g[k]) for k in range(len(c))))
+        tube.__dict__["arrays"] = (c, g)
+        return tube
+
+    @cached_property
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The sets as arrays: centres (K, n) and generators (K, n, p), zero-padded to the largest p (a zero
+        generator adds nothing): the form the batched pair checks read."""
+        p = max(z.n_generators for z in self.sets)
+        g = np.zeros((len(self.sets), self.dim, p))
+        for k, z in enumerate(self.sets):
+            g[k, :, : z.n_generators] = z.G
+        return np.array([z.c for z in self.sets]), g
 
     def __len__(self) -> int:
         return len(self.sets)

@@ -355,16 +355,18 @@ def _profile(tr: TrackState, env: AircraftEnvelope, horizon: float, ds: float, d
     return _Profile(s, H, g, Zhi, gz_hi, Zlo, gz_lo, liftoff, min(on_runway, liftoff))
 
 
-def _interval_bounds(p: _Profile, r0: float, r1: float) -> tuple[np.ndarray, float, float]:
-    """Support bound (D,) and [z_lo, z_hi] over [r0, r1] seconds since the stamp."""
+def _interval_bounds(p: _Profile, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Support bounds (K, D) and z_lo, z_hi (K,) over the intervals ``rel`` (K, 2) [s since the stamp]: per interval,
+    the max over the grid cells it touches (vectorised over the intervals)."""
     ds = p.s[1] - p.s[0]
-    k0 = max(0, min(math.floor(r0 / ds + 1e-9), len(p.g) - 1))
-    k1 = max(k0 + 1, min(math.ceil(r1 / ds - 1e-9), len(p.g)))
-    cells = slice(k0, k1)
-    h = np.maximum(p.H[cells], p.H[cells] + np.maximum(p.g[cells], 0.0)).max(axis=0)
-    h = np.maximum(h, p.H[k1])
-    z_hi = float(max(np.max(p.Zhi[cells] + np.maximum(p.gz_hi[cells], 0.0)), p.Zhi[k1]))
-    z_lo = float(min(np.min(p.Zlo[cells] + np.minimum(p.gz_lo[cells], 0.0)), p.Zlo[k1]))
+    n = len(p.g)
+    k0 = np.clip(np.floor(rel[:, 0] / ds + 1e-9), 0, n - 1).astype(int)
+    k1 = np.maximum(k0 + 1, np.minimum(np.ceil(rel[:, 1] / ds - 1e-9), n).astype(int))
+    cells = np.minimum(k0[:, None] + np.arange(int((k1 - k0).max()))[None, :], k1[:, None] - 1)  # (K, W)
+    cell_h = np.maximum(p.H[:-1], p.H[:-1] + np.maximum(p.g, 0.0))
+    h = np.maximum(cell_h[cells].max(axis=1), p.H[k1])
+    z_hi = np.maximum((p.Zhi[:-1] + np.maximum(p.gz_hi, 0.0))[cells].max(axis=1), p.Zhi[k1])
+    z_lo = np.minimum((p.Zlo[:-1] + np.minimum(p.gz_lo, 0.0))[cells].min(axis=1), p.Zlo[k1])
     return h, z_lo, z_hi
 
 
@@ -385,28 +387,40 @@ def reachable(tr: TrackState, times: np.ndarray, *, envelope: AircraftEnvelope |
     its minimum airborne speed); ``runway``: the runway a ground track is rolling on (it stays within
     ``runway_half_width`` + its position bound of the centreline while it surely rolls too fast to turn off,
     and before its earliest lift-off)."""
-    env = envelope if envelope is not None else envelope_for(tr.category)
     times = np.asarray(times, dtype=float).reshape(-1, 2)
     if times.size == 0:
         return []
+    polys, z_lo, z_hi = reachable_arrays(tr, times, envelope=envelope, ds=ds, n_directions=n_directions,
+                                         ground_z=ground_z, runway=runway, runway_half_width=runway_half_width)
+    return [SpaceTimeSet(float(t0), float(t1), poly, lo, hi)
+            for (t0, t1), poly, lo, hi in zip(times, polys, z_lo.tolist(), z_hi.tolist(), strict=True)]
+
+
+def reachable_arrays(tr: TrackState, times: np.ndarray, *, envelope: AircraftEnvelope | None = None,
+                     ds: float = 0.1, n_directions: int = 16, ground_z: float | None = None,
+                     runway: Runway | None = None, runway_half_width: float = 30.0
+                     ) -> tuple[np.ndarray | list[np.ndarray], np.ndarray, np.ndarray]:
+    """The sets of :func:`reachable` as arrays (same arguments; ``times`` not empty): polygons (K, D, 2) — a list
+    of (M_k, 2) arrays when some are clipped to a runway strip — and z_lo, z_hi (K,): what the reach layer's
+    vectorised tubes read (issue 16)."""
+    env = envelope if envelope is not None else envelope_for(tr.category)
+    times = np.asarray(times, dtype=float).reshape(-1, 2)
     rel = np.maximum(times - tr.stamp, 0.0)
     dirs = directions(n_directions)
     prof = _profile(tr, env, float(rel[:, 1].max()), ds, dirs, ground_z)
-    strip = None
-    if runway is not None and tr.on_ground:
-        strip = _runway_strip(runway, runway_half_width + float(np.hypot(*tr.position_bound[:2])))
-    bounds = [_interval_bounds(prof, r0, r1) for r0, r1 in rel]
-    polys = polygon_from_supports(dirs, np.array([b[0] for b in bounds]))
-    out = []
-    for (t0, t1), r1, poly, (_, z_lo, z_hi) in zip(times, rel[:, 1], polys, bounds, strict=True):
-        if strip is not None and r1 <= prof.on_runway:
-            clipped = poly
-            for d, hs in strip:
-                clipped = clip_halfplane(clipped, d, hs)
-            if len(clipped):   # else the track is not on the strip after all: the unclipped set
-                poly = clipped
-        out.append(SpaceTimeSet(float(t0), float(t1), poly, z_lo, z_hi))
-    return out
+    h, z_lo, z_hi = _interval_bounds(prof, rel)
+    polys = polygon_from_supports(dirs, h)
+    if runway is None or not tr.on_ground or not (rel[:, 1] <= prof.on_runway).any():
+        return polys, z_lo, z_hi
+    strip = _runway_strip(runway, runway_half_width + float(np.hypot(*tr.position_bound[:2])))
+    out = list(polys)
+    for k in np.flatnonzero(rel[:, 1] <= prof.on_runway):
+        clipped = polys[k]
+        for d, hs in strip:
+            clipped = clip_halfplane(clipped, d, hs)
+        if len(clipped):   # else the track is not on the strip after all: the unclipped set
+            out[k] = clipped
+    return out, z_lo, z_hi
 
 
 # ---------------------------------------------------------------------------------------------- intent (forecast)
