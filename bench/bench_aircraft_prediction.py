@@ -11,9 +11,10 @@ import time
 
 import numpy as np
 
-from uas_reach.aircraft import AircraftTrack, aircraft_tube, load_aircraft_model
+from uas_reach.aircraft import aircraft_tube, load_aircraft_model
 from uas_reach.models import kinematic_position_sets, step_times
 from uas_sim.traffic.flights import Runway
+from uas_sim.traffic.prediction import TrackState
 
 CASES = [  # name, category, radar-only, position, velocity, position bound, velocity bound, on the ground
     ("jet on final, ADS-B", 3, False, [-3000, 0, 160], [70, 0, -3.7], [50, 50, 30], [9, 9, 2], False),
@@ -41,7 +42,7 @@ def main() -> None:
     n, dt = 40, 0.2
     print(f"{'case':34s} {'t [s]':>5s} {'area box':>11s} {'area new':>11s} {'ratio':>6s} {'vol ratio':>9s}")
     for name, cat, radar, p, v, pb, vb, ground in CASES:
-        tr = AircraftTrack(1, p, v, pb, vb, cat, radar, 0.0, ground)
+        tr = TrackState(p, v, pb, vb, cat, ground, 0.0, track_id=1, radar_only=radar)
         ph = np.maximum(tr.position_bound, cfg.radar_min_position_bound) if radar else tr.position_bound
         vh = np.maximum(tr.velocity_bound, cfg.radar_min_velocity_bound) if radar else tr.velocity_bound
         boxes = kinematic_position_sets(tr.position, ph, tr.velocity, vh, cfg.envelopes.get(cat, cfg.default),

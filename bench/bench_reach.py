@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from uas_reach.aircraft import AircraftTrack, aircraft_tube, load_aircraft_model
+from uas_reach.aircraft import aircraft_tube, load_aircraft_model
 from uas_reach.collision import check_all
 from uas_reach.config import ReachConfig
 from uas_reach.models import (
@@ -28,6 +28,7 @@ from uas_reach.monitor import ReachMonitor
 from uas_reach.reach_linear import ReachOptions, reach_lti
 from uas_reach.reach_nonlinear import NonlinearOptions, SymbolicODE, reach_nonlinear
 from uas_reach.zonotope import Zonotope
+from uas_sim.traffic.prediction import TrackState
 
 ENV = KinematicEnvelope(5.0, 3.0, 3.0, 2.0, 1.5)
 RNG = np.random.default_rng(0)
@@ -64,7 +65,7 @@ def tracks(n):
         p = np.array([250 + 3000 * np.cos(ang), 250 + 3000 * np.sin(ang), RNG.uniform(100, 600)])
         v = -p / np.linalg.norm(p) * 60.0
         v[2] = 0.0
-        out[100 + i] = AircraftTrack(100 + i, p, v, [30.0, 30.0, 15.0], [3.0, 3.0, 2.0], category=1, stamp=-0.5)
+        out[100 + i] = TrackState(p, v, [30.0, 30.0, 15.0], [3.0, 3.0, 2.0], category=1, stamp=-0.5, track_id=100 + i)
     return out
 
 
@@ -137,7 +138,8 @@ def section_target():
 
 
 def section_target_8s(repeat: int):
-    print("== 3b. node cycle at the scenarios' 8 s horizon (step 0.1 s, agent pairs 3 s): CPU ms, one core")
+    print("== 3b. node cycle at the scenarios' 8 s horizon (step 0.1 s, agent pairs 3 s): CPU ms, one core "
+          "(target: median <= 100 ms for both)")
     print("agents + aircraft | cycle median | max | tubes | pair checks | conflicts")
     for na, nc in ((20, 20), (50, 50)):
         cfg = ReachConfig(horizon=8.0, agent_horizon=3.0)

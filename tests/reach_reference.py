@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 
-from uas_reach.aircraft import _velocity_consistent
 from uas_reach.collision import _FAN, Conflict, OtherKind, Severity, sweep_candidates
 from uas_reach.interval import Interval
 from uas_reach.models import step_times
@@ -107,6 +106,12 @@ def _capped(box, z_lo, z_hi):
     return Zonotope._raw(c, g)
 
 
+def _velocity_consistent(v_c, v_half, env) -> bool:
+    slowest = np.maximum(np.abs(v_c[:2]) - v_half[:2], 0.0)
+    return bool(np.hypot(*slowest) <= env.max_speed and v_c[2] + v_half[2] >= -env.max_descent
+                and v_c[2] - v_half[2] <= env.max_climb)
+
+
 def aircraft_tube(track, now, n_steps, dt, cfg) -> ReachTube:
     age = max(0.0, now - track.stamp)
     p_half, v_half = track.position_bound, track.velocity_bound
@@ -116,7 +121,7 @@ def aircraft_tube(track, now, n_steps, dt, cfg) -> ReachTube:
     rel = step_times(n_steps, dt, offset=age)
     env = cfg.envelope(track.category)
     v_c = track.velocity
-    if not _velocity_consistent(v_c, v_half, env):
+    if not _velocity_consistent(v_c, v_half, env):   # the check aircraft.py had before the twin fold
         v_c = np.zeros(3)
         v_half = np.array([env.max_speed, env.max_speed, max(env.max_climb, env.max_descent)])
     boxes = kinematic_position_sets(track.position, p_half, v_c, v_half, env, rel)

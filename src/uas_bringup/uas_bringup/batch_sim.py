@@ -458,13 +458,14 @@ class MonitorReach:
                              np.full(3, k * st.velocity_sigma), st.t)
 
     def _track(self, tr: Track, picture_time: float):
-        from uas_reach.aircraft import AircraftTrack
+        from uas_sim.traffic.prediction import TrackState
         from uas_sim.traffic.track import Source
 
         k = self.config.sigma_to_bound
-        return AircraftTrack(tr.track_id, tr.pos, tr.vel, np.maximum(tr.pos_bound, k * tr.pos_sigma),
-                             np.maximum(tr.vel_bound, k * tr.vel_sigma), category=int(tr.category),
-                             radar_only=tr.source == Source.RADAR, stamp=picture_time, on_ground=tr.on_ground)
+        return TrackState(tr.pos, tr.vel, np.maximum(tr.pos_bound, k * tr.pos_sigma),
+                          np.maximum(tr.vel_bound, k * tr.vel_sigma), category=int(tr.category),
+                          on_ground=tr.on_ground, stamp=picture_time, track_id=tr.track_id,
+                          radar_only=tr.source == Source.RADAR)
 
     def step(self, t: float, agents: dict[int, VehicleState], tracks: Sequence[Track], picture_time: float
              ) -> tuple[set[int], list[tuple[int, Alert]]]:

@@ -16,13 +16,15 @@ NO_INFO: radar-only, no transponder) fly the union of the table's envelopes — 
 scenario's tracker states it, that uncooperative traffic near the field is one of the table's classes (GA,
 helicopters, jets; ≤ 0.84 g horizontal). Other categories outside the table (gliders, UAVs, highly manoeuvrable
 aircraft ...) fly their YAML envelope as a point mass with that acceleration in any direction.
+
+Tracks are ``uas_sim.traffic.prediction.TrackState``, the one track type of every layer (issue 16 folded the reach
+layer's twin into it), and the velocity check is the prediction's ``velocity_believable``.
 """
 
 from __future__ import annotations
 
 import importlib.resources
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import yaml
@@ -37,31 +39,9 @@ from uas_sim.traffic.prediction import (
     point_mass_envelope,
     reachable_arrays,
     runway_under,
+    velocity_believable,
 )
 from uas_sim.traffic.track import EmitterCategory
-
-
-@dataclass(frozen=True)
-class AircraftTrack:
-    """Core view of one piloted-aircraft track (ENU, SI); bounds are the declared hard error bounds per axis."""
-
-    track_id: int
-    position: np.ndarray
-    velocity: np.ndarray
-    position_bound: np.ndarray
-    velocity_bound: np.ndarray
-    category: int = 0
-    radar_only: bool = False
-    stamp: float = 0.0  # the time position and velocity refer to [s]
-    on_ground: bool = False
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "position", _vec3("track.position", self.position, nonneg=False))
-        object.__setattr__(self, "velocity", _vec3("track.velocity", self.velocity, nonneg=False))
-        object.__setattr__(self, "position_bound", _vec3("track.position_bound", self.position_bound))
-        object.__setattr__(self, "velocity_bound", _vec3("track.velocity_bound", self.velocity_bound))
-        if not math.isfinite(self.stamp):
-            raise ValueError(f"track.stamp: must be finite, got {self.stamp}")
 
 
 @dataclass(frozen=True)
@@ -144,7 +124,7 @@ def _course_boxes(polys: np.ndarray, z_lo: np.ndarray, z_hi: np.ndarray, course:
     return c, g, (u1 - u0) * (n1 - n0)
 
 
-def aircraft_tube(track: AircraftTrack, now: float, n_steps: int, dt: float, cfg: AircraftModelConfig) -> ReachTube:
+def aircraft_tube(track: TrackState, now: float, n_steps: int, dt: float, cfg: AircraftModelConfig) -> ReachTube:
     """Position tube from ``now`` over ``n_steps`` of ``dt``; the initial set is the track at its stamp (age >= 0).
     Vectorised over the intervals (issue 16); per interval the smaller (horizontally) of the course-aligned box of
     the turn-limited set and the acceleration box, both with the tighter altitude interval."""
@@ -156,13 +136,13 @@ def aircraft_tube(track: AircraftTrack, now: float, n_steps: int, dt: float, cfg
     rel = step_times(n_steps, dt, offset=age)
     env = cfg.envelope(track.category)
     v_c = track.velocity
-    if not _velocity_consistent(v_c, v_half, env):
-        # the declared velocity box lies outside the category's envelope (a stale ADS-B velocity: issue 18's parked
-        # airliner at 240.8 m/s, -72.2 m/s): the velocity is unknown within the envelope, as in the prediction
+    if not all(velocity_believable(v_c, v_half, env.max_speed, env.max_climb, env.max_descent, tolerance=1.0)):
+        # no velocity of the declared box is within the category's envelope (a stale ADS-B velocity: issue 18's
+        # parked airliner at 240.8 m/s, -72.2 m/s): the velocity is unknown within the envelope, as in the prediction
         v_c = np.zeros(3)
         v_half = np.array([env.max_speed, env.max_speed, max(env.max_climb, env.max_descent)])
     box_c, box_g = kinematic_position_arrays(track.position, p_half, v_c, v_half, env, rel)
-    state = TrackState(track.position, track.velocity, p_half, v_half, int(track.category), track.on_ground, 0.0)
+    state = replace(track, position_bound=p_half, velocity_bound=v_half, stamp=0.0)
     runway = runway_under(cfg.runways, track.position, track.velocity) if track.on_ground and cfg.runways else None
     polys, z_lo, z_hi = reachable_arrays(state, rel, envelope=cfg.prediction_envelope(track.category),
                                          ds=min(dt, cfg.prediction_step), ground_z=cfg.ground_z, runway=runway)
@@ -186,10 +166,3 @@ def aircraft_tube(track: AircraftTrack, now: float, n_steps: int, dt: float, cfg
     g_or = np.concatenate([g_or, np.zeros((len(rel), 3, 2))], axis=2)
     return ReachTube.from_arrays(rel - age + now, np.where(oriented[:, None], c_or, c_cap),
                                  np.where(oriented[:, None, None], g_or, g_cap))
-
-
-def _velocity_consistent(v_c: np.ndarray, v_half: np.ndarray, env) -> bool:
-    """Whether some velocity of the declared box ``v_c ± v_half`` is within the envelope's speed and vertical rates."""
-    slowest = np.maximum(np.abs(v_c[:2]) - v_half[:2], 0.0)
-    return bool(np.hypot(*slowest) <= env.max_speed and v_c[2] + v_half[2] >= -env.max_descent
-                and v_c[2] - v_half[2] <= env.max_climb)

@@ -12,11 +12,11 @@ from visualization_msgs.msg import Marker
 
 from uas_msgs.msg import AgentState, ReachTube, TrafficTrack, TubeAlert
 from uas_msgs.msg import Zonotope as ZonotopeMsg
-from uas_reach.aircraft import AircraftTrack
 from uas_reach.collision import Conflict, Severity
 from uas_reach.models import AgentSnapshot
 from uas_reach.tube import ReachTube as CoreTube
 from uas_reach.zonotope import Zonotope
+from uas_sim.traffic.prediction import TrackState
 
 SOURCE_RADAR = TrafficTrack.SOURCE_RADAR
 FRAMES = ("world", "")  # accepted header frames of inputs ('' = unspecified, world by convention)
@@ -82,20 +82,25 @@ def agent_snapshot(msg: AgentState, sigma_to_bound: float) -> AgentSnapshot:
     )
 
 
-def aircraft_track(msg: TrafficTrack, sigma_to_bound: float, stamp: float) -> AircraftTrack:
+def aircraft_track(msg: TrafficTrack, sigma_to_bound: float, stamp: float) -> TrackState:
     """Declared hard bounds, but never less than k x the published sigma (the tracker may leave bounds at 0).
     ``stamp`` is the picture's header time: the track manager coasts position, velocity, sigmas and bounds to it,
     so the tube starts there. ``last_update`` (the last sensor report) is older by up to a radar scan; taking it as
     the time of the position propagated a coasted track a second time: the tube, centred up to v·age ahead of the
     aircraft, missed a departure by up to 4.8 m in campaign run 54 (tests/node/test_reach_conversions_faults.py)."""
-    return AircraftTrack(
-        int(msg.track_id),
+    velocity = _xyz(msg.velocity, "track.velocity")
+    velocity_bound = np.maximum(_xyz(msg.velocity_bound, "track.velocity_bound"),
+                                sigma_to_bound * _sigma(msg.velocity_sigma, "track.velocity_sigma"))
+    for name, v in (("track.velocity", velocity), ("track.velocity_bound", velocity_bound)):
+        if not np.isfinite(v).all():   # the core would take it as unknown; the node refuses it (counted)
+            raise ValueError(f"{name}: must be finite, got {v.tolist()}")
+    return TrackState(
         _xyz(msg.position, "track.position"),
-        _xyz(msg.velocity, "track.velocity"),
+        velocity,
         np.maximum(_xyz(msg.position_bound, "track.position_bound"),
                    sigma_to_bound * _sigma(msg.position_sigma, "track.position_sigma")),
-        np.maximum(_xyz(msg.velocity_bound, "track.velocity_bound"),
-                   sigma_to_bound * _sigma(msg.velocity_sigma, "track.velocity_sigma")),
+        velocity_bound,
+        track_id=int(msg.track_id),
         category=int(msg.emitter_category),
         radar_only=int(msg.source) == SOURCE_RADAR,
         stamp=stamp,

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uas_reach.aircraft import AircraftModelConfig, AircraftTrack, aircraft_tube
+from uas_reach.aircraft import AircraftModelConfig, aircraft_tube
 from uas_reach.collision import CollisionConfig, Conflict, Cylinder, check_all
 from uas_reach.config import ReachConfig
 from uas_reach.interval import Interval
@@ -36,6 +36,7 @@ from uas_reach.models import (
 )
 from uas_reach.tube import ReachTube
 from uas_reach.zonotope import Zonotope
+from uas_sim.traffic.prediction import TrackState
 
 
 def regrid_grown(tube: ReachTube, now: float, n_steps: int, dt: float, speed: np.ndarray, extra: np.ndarray):
@@ -88,7 +89,7 @@ class ReachMonitor:
     aircraft_model: AircraftModelConfig
     tracking_error: TrackingErrorBound | None = None  # the certificate's bound; None: cfg.tracking_error_*
     agents: dict[int, AgentSnapshot] = field(default_factory=dict)
-    tracks: dict[int, AircraftTrack] = field(default_factory=dict)
+    tracks: dict[int, TrackState] = field(default_factory=dict)
     _cache: dict[tuple[str, int], ReachTube] = field(default_factory=dict)
     _active: set[tuple[int, int, int]] = field(default_factory=set)
     _check_time: float = 0.0  # s, how long the last period's pair checks took (reserved in the next budget)
@@ -114,7 +115,7 @@ class ReachMonitor:
         self.agents[snap.agent_id] = snap
         return True
 
-    def update_tracks(self, tracks: list[AircraftTrack]) -> None:
+    def update_tracks(self, tracks: list[TrackState]) -> None:
         for t in tracks:
             old = self.tracks.get(t.track_id)
             if old is None or t.stamp >= old.stamp:
@@ -128,7 +129,7 @@ class ReachMonitor:
             self._cache.pop((kind, i), None)
         return gone
 
-    def snapshot(self, now: float) -> tuple[dict[int, AgentSnapshot], dict[int, AircraftTrack]]:
+    def snapshot(self, now: float) -> tuple[dict[int, AgentSnapshot], dict[int, TrackState]]:
         """Drop stale inputs and return copies of the rest: what a cycle running in another thread reads while
         callbacks keep updating ``agents`` / ``tracks`` (the caller holds its lock around this call only)."""
         self.drop_stale(now)
@@ -190,16 +191,16 @@ class ReachMonitor:
         overrun = bool(fallback) or elapsed > c.period
         return CycleResult(now, a_tubes, c_tubes, fallback, conflicts, cleared, elapsed, overrun, replaced)
 
-    def _tube(self, obj: AircraftTrack | AgentSnapshot, now: float) -> ReachTube:
+    def _tube(self, obj: TrackState | AgentSnapshot, now: float) -> ReachTube:
         c = self.cfg
-        if isinstance(obj, AircraftTrack):
+        if isinstance(obj, TrackState):
             return aircraft_tube(obj, now, c.n_steps, c.time_step, self.aircraft_model)
         return agent_tube(obj, self.agent_envelope, self.error, now, c.n_steps, c.time_step)
 
-    def _hull_tube(self, obj: AircraftTrack | AgentSnapshot, now: float) -> ReachTube:
+    def _hull_tube(self, obj: TrackState | AgentSnapshot, now: float) -> ReachTube:
         """Sound replacement when the model's tube raised: acceleration bound only (module docstring)."""
         c = self.cfg
-        if isinstance(obj, AircraftTrack):
+        if isinstance(obj, TrackState):
             t = obj
             e = self.aircraft_model.envelope(t.category)
             p_half, v_half = t.position_bound, t.velocity_bound
@@ -207,8 +208,11 @@ class ReachMonitor:
                 p_half = np.maximum(p_half, self.aircraft_model.radar_min_position_bound)
                 v_half = np.maximum(v_half, self.aircraft_model.radar_min_velocity_bound)
             accel = np.array([e.max_accel, e.max_accel, e.max_vertical_accel])
-            return kinematic_hull_tube(t.position, p_half, t.velocity, v_half, accel, now, now - t.stamp,
-                                       c.n_steps, c.time_step)
+            known = np.isfinite(t.velocity) & np.isfinite(v_half)   # else unknown within the envelope's speed
+            v = np.where(known, t.velocity, 0.0)
+            v_half = np.where(known, v_half, [e.max_speed, e.max_speed, max(e.max_climb, e.max_descent)])
+            return kinematic_hull_tube(t.position, p_half, v, v_half, accel, now, now - t.stamp, c.n_steps,
+                                       c.time_step)
         s, env, err = obj, self.agent_envelope, self.error
         accel = np.array([env.max_accel, env.max_accel, env.max_vertical_accel])
         tube = kinematic_hull_tube(s.position, s.position_noise + err.position, s.velocity,

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from uas_reach.aircraft import AircraftTrack, aircraft_tube, load_aircraft_model
+from uas_reach.aircraft import aircraft_tube, load_aircraft_model
 from uas_reach.models import kinematic_position_sets, step_times
 from uas_sim.traffic.flights import FLIGHT_KINDS, FlightSpec, Runway
 from uas_sim.traffic.performance import G0, PERFORMANCE
@@ -15,6 +15,7 @@ from uas_sim.traffic.prediction import (
     MAX_AIRBORNE_DECEL,
     MAX_LONGITUDINAL_ACCEL,
     MAX_VERTICAL_ACCEL,
+    TrackState,
     envelope_for,
 )
 from uas_sim.traffic.track import EmitterCategory as C
@@ -66,8 +67,8 @@ def test_aircraft_tube_contains_envelope_flights_after_track_age(category, radar
         traj = envelope_flight(rng, category)
         truth = traj.state(1.0)
         err_p, err_v = rng.choice([-1, 1], 3) * pb, rng.choice([-1, 1], 3) * vb
-        track = AircraftTrack(7, truth.pos + err_p, truth.vel + err_v, pb, vb, category=int(category),
-                              radar_only=radar, stamp=1.0)
+        track = TrackState(truth.pos + err_p, truth.vel + err_v, pb, vb, category=int(category), radar_only=radar,
+                           stamp=1.0)
         now = 1.5   # the track is 0.5 s old
         tube = aircraft_tube(track, now, N_STEPS, DT, cfg)
         assert tube.t_start == pytest.approx(now)
@@ -88,8 +89,8 @@ def test_aircraft_tube_contains_the_flight_library(spec):
     rng = np.random.default_rng(3)
     for stamp in rng.uniform(traj.start, traj.end - 9.0, 8):
         truth = traj.state(stamp)
-        track = AircraftTrack(1, truth.pos, truth.vel, [10.0, 10.0, 8.0], [2.0, 2.0, 1.0], int(spec.category),
-                              on_ground=truth.on_ground, stamp=stamp)
+        track = TrackState(truth.pos, truth.vel, [10.0, 10.0, 8.0], [2.0, 2.0, 1.0], int(spec.category),
+                           on_ground=truth.on_ground, stamp=stamp)
         tube = aircraft_tube(track, stamp, N_STEPS, DT, cfg)
         for t in np.arange(stamp, stamp + N_STEPS * DT, 0.1):
             assert contained(tube, t, traj.state(t).pos[None, :]), f"{spec.kind}: escape at t={t - stamp}"
@@ -105,7 +106,7 @@ def test_tubes_are_tighter_than_the_acceleration_boxes():
     """A jet on a diagonal course and a radar-only helicopter: at 8 s, well under the previous per-axis boxes."""
     cfg = load_aircraft_model()
     for cat, radar, v in ((3, False, [50.0, 50.0, -3.0]), (0, True, [40.0, 0.0, 0.0])):
-        track = AircraftTrack(1, [0.0, 0.0, 200.0], v, [20.0, 20.0, 10.0], [2.0, 2.0, 1.0], cat, radar)
+        track = TrackState([0.0, 0.0, 200.0], v, [20.0, 20.0, 10.0], [2.0, 2.0, 1.0], cat, radar_only=radar)
         tube = aircraft_tube(track, 0.0, N_STEPS, DT, cfg)
         ph = np.maximum(track.position_bound, cfg.radar_min_position_bound) if radar else track.position_bound
         vh = np.maximum(track.velocity_bound, cfg.radar_min_velocity_bound) if radar else track.velocity_bound
@@ -116,10 +117,10 @@ def test_tubes_are_tighter_than_the_acceleration_boxes():
 
 def test_radar_tracks_are_wider_and_unknown_categories_use_default():
     cfg = load_aircraft_model()
-    args = (3, [0.0, 0.0, 100.0], [50.0, 0.0, 0.0], [5.0, 5.0, 5.0], [1.0, 1.0, 1.0])
-    coop = aircraft_tube(AircraftTrack(*args, category=3), 0.0, 5, DT, cfg)
-    radar = aircraft_tube(AircraftTrack(*args, category=3, radar_only=True), 0.0, 5, DT, cfg)
+    args = ([0.0, 0.0, 100.0], [50.0, 0.0, 0.0], [5.0, 5.0, 5.0], [1.0, 1.0, 1.0])
+    coop = aircraft_tube(TrackState(*args, category=3), 0.0, 5, DT, cfg)
+    radar = aircraft_tube(TrackState(*args, category=3, radar_only=True), 0.0, 5, DT, cfg)
     assert (radar.sets[-1].interval_hull().rad > coop.sets[-1].interval_hull().rad).all()
     assert cfg.envelope(99) == cfg.default
     with pytest.raises(ValueError, match=r"track\.position_bound"):
-        AircraftTrack(*args[:3], [-1.0, 0.0, 0.0], [1.0, 1.0, 1.0])
+        TrackState(*args[:2], [-1.0, 0.0, 0.0], [1.0, 1.0, 1.0])

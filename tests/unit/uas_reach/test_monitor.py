@@ -83,11 +83,12 @@ def test_a_track_whose_tube_raises_gets_a_sound_hull_and_the_cycle_goes_on(monke
     (test_aircraft.py); whatever else makes a per-object tube raise, that track gets the acceleration-only hull,
     counted, and the cycle goes on."""
     from uas_reach import monitor as monitor_module
-    from uas_reach.aircraft import AircraftTrack, aircraft_tube
+    from uas_reach.aircraft import aircraft_tube
+    from uas_sim.traffic.prediction import TrackState
 
     cfg = ReachConfig()
     m = ReachMonitor(cfg, ENV, load_aircraft_model())
-    bad = AircraftTrack(9, [200.0, 0.0, 0.0], [240.8, 0.0, -72.2], [10.0, 10.0, 10.0], [5.0, 5.0, 5.0], stamp=0.0)
+    bad = TrackState([200.0, 0.0, 0.0], [240.8, 0.0, -72.2], [10.0, 10.0, 10.0], [5.0, 5.0, 5.0], track_id=9, stamp=0.0)
     parked = aircraft_tube(bad, 0.5, cfg.n_steps, cfg.time_step, m.aircraft_model)   # no longer raises ...
     assert len(parked) == cfg.n_steps   # ... and holds the truth: the aircraft is parked where it was reported
     assert all(z.contains_points(bad.position[None]).all() for z in parked.sets)

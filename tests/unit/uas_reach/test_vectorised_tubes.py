@@ -9,10 +9,11 @@ import reach_reference as ref
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from uas_reach.aircraft import AircraftTrack, aircraft_tube, load_aircraft_model
+from uas_reach.aircraft import aircraft_tube, load_aircraft_model
 from uas_reach.collision import CollisionConfig, Cylinder, check_all
 from uas_reach.models import DEFAULT_TRACKING_ERROR, AgentSnapshot, KinematicEnvelope, agent_tube
 from uas_sim.traffic.flights import Runway
+from uas_sim.traffic.prediction import TrackState
 
 pytestmark = pytest.mark.fuzz
 
@@ -48,7 +49,7 @@ def tracks(draw):
         v = [draw(finite) * 100 * scale, draw(finite) * 100 * scale, draw(finite) * 10 * scale]
     pb = [draw(st.floats(0.0, 60.0)) for _ in range(3)]
     vb = [draw(st.floats(0.0, 12.0)) for _ in range(3)]
-    return AircraftTrack(1, p, v, pb, vb, cat, draw(st.booleans()), -draw(st.floats(0.0, 2.0)), ground)
+    return TrackState(p, v, pb, vb, cat, ground, -draw(st.floats(0.0, 2.0)), radar_only=draw(st.booleans()))
 
 
 @SETTINGS
@@ -77,8 +78,8 @@ def encounter(seed: int):
     for j in range(4):
         p = [*rng.uniform(-1500, 1500, 2), rng.uniform(0, 150)]
         v = [*(-np.array(p[:2]) / np.hypot(*p[:2]) * rng.uniform(20, 70)), rng.uniform(-2, 2)]
-        aircraft[100 + j] = aircraft_tube(AircraftTrack(100 + j, p, v, [30.0, 30.0, 15.0], [3.0, 3.0, 2.0],
-                                                        int(rng.choice([1, 3, 7])), stamp=-0.3), 0.0, 80, 0.1, CFG)
+        aircraft[100 + j] = aircraft_tube(TrackState(p, v, [30.0, 30.0, 15.0], [3.0, 3.0, 2.0],
+                                                     int(rng.choice([1, 3, 7])), stamp=-0.3), 0.0, 80, 0.1, CFG)
     return agents, aircraft
 
 

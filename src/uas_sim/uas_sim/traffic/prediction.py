@@ -133,7 +133,12 @@ def envelope_for(category: int) -> AircraftEnvelope:
 
 @dataclass(frozen=True)
 class TrackState:
-    """What the prediction needs of a track (ENU, SI): estimate and declared hard error bounds per axis, at `stamp`."""
+    """One piloted-aircraft track as every layer sees it (ENU, SI): estimate and declared hard error bounds per axis
+    at ``stamp`` [s]; ``radar_only``: no transponder (the reach layer widens its bounds to the radar minimum).
+
+    Position, its bound and the stamp must be finite and bounds >= 0 (else ValueError naming the field); a velocity
+    or velocity bound that is not a number is unknown: the bound becomes infinite and the velocity is then treated
+    as unknown within the category's envelope (:func:`velocity_believable`)."""
 
     position: np.ndarray
     velocity: np.ndarray
@@ -142,21 +147,44 @@ class TrackState:
     category: int = 0
     on_ground: bool = False
     stamp: float = 0.0
+    track_id: int = 0
+    radar_only: bool = False
 
     def __post_init__(self) -> None:
         for name in ("position", "velocity", "position_bound", "velocity_bound"):
             v = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+            if v.shape == (1,):
+                v = np.repeat(v, 3)
             if v.shape != (3,):
                 raise ValueError(f"track.{name}: must have 3 components, got {v.shape}")
             object.__setattr__(self, name, v)
-        if not (np.isfinite(self.position).all() and np.isfinite(self.position_bound).all()
-                and math.isfinite(self.stamp)):
-            raise ValueError(f"track.position / position_bound / stamp: must be finite, got {self.position}, "
-                             f"{self.position_bound}, {self.stamp}")
-        # a velocity bound that is not a number is unknown: infinite (the velocity is then taken as unknown)
-        object.__setattr__(self, "position_bound", np.abs(self.position_bound))
-        object.__setattr__(self, "velocity_bound", np.where(np.isfinite(self.velocity_bound),
-                                                            np.abs(self.velocity_bound), np.inf))
+        for name in ("position", "position_bound"):
+            if not np.isfinite(getattr(self, name)).all():
+                raise ValueError(f"track.{name}: must be finite, got {getattr(self, name)}")
+        if not math.isfinite(self.stamp):
+            raise ValueError(f"track.stamp: must be finite, got {self.stamp}")
+        for name in ("position_bound", "velocity_bound"):
+            if (getattr(self, name) < 0).any():
+                raise ValueError(f"track.{name}: must be >= 0, got {getattr(self, name)}")
+        # a velocity bound that is not a number is unknown: infinite (the velocity is then not believed)
+        object.__setattr__(self, "velocity_bound", np.where(np.isfinite(self.velocity_bound), self.velocity_bound,
+                                                            np.inf))
+
+
+def velocity_believable(velocity: np.ndarray, velocity_bound: np.ndarray, max_speed: float, max_climb: float,
+                        max_descent: float, tolerance: float) -> tuple[bool, bool]:
+    """Whether some velocity of the declared box ``velocity ± velocity_bound`` lies within ``tolerance`` × the
+    envelope: horizontally (the box's slowest ground speed ≤ tolerance · max_speed) and vertically (its rates reach
+    [-tolerance · max_descent, tolerance · max_climb]); numbers that are not finite are not believable. A velocity
+    that is not believable (a stale ADS-B velocity: issue 18's parked airliner at 240.8 m/s, -72.2 m/s) is treated
+    as unknown within the envelope. The one check of the prediction (tolerance INCONSISTENT_SPEED) and of the
+    reach layer's acceleration boxes (uas_reach.aircraft, tolerance 1)."""
+    v, dv = np.asarray(velocity, dtype=float), np.asarray(velocity_bound, dtype=float)
+    finite = np.isfinite(v) & np.isfinite(dv)
+    slowest = np.maximum(np.abs(v[:2]) - dv[:2], 0.0)
+    horizontal = bool(finite[:2].all() and math.hypot(*slowest) <= tolerance * max_speed)
+    vertical = bool(finite[2] and v[2] + dv[2] >= -tolerance * max_descent and v[2] - dv[2] <= tolerance * max_climb)
+    return horizontal, vertical
 
 
 @dataclass(frozen=True)
@@ -223,12 +251,13 @@ def polygon_from_supports(dirs: np.ndarray, h: np.ndarray) -> np.ndarray:
     when a simple polygon is needed."""
     n = len(dirs)
     h = consistent_supports(h)
-    empty = np.any(h + np.roll(h, n // 2, axis=-1) < -1e-9 * (np.abs(h) + 1.0), axis=-1) if n % 2 == 0 else \
+    idx = np.arange(n)   # rolls by fancy indexing (np.roll costs more than the arithmetic here)
+    empty = np.any(h + h[..., (idx - n // 2) % n] < -1e-9 * (np.abs(h) + 1.0), axis=-1) if n % 2 == 0 else \
         np.zeros(h.shape[:-1], bool)
     h = h + 1e-6 * (np.abs(h) + 1.0)
     alpha = 2.0 * math.pi / n
     theta = np.arctan2(dirs[:, 1], dirs[:, 0])
-    t1, h1 = np.roll(theta, -1), np.roll(h, -1, axis=-1)
+    t1, h1 = theta[(idx + 1) % n], h[..., (idx + 1) % n]
     x = (h * np.sin(t1) - h1 * np.sin(theta)) / math.sin(alpha)
     y = (h1 * np.cos(theta) - h * np.cos(t1)) / math.sin(alpha)
     out = np.stack([x, y], axis=-1)
@@ -293,9 +322,10 @@ def _profile(tr: TrackState, env: AircraftEnvelope, horizon: float, ds: float, d
     speed = float(np.hypot(*vh)) if np.isfinite(vh).all() else math.nan
     dv = float(np.hypot(*tr.velocity_bound[:2]))
     v_cap = env.max_speed
-    believable = (math.isfinite(speed) and math.isfinite(dv) and speed - dv <= INCONSISTENT_SPEED * env.max_speed
-                  and not (tr.on_ground and env.rotate_speed > 0 and speed - dv > INCONSISTENT_SPEED
-                           * env.rotate_speed))
+    # a ground track is not believed faster than INCONSISTENT_SPEED × Vr, an airborne one than × max_speed
+    speed_limit = min(env.max_speed, env.rotate_speed) if tr.on_ground and env.rotate_speed > 0 else env.max_speed
+    believable, vertical_believable = velocity_believable(tr.velocity, tr.velocity_bound, speed_limit,
+                                                          env.max_climb, env.max_descent, INCONSISTENT_SPEED)
     if believable:
         v0_lo, v0_hi = max(speed - dv, 0.0), speed + dv
         v_cap = max(v_cap, v0_hi)
@@ -316,8 +346,7 @@ def _profile(tr: TrackState, env: AircraftEnvelope, horizon: float, ds: float, d
         ramp = np.maximum(sb - liftoff, 0.0) * env.max_vertical_accel
         vz_hi = np.minimum(env.max_climb, ramp)
     else:
-        if not (math.isfinite(vz) and math.isfinite(dvz)) or vz - dvz > env.max_climb * INCONSISTENT_SPEED \
-                or vz + dvz < -env.max_descent * INCONSISTENT_SPEED:
+        if not vertical_believable:
             vz, dvz = 0.0, max(env.max_climb, env.max_descent)
         vz_lo = np.maximum(-max(env.max_descent, -(vz - dvz)), vz - dvz - env.max_vertical_accel * sb)
         # the rate may drop to 0 at once (touchdown: the ground stops the descent), never below -descent
