@@ -1,5 +1,7 @@
 """Benchmark of uas_reach (prints figures; no asserts). Run: .venv/bin/python bench/bench_reach.py [--quick]
 
+Times are CPU time (time.process_time): the machine is shared. Run it with `nice -n 10`.
+
 1. per-agent tube time vs horizon (online envelope tube; LTI engine vs horizon and zonotope order; nonlinear engine)
 2. all-pairs check time vs number of agents and aircraft (up to 50 + 50)
 3. the node's period target: 20 agents (3 s horizon) + 20 aircraft + all pair checks, with where the time goes;
@@ -35,12 +37,12 @@ RNG = np.random.default_rng(0)
 
 
 def timeit(fn, repeat=5) -> float:
-    """Median wall time [s] of fn()."""
+    """Median CPU time [s] of fn() (process_time: the machine is shared, wall time measures the neighbours)."""
     out = []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         fn()
-        out.append(time.perf_counter() - t)
+        out.append(time.process_time() - t)
     return float(np.median(out))
 
 
@@ -74,7 +76,7 @@ def section_tubes(quick):
     cfg = load_aircraft_model()
     snap = agents(1)[0]
     trk = tracks(1)[100]
-    print("horizon [s] | online agent tube [ms] | aircraft tube [ms]   (time step 0.1 s)")
+    print("horizon [s] | online agent tube [ms] | aircraft tube [ms]   (time step 0.1 s, CPU)")
     for h in (1, 2, 3, 4, 5):
         n = round(h / 0.1)
         ta = timeit(lambda n=n: agent_tube(snap, ENV, DEFAULT_TRACKING_ERROR, 0.0, n, 0.1))
@@ -104,7 +106,7 @@ def section_tubes(quick):
 
 
 def section_pairs():
-    print("== 2. all-pairs check time (3 s horizon, 30 intervals); tubes precomputed")
+    print("== 2. all-pairs check time (3 s horizon, 30 intervals; CPU); tubes precomputed")
     cfg = load_aircraft_model()
     print("agents + aircraft | pairs | check [ms] | conflicts")
     for na, nc in ((5, 5), (10, 10), (20, 20), (30, 30), (50, 50)):
@@ -116,12 +118,12 @@ def section_pairs():
 
 
 def section_target():
-    print("== 3. node period target: 20 agents (3 s) + 20 aircraft + all pair checks (budget 100 ms, one core)")
+    print("== 3. node period target: 20 agents (3 s) + 20 aircraft + all pair checks (budget 100 ms, one core, CPU)")
     mon = ReachMonitor(ReachConfig(), ENV, load_aircraft_model())
     for s in agents(20).values():
         mon.update_agent(s)
     mon.update_tracks(list(tracks(20).values()))
-    times = [mon.cycle(0.0, deadline=float("inf")).compute_time for _ in range(10)]
+    times = [timeit(lambda: mon.cycle(0.0, deadline=float("inf")), repeat=1) for _ in range(10)]
     res = mon.cycle(0.0, deadline=float("inf"))
     t_tubes = timeit(
         lambda: (
