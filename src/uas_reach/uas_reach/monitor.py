@@ -39,20 +39,39 @@ from uas_reach.zonotope import Zonotope
 from uas_sim.traffic.prediction import TrackState
 
 
-def regrid_grown(tube: ReachTube, now: float, n_steps: int, dt: float, speed: np.ndarray, extra: np.ndarray):
-    """A cached tube on the grid starting at ``now`` (module docstring); ``speed`` (3,) [m/s], ``extra`` (3,) [m]."""
+def regrid_grown(tube: ReachTube, now: float, n_steps: int, dt: float, speed: np.ndarray, extra: np.ndarray,
+                 own_speed: np.ndarray | None = None) -> ReachTube:
+    """A cached tube on the grid starting at ``now`` (module docstring); ``speed`` (3,) [m/s], ``extra`` (3,) [m];
+    ``own_speed`` (3,) [m/s]: the bound of the object's own velocity (agents: the reference's plus the tracking
+    error's; default ``speed``).
+
+    A new interval that lies in one cached interval up to time rounding (the usual case: the node's period is the
+    tube's step, and both grids are sums of floats) keeps that set, widened by ``own_speed`` × the overhang (below
+    1e-9 s) — instead of the hull of it and a neighbour it merely touches, reduced: a period over budget then costs
+    no more than one within it, and the grown tube keeps the few generators of the cached one (issue 16)."""
+    own_speed = speed if own_speed is None else own_speed
+    grid = step_times(n_steps, dt, offset=now)
+    tol = 1e-9
+    inside = (tube.times[None, :, 0] <= grid[:, None, 0] + tol) & (tube.times[None, :, 1] >= grid[:, None, 1] - tol)
+    has, which = inside.any(axis=1), np.argmax(inside, axis=1)
     sets = []
-    for t0, t1 in step_times(n_steps, dt, offset=now):
+    for k, (t0, t1) in enumerate(grid):
+        if has[k]:
+            j = which[k]
+            over = max(0.0, tube.times[j, 0] - t0) + max(0.0, t1 - tube.times[j, 1])
+            z = tube.sets[j] if over == 0.0 else tube.sets[j].add_box(own_speed * over * (1 + 1e-9) + 1e-12)
+            sets.append(z if z.n_generators <= 8 * z.dim else z.reduce(8))
+            continue
         idx = np.flatnonzero((tube.times[:, 1] > t0) & (tube.times[:, 0] < t1))
         covered = idx.size and tube.times[idx[0], 0] <= t0 and tube.times[idx[-1], 1] >= t1
         if covered:
             z = tube.sets[idx[0]]
-            for k in idx[1:]:
-                z = z.convex_hull(tube.sets[k])
+            for i in idx[1:]:
+                z = z.convex_hull(tube.sets[i])
         else:
             z = tube.sets[-1].add_box(speed * max(0.0, t1 - tube.t_end) + extra)
         sets.append(z.reduce(8))
-    return ReachTube(step_times(n_steps, dt, offset=now), sets)
+    return ReachTube(grid, sets)
 
 
 def kinematic_hull_tube(p, p_half, v, v_half, accel: np.ndarray, now: float, age: float, n_steps: int,
@@ -167,9 +186,10 @@ class ReachMonitor:
                 if kind == "aircraft":
                     e = self.aircraft_model.envelope(tracks[i].category)
                     speed, extra = np.array([e.max_speed, e.max_speed, max(e.max_climb, e.max_descent)]), 0.0
+                    own = speed
                 else:
-                    speed, extra = a_speed, 2 * self.error.position
-                out[i] = regrid_grown(self._cache[key], now, n, c.time_step, speed, np.zeros(3) + extra)
+                    speed, extra, own = a_speed, 2 * self.error.position, a_speed + self.error.velocity
+                out[i] = regrid_grown(self._cache[key], now, n, c.time_step, speed, np.zeros(3) + extra, own)
                 fallback.add(key)
                 continue
             obj = tracks[i] if kind == "aircraft" else agents[i]

@@ -32,15 +32,16 @@ def test_conflicts_appear_and_clear_and_stale_states_drop():
     assert r.agent_tubes == {}
 
 
-def test_fallback_tubes_contain_envelope_motions_from_the_old_state():
+@pytest.mark.parametrize("later_t", [0.75, 7 * 0.1])   # between the cached grid's points; on it up to rounding
+def test_fallback_tubes_contain_envelope_motions_from_the_old_state(later_t):
     cfg = ReachConfig()
     m = ReachMonitor(cfg, ENV, load_aircraft_model())
     m.update_agent(snap(1, [0, 0, 30], [3, 1, 0], 0.0))
     first = m.cycle(0.0).agent_tubes[1]
-    later = m.cycle(0.75, deadline=0.0)  # budget already gone: cached tube, re-gridded and grown
+    later = m.cycle(later_t, deadline=0.0)  # budget already gone: cached tube, re-gridded and grown
     assert ("agent", 1) in later.fallback and later.overrun
     grown = later.agent_tubes[1]
-    assert grown.t_start == pytest.approx(0.75) and grown.t_end == pytest.approx(3.75)
+    assert grown.t_start == pytest.approx(later_t) and grown.t_end == pytest.approx(later_t + 3.0)
     # reference point masses within the envelope from the old state, plus any error inside E: all inside
     rng = np.random.default_rng(0)
     p = np.array([0, 0, 30.0]) + rng.uniform(-1, 1, (500, 3)) * (m.error.position + 0.05)
@@ -52,10 +53,23 @@ def test_fallback_tubes_contain_envelope_motions_from_the_old_state():
         p, v = p + v * dt + 0.5 * a * dt * dt, v + a * dt
         v[:, :2] *= np.minimum(1, 5.0 / np.linalg.norm(v[:, :2], axis=1, keepdims=True))
         v[:, 2] = np.clip(v[:, 2], -1.5, 2.0)
-        if t >= 0.75:
+        if t >= later_t:
             for k in grown.indices_covering(t):
                 assert grown.sets[k].contains_points(p).all()
     assert len(first) == len(grown)
+
+
+def test_regrid_on_the_cached_grid_keeps_the_cached_sets():
+    """A period later (0.1 s: both grids are float sums, equal only up to rounding) each grown set is the cached
+    set of its interval plus at most a box for the overhang — not the hull with the neighbour it touches."""
+    m = ReachMonitor(ReachConfig(), ENV, load_aircraft_model())
+    m.update_agent(snap(1, [0, 0, 30], [3, 1, 0], 0.0))
+    tube = m.cycle(0.0).agent_tubes[1]
+    out = regrid_grown(tube, 0.1, 30, 0.1, np.array([5.0, 5.0, 2.0]), np.full(3, 2.0), np.array([6.5, 6.5, 3.5]))
+    for k in range(29):
+        assert out.sets[k].contains_zonotope(tube.sets[k + 1])
+        assert out.sets[k].n_generators <= tube.sets[k + 1].n_generators + 3
+        assert np.allclose(out.sets[k].interval_hull().rad, tube.sets[k + 1].interval_hull().rad, atol=1e-6)
 
 
 def test_regrid_beyond_horizon_grows_by_speed():
