@@ -4,7 +4,8 @@ Why a core class: the node only converts messages and publishes; everything that
 deadline and the fallback, conflict bookkeeping) is here and tested without ROS.
 
 Fallback (issue 6): if the period's budget runs out, the objects not yet computed keep their previous tube,
-re-gridded to the new period and *grown*: each new interval takes the convex hull of the cached sets that overlap
+re-gridded to the new period and *grown*: each new interval takes the cached set whose interval holds it up to
+time rounding, widened by the object's speed × the overhang, else the convex hull of the cached sets that overlap
 it; intervals beyond the cached horizon take the last cached set grown by the speed bound times the extra time
 (plus twice the tracking-error box for agents). Cached tubes remain sound: they enclose every motion from an older
 state, which includes the motion from the current one.
