@@ -4,7 +4,8 @@ Why a core class: the node only converts messages and publishes; everything that
 deadline and the fallback, conflict bookkeeping) is here and tested without ROS.
 
 Fallback (issue 6): if the period's budget runs out, the objects not yet computed keep their previous tube,
-re-gridded to the new period and *grown*: each new interval takes the convex hull of the cached sets that overlap
+re-gridded to the new period and *grown*: each new interval takes the cached set whose interval holds it up to
+time rounding, widened by the object's speed × the overhang, else the convex hull of the cached sets that overlap
 it; intervals beyond the cached horizon take the last cached set grown by the speed bound times the extra time
 (plus twice the tracking-error box for agents). Cached tubes remain sound: they enclose every motion from an older
 state, which includes the motion from the current one.
@@ -23,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uas_reach.aircraft import AircraftModelConfig, AircraftTrack, aircraft_tube
+from uas_reach.aircraft import AircraftModelConfig, aircraft_tube
 from uas_reach.collision import CollisionConfig, Conflict, Cylinder, check_all
 from uas_reach.config import ReachConfig
 from uas_reach.interval import Interval
@@ -36,22 +37,42 @@ from uas_reach.models import (
 )
 from uas_reach.tube import ReachTube
 from uas_reach.zonotope import Zonotope
+from uas_sim.traffic.prediction import TrackState
 
 
-def regrid_grown(tube: ReachTube, now: float, n_steps: int, dt: float, speed: np.ndarray, extra: np.ndarray):
-    """A cached tube on the grid starting at ``now`` (module docstring); ``speed`` (3,) [m/s], ``extra`` (3,) [m]."""
+def regrid_grown(tube: ReachTube, now: float, n_steps: int, dt: float, speed: np.ndarray, extra: np.ndarray,
+                 own_speed: np.ndarray | None = None) -> ReachTube:
+    """A cached tube on the grid starting at ``now`` (module docstring); ``speed`` (3,) [m/s], ``extra`` (3,) [m];
+    ``own_speed`` (3,) [m/s]: the bound of the object's own velocity (agents: the reference's plus the tracking
+    error's; default ``speed``).
+
+    A new interval that lies in one cached interval up to time rounding (the usual case: the node's period is the
+    tube's step, and both grids are sums of floats) keeps that set, widened by ``own_speed`` × the overhang (below
+    1e-9 s) — instead of the hull of it and a neighbour it merely touches, reduced: a period over budget then costs
+    no more than one within it, and the grown tube keeps the few generators of the cached one (issue 16)."""
+    own_speed = speed if own_speed is None else own_speed
+    grid = step_times(n_steps, dt, offset=now)
+    tol = 1e-9
+    inside = (tube.times[None, :, 0] <= grid[:, None, 0] + tol) & (tube.times[None, :, 1] >= grid[:, None, 1] - tol)
+    has, which = inside.any(axis=1), np.argmax(inside, axis=1)
     sets = []
-    for t0, t1 in step_times(n_steps, dt, offset=now):
+    for k, (t0, t1) in enumerate(grid):
+        if has[k]:
+            j = which[k]
+            over = max(0.0, tube.times[j, 0] - t0) + max(0.0, t1 - tube.times[j, 1])
+            z = tube.sets[j] if over == 0.0 else tube.sets[j].add_box(own_speed * over * (1 + 1e-9) + 1e-12)
+            sets.append(z if z.n_generators <= 8 * z.dim else z.reduce(8))
+            continue
         idx = np.flatnonzero((tube.times[:, 1] > t0) & (tube.times[:, 0] < t1))
         covered = idx.size and tube.times[idx[0], 0] <= t0 and tube.times[idx[-1], 1] >= t1
         if covered:
             z = tube.sets[idx[0]]
-            for k in idx[1:]:
-                z = z.convex_hull(tube.sets[k])
+            for i in idx[1:]:
+                z = z.convex_hull(tube.sets[i])
         else:
             z = tube.sets[-1].add_box(speed * max(0.0, t1 - tube.t_end) + extra)
         sets.append(z.reduce(8))
-    return ReachTube(step_times(n_steps, dt, offset=now), sets)
+    return ReachTube(grid, sets)
 
 
 def kinematic_hull_tube(p, p_half, v, v_half, accel: np.ndarray, now: float, age: float, n_steps: int,
@@ -88,7 +109,7 @@ class ReachMonitor:
     aircraft_model: AircraftModelConfig
     tracking_error: TrackingErrorBound | None = None  # the certificate's bound; None: cfg.tracking_error_*
     agents: dict[int, AgentSnapshot] = field(default_factory=dict)
-    tracks: dict[int, AircraftTrack] = field(default_factory=dict)
+    tracks: dict[int, TrackState] = field(default_factory=dict)
     _cache: dict[tuple[str, int], ReachTube] = field(default_factory=dict)
     _active: set[tuple[int, int, int]] = field(default_factory=set)
     _check_time: float = 0.0  # s, how long the last period's pair checks took (reserved in the next budget)
@@ -114,7 +135,7 @@ class ReachMonitor:
         self.agents[snap.agent_id] = snap
         return True
 
-    def update_tracks(self, tracks: list[AircraftTrack]) -> None:
+    def update_tracks(self, tracks: list[TrackState]) -> None:
         for t in tracks:
             old = self.tracks.get(t.track_id)
             if old is None or t.stamp >= old.stamp:
@@ -128,7 +149,7 @@ class ReachMonitor:
             self._cache.pop((kind, i), None)
         return gone
 
-    def snapshot(self, now: float) -> tuple[dict[int, AgentSnapshot], dict[int, AircraftTrack]]:
+    def snapshot(self, now: float) -> tuple[dict[int, AgentSnapshot], dict[int, TrackState]]:
         """Drop stale inputs and return copies of the rest: what a cycle running in another thread reads while
         callbacks keep updating ``agents`` / ``tracks`` (the caller holds its lock around this call only)."""
         self.drop_stale(now)
@@ -166,9 +187,10 @@ class ReachMonitor:
                 if kind == "aircraft":
                     e = self.aircraft_model.envelope(tracks[i].category)
                     speed, extra = np.array([e.max_speed, e.max_speed, max(e.max_climb, e.max_descent)]), 0.0
+                    own = speed
                 else:
-                    speed, extra = a_speed, 2 * self.error.position
-                out[i] = regrid_grown(self._cache[key], now, n, c.time_step, speed, np.zeros(3) + extra)
+                    speed, extra, own = a_speed, 2 * self.error.position, a_speed + self.error.velocity
+                out[i] = regrid_grown(self._cache[key], now, n, c.time_step, speed, np.zeros(3) + extra, own)
                 fallback.add(key)
                 continue
             obj = tracks[i] if kind == "aircraft" else agents[i]
@@ -190,16 +212,16 @@ class ReachMonitor:
         overrun = bool(fallback) or elapsed > c.period
         return CycleResult(now, a_tubes, c_tubes, fallback, conflicts, cleared, elapsed, overrun, replaced)
 
-    def _tube(self, obj: AircraftTrack | AgentSnapshot, now: float) -> ReachTube:
+    def _tube(self, obj: TrackState | AgentSnapshot, now: float) -> ReachTube:
         c = self.cfg
-        if isinstance(obj, AircraftTrack):
+        if isinstance(obj, TrackState):
             return aircraft_tube(obj, now, c.n_steps, c.time_step, self.aircraft_model)
         return agent_tube(obj, self.agent_envelope, self.error, now, c.n_steps, c.time_step)
 
-    def _hull_tube(self, obj: AircraftTrack | AgentSnapshot, now: float) -> ReachTube:
+    def _hull_tube(self, obj: TrackState | AgentSnapshot, now: float) -> ReachTube:
         """Sound replacement when the model's tube raised: acceleration bound only (module docstring)."""
         c = self.cfg
-        if isinstance(obj, AircraftTrack):
+        if isinstance(obj, TrackState):
             t = obj
             e = self.aircraft_model.envelope(t.category)
             p_half, v_half = t.position_bound, t.velocity_bound
@@ -207,8 +229,11 @@ class ReachMonitor:
                 p_half = np.maximum(p_half, self.aircraft_model.radar_min_position_bound)
                 v_half = np.maximum(v_half, self.aircraft_model.radar_min_velocity_bound)
             accel = np.array([e.max_accel, e.max_accel, e.max_vertical_accel])
-            return kinematic_hull_tube(t.position, p_half, t.velocity, v_half, accel, now, now - t.stamp,
-                                       c.n_steps, c.time_step)
+            known = np.isfinite(t.velocity) & np.isfinite(v_half)   # else unknown within the envelope's speed
+            v = np.where(known, t.velocity, 0.0)
+            v_half = np.where(known, v_half, [e.max_speed, e.max_speed, max(e.max_climb, e.max_descent)])
+            return kinematic_hull_tube(t.position, p_half, v, v_half, accel, now, now - t.stamp, c.n_steps,
+                                       c.time_step)
         s, env, err = obj, self.agent_envelope, self.error
         accel = np.array([env.max_accel, env.max_accel, env.max_vertical_accel])
         tube = kinematic_hull_tube(s.position, s.position_noise + err.position, s.velocity,
