@@ -35,20 +35,29 @@ Schema (version 1; units SI, positions ENU [m], angles in degrees):
       uncertified: bool (default false) — run the reach layer although the vehicle's tracking-error bound has no
                    valid certificate (uas-certify); its tubes and /diagnostics then say UNCERTIFIED
     faults: [{at: s, kill: agent|planner|reach|traffic, id: N}]   (optional fault injection)
+    formation:                                    (optional) transit launch site → area (and back) in formation
+      shape: line|column|wedge|grid|circle|custom   spacing: m     offsets: [[x, y, z], ...] (custom only)
+      reference: virtual|leader     heading_deg: deg (ENU yaw; default along the leg)     gate: [x, y]
+      speed, reconfigure_speed: m/s   slow_error, stop_error, saturation: m   weight   return_leg: bool
+      (fields of uas_controller.formation.FormationSpec; gate default: the area's nearest point to the launch)
     nodes: {traffic|planner|reach|agent|clock: {param: value}}   (optional ROS parameter overrides, verbatim)
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
-from shapely.geometry import Polygon
+from shapely.geometry import Point, Polygon
+from shapely.ops import nearest_points
 
+from uas_controller.config import load_controller_config
+from uas_controller.formation import FormationSpec, check_weight_ordering
 from uas_sim.traffic.flights import FlightSpec, Runway, flight_spec_from_mapping
 from uas_sim.traffic.scenario import build_aircraft
 
@@ -237,6 +246,7 @@ class Scenario:
     faults: tuple[Fault, ...] = ()
     nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
     source: str = ""
+    formation: FormationSpec | None = None
 
 
 def _area(f: _Fields) -> Area:
@@ -361,11 +371,57 @@ def _faults(f: _Fields, duration: float) -> tuple[Fault, ...]:
     return tuple(faults)
 
 
+_FORMATION_NUMBERS = ("spacing", "speed", "reconfigure_speed", "slow_error", "stop_error", "weight", "saturation")
+
+
+def _formation(f: _Fields, area: Area, agents: tuple[AgentSpec, ...], safety: Safety) -> FormationSpec | None:
+    """The optional formation section: a FormationSpec whose gate is resolved (default: the point of the area
+    nearest to the launch site, the centroid of the agents' starts) and checked against the scenario: slots that
+    stay apart by more than the agent separation while they move (spacing/√2, CAPT), a slot per agent, the
+    weights' ordering (formation.check_weight_ordering with the packaged controller configuration)."""
+    if not f.has("formation"):
+        return None
+    x = f.section("formation", tuple(FormationSpec.__dataclass_fields__))
+    defaults = FormationSpec()
+    kwargs: dict[str, Any] = {k: x.number(k, getattr(defaults, k)) for k in _FORMATION_NUMBERS}
+    kwargs["shape"] = x.text("shape", defaults.shape)
+    kwargs["reference"] = x.text("reference", defaults.reference)
+    kwargs["return_leg"] = x.flag("return_leg", defaults.return_leg)
+    if x.has("heading_deg"):
+        kwargs["heading_deg"] = x.number("heading_deg", lo=-360.0, hi=360.0)
+    kwargs["offsets"] = tuple(_vector(v, 3, name) for name, v in x.items("offsets"))
+    launch = np.mean([a.start[:2] for a in agents], axis=0)
+    outer = Polygon(area.polygon)
+    if x.has("gate"):
+        gate = x.vector("gate", 2)
+        if not outer.buffer(1e-6).contains(Point(gate)):
+            raise ValueError(f"{x.path}.gate: {list(gate)} must lie in the area ({f.path}.area.polygon)")
+    else:
+        p = nearest_points(outer, Point(launch))[0]
+        gate = (float(p.x), float(p.y))
+    try:
+        spec = FormationSpec(**kwargs, gate=gate)
+    except ValueError as exc:
+        raise ValueError(f"scenario.{exc}") from None
+    if spec.spacing / math.sqrt(2.0) <= safety.agent_separation:
+        raise ValueError(f"{x.path}.spacing: moving slots come as close as spacing/√2 = "
+                         f"{spec.spacing / math.sqrt(2.0):.1f} m, which must exceed safety.agent_separation "
+                         f"({safety.agent_separation} m)")
+    if spec.capacity is not None and spec.capacity < len(agents):
+        raise ValueError(f"{x.path}.offsets: {spec.capacity} slots for {len(agents)} agents")
+    controller = replace(load_controller_config(None), separation=safety.agent_separation)
+    try:
+        check_weight_ordering(controller, spec, len(agents))
+    except ValueError as exc:
+        raise ValueError(f"scenario.{exc}") from None
+    return spec
+
+
 def parse_scenario(data: Any, source: str = "<memory>") -> Scenario:
     """Validate a scenario mapping (as loaded from YAML)."""
     top = _Fields(data, "scenario", ("schema_version", "name", "description", "origin", "duration",
                                      "real_time_factor", "seed", "area", "agents", "traffic", "safety", "faults",
-                                     "nodes"))
+                                     "nodes", "formation"))
     version = top.integer("schema_version", lo=1)
     if version != SCHEMA_VERSION:
         raise ValueError(f"scenario.schema_version: this program reads version {SCHEMA_VERSION}, got {version}")
@@ -376,6 +432,10 @@ def parse_scenario(data: Any, source: str = "<memory>") -> Scenario:
     if not isinstance(nodes, dict) or any(k not in NODE_KINDS or not isinstance(v, dict) for k, v in nodes.items()):
         raise ValueError(f"scenario.nodes: must map node kinds {list(NODE_KINDS)} to parameter mappings")
     faults = _faults(top, duration)
+    area = _area(top.section("area", ("polygon", "obstacles", "sensor_range", "orientation_deg", "decay_time",
+                                      "patrol_altitude")))
+    safety = _safety(top.section("safety", ("agent_separation", "well_clear", "nmac", "reach_horizon",
+                                            "reach_time_step", "uncertified")))
     for fault in faults:
         if fault.kill == "agent" and fault.target_id not in {a.agent_id for a in agents}:
             raise ValueError(f"scenario.faults: no agent with id {fault.target_id}")
@@ -387,15 +447,14 @@ def parse_scenario(data: Any, source: str = "<memory>") -> Scenario:
         duration=duration,
         real_time_factor=top.number("real_time_factor", 1.0, 0.0, strict_lo=True),
         seed=top.integer("seed", 1),
-        area=_area(top.section("area", ("polygon", "obstacles", "sensor_range", "orientation_deg", "decay_time",
-                                        "patrol_altitude"))),
+        area=area,
         agents=agents,
         traffic=_traffic(top.section("traffic", ("runways", "flights", "replay", "mavlink"))),
-        safety=_safety(top.section("safety", ("agent_separation", "well_clear", "nmac", "reach_horizon",
-                                              "reach_time_step", "uncertified"))),
+        safety=safety,
         faults=faults,
         nodes={k: dict(v) for k, v in nodes.items()},
         source=source,
+        formation=_formation(top, area, agents, safety),
     )
 
 

@@ -193,3 +193,36 @@ def gradient_bound_ratio(min_axis: float, max_axis: float, samples: int = 181) -
         ratio = np.sqrt(d11 * d11 * cos2 + sin2) / (d11 * cos2 + sin2) ** 2
         lo, hi = min(lo, float(ratio.min())), max(hi, float(ratio.max()))
     return lo, hi
+
+
+def formation_term(x: np.ndarray, slot: np.ndarray, others: np.ndarray, other_slots: np.ndarray, weight: float,
+                   saturation: float, agent_weight: float, comm_radius: float) -> tuple[float, np.ndarray]:
+    """The formation term J_f of J_a during a formation transit (docs/controller.md, "Formation transit") and ∇J_f.
+
+    For each other member j within ``comm_radius`` (the b_j of the agent wells), with the relative error
+    e_j = (x − x_j) − (x_slot − x_slot,j) and the nominal offset δ_j = x_slot − x_slot,j:
+
+        J_f = Σ_j k_f h(‖e_j‖) − c_jᵀ e_j,   h(r) = r² (r ≤ ρ), 2ρr − ρ² (r > ρ),   c_j = ∇_x (k_a/‖x − x_j‖²)|_δ_j
+        ∇J_f = Σ_j 2 k_f e_j min(1, ρ/‖e_j‖) − c_j,                                c_j = −2 k_a δ_j / ‖δ_j‖⁴
+
+    The first part pulls the agent toward its place *relative to its neighbours* (it speeds up the convergence of
+    the shape, not of the whole formation); the second cancels the isotropic agent well of j at the nominal offset,
+    so the slots are an equilibrium of J_a although the agent wells only push (without it each neighbour 20 m away
+    pushes the agent by 2 k_a / 20³ = 5, i.e. a 2.5 m offset at k_γ = 1). Both are bounded, per neighbour, by
+    2 k_f ρ + 2 k_a / ‖δ_j‖³ (the ordering check, formation.check_weight_ordering). x, slot (3,); others,
+    other_slots (N×3) [m ENU]."""
+    x, slot = np.asarray(x, float), np.asarray(slot, float)
+    pos, slots = np.asarray(others, float).reshape(-1, 3), np.asarray(other_slots, float).reshape(-1, 3)
+    near = np.einsum("ij,ij->i", x - pos, x - pos) <= comm_radius * comm_radius
+    if not near.any():
+        return 0.0, np.zeros(3)
+    delta = slot - slots[near]
+    e = (x - pos[near]) - delta
+    r = np.linalg.norm(e, axis=1)
+    h = np.where(r <= saturation, r * r, 2.0 * saturation * r - saturation * saturation)
+    scale = np.minimum(1.0, saturation / np.maximum(r, 1e-12))
+    dn = np.maximum(np.linalg.norm(delta, axis=1), 1e-6)
+    c = -2.0 * agent_weight * delta / (dn**4)[:, None]
+    value = float(weight * h.sum() - np.einsum("ij,ij->", c, e))
+    grad = np.sum(2.0 * weight * scale[:, None] * e - c, axis=0)
+    return value, grad

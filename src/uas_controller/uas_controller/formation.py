@@ -1,0 +1,387 @@
+"""Formation transit: slots in a formation frame, their assignment to agents, and the moving reference (core).
+
+A formation is a shape — slot offsets o_k in a formation frame (x forward, y left, z up, metres) — carried by a
+reference point r(s) that moves along a straight transit leg (launch site → gate of the coverage area, and back on
+RETURN) with the frame's x axis along the leg (or a fixed heading). Agent i's slot is
+
+    virtual structure:  x_slot,i = r(s) + R(ψ) o_i(τ)
+    leader:             x_slot,i = x_L + R(ψ) (o_i(τ) − o_L(τ))     (the leader L, slot 0, flies r(s) + R(ψ) o_L)
+
+and the agent's carrot is its slot (docs/controller.md, "Formation transit"). Decisions:
+
+* Shapes are regenerated for any count N at the same `spacing` (line, column, wedge, grid, circle: the smallest
+  distance between two slots is `spacing`), centred on their centroid; a custom shape lists offsets in priority
+  order and N agents take the first N.
+* Assignment: agents → slots by minimum total *squared* distance (scipy.optimize.linear_sum_assignment), and the
+  slots then move from where they were to the new offsets on synchronised straight lines (one common duration, set by
+  the farthest move at `reconfigure_speed`). This is CAPT (Turpin, Michael, Kumar, IJRR 2014): optimality of the
+  assignment gives (a_i − a_j)·(b_i − b_j) ≥ 0 for any two agents' start and goal offsets, so their slots stay at
+  least min(‖a_i − a_j‖, ‖b_i − b_j‖)/√2 apart on the way (`min_pair_distance_bound`; tested on random sets). With
+  starts and goals ≥ `spacing` apart, two slots never come closer than spacing/√2 — proven for the slots; the agents
+  add their tracking error (measured).
+* What the assignment starts from is data every agent shares: the members' current slot offsets (a joiner or the
+  first assembly: its reported position in the formation frame). Every agent runs its own copy of this object; the
+  copies agree as long as they see the same members.
+* The reference advances at `speed` (during a reassembly at `speed − reconfigure_speed`, so no slot moves faster than
+  `speed` over the ground) while the formation's tracking error is at most `slow_error`, slower above it, and waits
+  at `stop_error` or more: it never runs away from an agent that is held back (an emergency avoidance, wind).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from uas_controller.modes import Mode
+
+SHAPES = ("line", "column", "wedge", "grid", "circle", "custom")
+REFERENCES = ("virtual", "leader")
+WEDGE_HALF_ANGLE = math.radians(45.0)   # each arm of the wedge 45° off the reverse heading: a right-angled vee
+
+
+@dataclass(frozen=True)
+class FormationSpec:
+    """The formation of a scenario (the YAML section `formation`; units SI, angles in degrees)."""
+
+    shape: str = "wedge"
+    # [m] smallest slot distance. CAPT keeps moving slots ≥ spacing/√2 apart and the agents add twice their tracking
+    # error: √2·(5 m separation + 2·2 m) ≈ 13 m would do; 30 m is what the weight ordering needs with the default
+    # weights (check_weight_ordering: the neighbours' wells at spacing/√2, which J_f cancels, are then weak enough
+    # for the aircraft term to stay the steepest).
+    spacing: float = 30.0
+    offsets: tuple[tuple[float, float, float], ...] = ()   # [m] custom shape, formation frame, priority order
+    reference: str = "virtual"        # virtual (structure) | leader
+    heading_deg: float | None = None  # [deg] ENU yaw of the frame's x axis (CCW from east); None: along the leg
+    speed: float = 4.5                # [m/s] reference speed: 90 % of the Hummingbird's 5 m/s, room for corrections
+    reconfigure_speed: float = 2.0    # [m/s] slot speed in the frame while (re)assembling: a 30 m move in 15 s
+    slow_error: float = 2.0           # [m] full reference speed while every member is this close to its slot
+    stop_error: float = 8.0           # [m] the reference waits while a member is this far from its slot
+    weight: float = 0.05              # k_f [1]: weight of the relative-position term (potential.formation_term)
+    saturation: float = 4.0           # ρ [m]: the term is quadratic up to this relative error, linear beyond
+    gate: tuple[float, float] | None = None   # [m] end of the outbound leg (None: nearest point of the area)
+    return_leg: bool = True           # fly back from the gate to the launch site in formation on RETURN
+
+    def __post_init__(self) -> None:
+        s = "formation"
+        if self.shape not in SHAPES:
+            raise ValueError(f"{s}.shape: must be one of {list(SHAPES)}, got {self.shape!r}")
+        if self.reference not in REFERENCES:
+            raise ValueError(f"{s}.reference: must be one of {list(REFERENCES)}, got {self.reference!r}")
+        for name in ("spacing", "speed", "reconfigure_speed", "slow_error", "stop_error", "saturation"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"{s}.{name}: must be a finite number > 0, got {v!r}")
+        if isinstance(self.weight, bool) or not math.isfinite(self.weight) or self.weight < 0:
+            raise ValueError(f"{s}.weight: must be a finite number >= 0, got {self.weight!r}")
+        if self.heading_deg is not None and not math.isfinite(self.heading_deg):
+            raise ValueError(f"{s}.heading_deg: must be a finite number, got {self.heading_deg!r}")
+        if self.reconfigure_speed >= self.speed:
+            raise ValueError(f"{s}.reconfigure_speed: must be < formation.speed ({self.speed}), "
+                             f"got {self.reconfigure_speed}")
+        if self.stop_error <= self.slow_error:
+            raise ValueError(f"{s}.stop_error: must be > formation.slow_error ({self.slow_error}), "
+                             f"got {self.stop_error}")
+        if self.shape == "custom":
+            if len(self.offsets) == 0:
+                raise ValueError(f"{s}.offsets: the custom shape needs at least one [x, y, z] offset")
+            off = np.asarray(self.offsets, dtype=float)
+            if off.ndim != 2 or off.shape[1] != 3 or not np.all(np.isfinite(off)):
+                raise ValueError(f"{s}.offsets: must be a list of [x, y, z] finite numbers")
+            if len(off) > 1 and min_distance(off) < self.spacing:
+                raise ValueError(f"{s}.offsets: two slots are {min_distance(off):.2f} m apart, closer than "
+                                 f"formation.spacing ({self.spacing} m)")
+        elif self.offsets:
+            raise ValueError(f"{s}.offsets: only for shape 'custom' (shape is {self.shape!r})")
+
+    @property
+    def capacity(self) -> int | None:
+        """The most agents the shape has slots for (None: any number)."""
+        return len(self.offsets) if self.shape == "custom" else None
+
+
+def min_distance(points: np.ndarray) -> float:
+    """Smallest pairwise distance of points (n×3), +inf for fewer than two."""
+    p = np.asarray(points, dtype=float)
+    if len(p) < 2:
+        return math.inf
+    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)
+    return float(d[np.triu_indices(len(p), 1)].min())
+
+
+def slot_offsets(spec: FormationSpec, n: int) -> np.ndarray:
+    """The n slots (n×3, formation frame [m]) of the shape, re-scaled for n agents; slot 0 leads (the leader's).
+
+    Named shapes keep `spacing` as the smallest slot distance whatever n and are centred on their centroid (so a
+    shrinking formation stays on its reference); a custom shape gives its first n offsets as written."""
+    if n < 1:
+        return np.zeros((0, 3))
+    if spec.shape == "custom":
+        if n > len(spec.offsets):
+            raise ValueError(f"formation.offsets: {n} agents but only {len(spec.offsets)} slots")
+        return np.asarray(spec.offsets[:n], dtype=float).copy()
+    d, k = spec.spacing, np.arange(n)
+    if spec.shape == "line":        # abreast, across the heading
+        xy = np.column_stack([np.zeros(n), (k - (n - 1) / 2.0) * d])
+        xy = xy[np.argsort(np.abs(k - (n - 1) / 2.0), kind="stable")]   # slot 0 in the middle
+    elif spec.shape == "column":    # in trail
+        xy = np.column_stack([-k * d, np.zeros(n)])
+    elif spec.shape == "wedge":     # apex first, then pairs behind on two arms
+        rank, side = (k + 1) // 2, np.where(k % 2 == 1, 1.0, -1.0)
+        xy = np.column_stack([-rank * d * math.cos(WEDGE_HALF_ANGLE), side * rank * d * math.sin(WEDGE_HALF_ANGLE)])
+    elif spec.shape == "grid":      # rows of ⌈√n⌉ across, row after row behind
+        cols = math.ceil(math.sqrt(n))
+        xy = np.column_stack([-(k // cols) * d, (k % cols - (cols - 1) / 2.0) * d])
+    else:                           # circle: chord between neighbours = spacing
+        radius = 0.0 if n == 1 else d / (2.0 * math.sin(math.pi / n))
+        a = 2.0 * math.pi * k / n
+        xy = np.column_stack([radius * np.cos(a), radius * np.sin(a)])
+    xy = xy - xy.mean(axis=0)
+    return np.column_stack([xy, np.zeros(n)])
+
+
+def assign(starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """Slot index per start (n,) minimising Σ ‖start_i − goal_slot(i)‖² (linear_sum_assignment); n starts, n goals."""
+    a, b = np.asarray(starts, float).reshape(-1, 3), np.asarray(goals, float).reshape(-1, 3)
+    if a.shape != b.shape:
+        raise ValueError(f"formation: {len(a)} agents for {len(b)} slots")
+    cost = np.sum((a[:, None, :] - b[None, :, :]) ** 2, axis=-1)
+    rows, cols = linear_sum_assignment(cost)
+    out = np.empty(len(a), dtype=int)
+    out[rows] = cols
+    return out
+
+
+def min_pair_distance_bound(starts: np.ndarray, goals: np.ndarray) -> float:
+    """The CAPT bound: synchronised straight moves from an optimal (min Σ d²) assignment keep every pair at least
+    min(start distance, goal distance)/√2 apart (goals in assigned order)."""
+    return min(min_distance(starts), min_distance(goals)) / math.sqrt(2.0)
+
+
+def rotation(yaw: float) -> np.ndarray:
+    """R(ψ): formation frame → ENU, a rotation about z by the yaw ψ [rad]."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class Phase(Enum):
+    WAITING = 0   # members not all ready (taking off): every agent holds where it is
+    MOVING = 1    # the slots are live: assembling, transiting, reconfiguring
+    DONE = 2      # the reference reached the end of the leg: members are released
+
+
+@dataclass(frozen=True)
+class Event:
+    """A change of the formation: `kind` assembled | reassigned | done, at time t [s], with the members then."""
+
+    t: float
+    kind: str
+    members: tuple[int, ...]
+
+
+@dataclass
+class Formation:
+    """One transit leg flown in formation, as one agent's copy sees it (module docstring).
+
+    `start`, `end` (3,) [m ENU]: the leg of the reference point r(s); `roster`: the agent ids that may be members."""
+
+    spec: FormationSpec
+    start: np.ndarray
+    end: np.ndarray
+    roster: frozenset[int]
+    phase: Phase = Phase.WAITING
+    s: float = 0.0                                     # [m] arc length of r along the leg
+    members: tuple[int, ...] = ()
+    events: list[Event] = field(default_factory=list)
+    _from: dict[int, np.ndarray] = field(default_factory=dict)   # offsets where the current move started
+    _to: dict[int, np.ndarray] = field(default_factory=dict)     # offsets it goes to (the shape for the members)
+    _t0: float = 0.0
+    _duration: float = 0.0
+    _rate: float = 0.0                                 # [m/s] ṡ of the last step
+    _leader: int | None = None
+
+    def __post_init__(self) -> None:
+        self.start, self.end = np.asarray(self.start, float).reshape(3), np.asarray(self.end, float).reshape(3)
+        self.roster = frozenset(int(i) for i in self.roster)
+        leg = self.end - self.start
+        self.length = float(np.linalg.norm(leg))
+        self.tangent = leg / self.length if self.length > 0 else np.array([1.0, 0.0, 0.0])
+        yaw = math.atan2(self.tangent[1], self.tangent[0]) if self.spec.heading_deg is None \
+            else math.radians(self.spec.heading_deg)
+        self.yaw = yaw
+        self.rot = rotation(yaw)
+
+    # ---- geometry ------------------------------------------------------------------------------------------
+    def reference(self) -> np.ndarray:
+        """r(s) (3,) [m ENU]."""
+        return self.start + self.s * self.tangent
+
+    def to_frame(self, p: np.ndarray) -> np.ndarray:
+        """A world point in the formation frame at the current reference."""
+        return self.rot.T @ (np.asarray(p, float) - self.reference())
+
+    def _tau(self, t: float) -> float:
+        return 1.0 if self._duration <= 0.0 else float(np.clip((t - self._t0) / self._duration, 0.0, 1.0))
+
+    def offset(self, agent_id: int, t: float) -> np.ndarray:
+        """o_i(τ) (3,): the member's slot offset now, on its synchronised move."""
+        tau = self._tau(t)
+        return self._from[agent_id] + tau * (self._to[agent_id] - self._from[agent_id])
+
+    def reconfiguring(self, t: float) -> bool:
+        return self.phase is Phase.MOVING and self._tau(t) < 1.0
+
+    @property
+    def leader(self) -> int | None:
+        """The member holding slot 0 of the shape (the leader in `reference: leader`)."""
+        return self._leader
+
+    def slot(self, agent_id: int, t: float, positions: Mapping[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """(x_slot, ẋ_slot) of a member (3,), (3,): the carrot and its velocity (feed-forward)."""
+        o = self.offset(agent_id, t)
+        vel = self._rate * self.tangent
+        if self.reconfiguring(t):
+            vel = vel + self.rot @ (self._to[agent_id] - self._from[agent_id]) / self._duration
+        lead = self._leader
+        if self.spec.reference == "leader" and lead != agent_id and lead in positions:
+            return np.asarray(positions[lead], float) + self.rot @ (o - self.offset(lead, t)), vel
+        return self.reference() + self.rot @ o, vel
+
+    def goal(self, agent_id: int) -> np.ndarray:
+        """The member's slot in the shape it is moving to (3,) [m ENU] at the current reference."""
+        return self.reference() + self.rot @ self._to[agent_id]
+
+    def tracking_error(self, t: float, positions: Mapping[int, np.ndarray]) -> float:
+        """max over members of ‖x_i − x_slot,i‖ [m] (what slows the reference)."""
+        errs = [float(np.linalg.norm(np.asarray(positions[i], float) - self.slot(i, t, positions)[0]))
+                for i in self.members if i in positions]
+        return max(errs, default=0.0)
+
+    def shape_error(self, positions: Mapping[int, np.ndarray]) -> float:
+        """max over members of ‖x_i − goal slot_i‖ [m]: the formation error of record (against the shape for the
+        current members, not the slot on its way there)."""
+        errs = [float(np.linalg.norm(np.asarray(positions[i], float) - self.goal(i)))
+                for i in self.members if i in positions]
+        return max(errs, default=0.0)
+
+    # ---- the loop ------------------------------------------------------------------------------------------
+    def step(self, t: float, dt: float, positions: Mapping[int, np.ndarray], ready: bool) -> Event | None:
+        """Advance by dt: `positions` of the members this agent hears (itself included; ids outside the roster are
+        ignored), `ready`: all of them are past take-off. Returns the event this step caused, if any."""
+        if self.phase is Phase.DONE:
+            return None
+        pos = {int(i): np.asarray(p, float) for i, p in positions.items() if int(i) in self.roster}
+        members = tuple(sorted(pos))
+        event = None
+        if self.phase is Phase.WAITING:
+            if not (ready and members):
+                return None
+            self.phase = Phase.MOVING
+            event = self._reassign(t, members, {i: self.to_frame(pos[i]) for i in members}, "assembled")
+        elif members != self.members and members:
+            starts = {i: self.offset(i, t) if i in self._to else self.to_frame(pos[i]) for i in members}
+            event = self._reassign(t, members, starts, "reassigned")
+        if not self.members:
+            return event
+        error = self.tracking_error(t, pos)
+        sp = self.spec
+        top = sp.speed - (sp.reconfigure_speed if self.reconfiguring(t) else 0.0)
+        self._rate = top * float(np.clip((sp.stop_error - error) / (sp.stop_error - sp.slow_error), 0.0, 1.0))
+        self.s = min(self.s + self._rate * dt, self.length)
+        if self.s >= self.length and not self.reconfiguring(t):
+            self.phase, self._rate = Phase.DONE, 0.0
+            self.events.append(Event(t, "done", self.members))
+            return self.events[-1]
+        return event
+
+    def _reassign(self, t: float, members: tuple[int, ...], starts: dict[int, np.ndarray], kind: str) -> Event:
+        shape = slot_offsets(self.spec, len(members))
+        a = np.array([starts[i] for i in members])
+        slots = assign(a, shape)
+        self._from = {i: starts[i].copy() for i in members}
+        self._to = {i: shape[slots[k]].copy() for k, i in enumerate(members)}
+        self._leader = members[int(np.flatnonzero(slots == 0)[0])]
+        move = max((float(np.linalg.norm(self._to[i] - self._from[i])) for i in members), default=0.0)
+        self._t0, self._duration = t, move / self.spec.reconfigure_speed
+        self.members = members
+        self.events.append(Event(t, kind, members))
+        return self.events[-1]
+
+
+def transit_legs(spec: FormationSpec, launch: Sequence[Sequence[float]], altitude: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(launch point, gate) at `altitude` [m]: the outbound leg from the centroid of the launch positions (n×≥2)
+    to `spec.gate` (which the scenario resolves); the return leg is the reverse."""
+    if spec.gate is None:
+        raise ValueError("formation.gate: missing")
+    xy = np.asarray(launch, dtype=float)[:, :2].mean(axis=0)
+    return np.array([xy[0], xy[1], altitude]), np.array([spec.gate[0], spec.gate[1], altitude])
+
+
+def check_weight_ordering(controller: object, spec: FormationSpec, members: int) -> None:
+    """The weights' ordering of docs/controller.md with the formation term added: raise ValueError naming the field
+    unless, for relative speeds up to the speed units (as ControllerConfig checks the other terms),
+    (a) within `potential.dominance_radius` of an aircraft its weakest gradient beats `dominance_margin` × (the
+        slot term's strongest, 2 k_γ · stop_error — the slot carrot is saturated there — plus the formation term's
+        strongest, (N − 1)(2 k_f ρ + 2 k_a / (spacing/√2)³): CAPT keeps slots ≥ spacing/√2 apart);
+    (b) at the separation distance the weakest agent gradient beats the same sum by that margin.
+    `controller` is a uas_controller.config.ControllerConfig."""
+    from uas_controller.potential import gradient_bound_ratio  # local: keeps this module free of the config chain
+
+    p = controller.potential
+    lo, _ = gradient_bound_ratio(p.min_axis, 1.0)
+    nearest = spec.spacing / math.sqrt(2.0)
+    formation_max = max(members - 1, 0) * (2.0 * spec.weight * spec.saturation
+                                           + 2.0 * controller.agent_weight / nearest**3)
+    competing = p.dominance_margin * (2.0 * p.attract_weight * spec.stop_error + formation_max)
+    aircraft_min = 2.0 * p.aircraft_weight * lo / p.dominance_radius**3
+    if aircraft_min < competing:
+        raise ValueError(f"formation.spacing: {spec.spacing} m with {members} agents and formation.weight "
+                         f"{spec.weight}: the slot and formation terms (up to {competing / p.dominance_margin:.3g}) "
+                         f"would outweigh the aircraft term ({aircraft_min:.3g}) within potential.dominance_radius; "
+                         f"widen the spacing or lower formation.weight / formation.stop_error")
+    if 2.0 * p.agent_push * lo < competing:
+        raise ValueError(f"formation.weight: {spec.weight} with {members} agents: the slot and formation terms "
+                         f"would outweigh a neighbour at the separation distance; lower it")
+
+
+# Which modes make an agent a member of each leg (docs/controller.md, "Formation transit"): outbound, everyone on
+# its way out (an agent in EMERGENCY_AVOID stays a member — the reference waits for it); back, those in RETURN. An
+# agent that is DISABLED, lands, returns early or falls silent (state older than neighbour_timeout) drops out.
+OUTBOUND_MODES = frozenset({Mode.IDLE, Mode.TAKEOFF, Mode.PATROL, Mode.EMERGENCY_AVOID})
+NOT_READY = frozenset({Mode.IDLE, Mode.TAKEOFF})
+
+
+class FormationTransit:
+    """Both legs of one agent's formation transit: out (launch → gate) and, with `return_leg`, back on RETURN.
+
+    `members` (id -> (mode or None, position)) is what the agent knows of itself and its fresh neighbours; a
+    neighbour whose mode is unknown (None) counts as a ready member of the outbound leg."""
+
+    def __init__(self, spec: FormationSpec, launch: np.ndarray, gate: np.ndarray, roster: Sequence[int]) -> None:
+        self.spec = spec
+        self.outbound = Formation(spec, launch, gate, frozenset(roster))
+        self.back = Formation(spec, gate, launch, frozenset(roster)) if spec.return_leg else None
+
+    def step(self, t: float, dt: float, members: Mapping[int, tuple[Mode | None, np.ndarray]]) -> list[Event]:
+        """Advance both legs; returns the events of this step (their `kind` with the leg: out-done, back-done…)."""
+        out = {i: p for i, (m, p) in members.items() if m is None or m in OUTBOUND_MODES}
+        ready = not any(m in NOT_READY for i, (m, _) in members.items() if i in out)
+        events = [Event(e.t, f"out-{e.kind}", e.members) for e in [self.outbound.step(t, dt, out, ready)] if e]
+        if self.back is not None and self.outbound.phase is Phase.DONE:
+            back = {i: p for i, (m, p) in members.items() if m is Mode.RETURN}
+            events += [Event(e.t, f"back-{e.kind}", e.members) for e in [self.back.step(t, dt, back, True)] if e]
+        return events
+
+    def leg_for(self, mode: Mode) -> Formation | None:
+        """The leg an agent in `mode` flies its slot in now (None: fly as without a formation)."""
+        if mode is Mode.PATROL and self.outbound.phase is not Phase.DONE:
+            return self.outbound
+        if (mode is Mode.RETURN and self.back is not None and self.outbound.phase is Phase.DONE
+                and self.back.phase is not Phase.DONE):
+            return self.back
+        return None
