@@ -45,6 +45,7 @@ from uas_bringup.safety_metrics import PairSeries, closest, in_cylinder, in_sphe
 from uas_bringup.scenario import Scenario
 from uas_controller.agent import Agent, Alert, OwnState, Prediction
 from uas_controller.config import AgentNodeConfig, load_controller_config
+from uas_controller.formation import FormationTransit, Phase, transit_legs
 from uas_controller.modes import Mode
 from uas_controller.potential import Evaluation, Movers
 from uas_planner.config import PlannerConfig, load_mission
@@ -123,6 +124,7 @@ class RunResult:
     timings: dict[str, float]              # [s] per component
     faults: dict[int, str]
     errors: dict[str, int]                 # exceptions raised by a component's core, by cause (counted, run goes on)
+    formation: dict[str, Any] | None = None   # formation runs: FormationRecord.as_dict() (formation error series)
 
     def metrics(self, config: BatchConfig | None = None) -> dict[str, Any]:
         """The per-run safety / coverage figures (JSON-ready), on the simulated truth."""
@@ -160,6 +162,7 @@ class RunResult:
             **self.coverage,
             "faults": {str(k): v for k, v in self.faults.items()}, "errors": self.errors,
             "wall_time_s": self.wall_time, "cpu_time_s": self.cpu_time, "timings_s": self.timings,
+            **({"formation": formation_metrics(self)} if self.formation is not None else {}),
         }
 
 
@@ -278,6 +281,19 @@ class BatchRun:
                 params, gains=node.gains or None, disturbances=node.disturbances, seed=node.seed,
                 x0=[*start, 0, 0, 0, 0, 0, node.start_yaw, 0, 0, 0], physics_rate=self.config.physics_rate,
                 ground=float(start[2]))
+        self._set_formations()
+
+    def _set_formations(self) -> None:
+        """The scenario's formation, given to every agent as the agent node would build it: legs from the centroid
+        of the starts to the gate at the take-off altitude, every agent of the scenario on the roster."""
+        spec = self.scenario.formation
+        if spec is None:
+            return
+        starts = [a.start for a in self.scenario.agents]
+        alt = float(np.mean([s[2] for s in starts])) + self.scenario.area.patrol_altitude
+        launch, gate = transit_legs(spec, starts, alt)
+        for agent in self.agents.values():
+            agent.set_formation(FormationTransit(spec, launch, gate, sorted(self.agents)))
 
     def run(self, duration: float | None = None) -> RunResult:
         cfg, sc = self.config, self.scenario
@@ -291,6 +307,9 @@ class BatchRun:
         timings: Counter = Counter()
         started, cpu_started = time.perf_counter(), time.process_time()
         ids = sorted(self.agents)
+        live = list(ids)   # agents whose process runs: a `kill: agent` fault removes one (no state, no control)
+        kills = sorted((f.at, f.target_id) for f in sc.faults if f.kill == "agent")
+        formation = FormationRecord() if sc.formation is not None else None
         records = {a: AgentRecord() for a in ids}
         aircraft = self.traffic.aircraft
         aircraft_pos = {c: np.full((steps, 3), np.nan) for c in range(len(aircraft))}
@@ -306,14 +325,16 @@ class BatchRun:
         picture_time = 0.0   # the time the tracks are coasted to (the traffic node's header stamp)
         times = np.arange(1, steps + 1) * dt
         for k, t in enumerate(times):
+            while kills and kills[0][0] <= t + 1e-9:
+                live.remove(kills.pop(0)[1])
             tick = time.perf_counter()
-            for a in ids:
+            for a in live:
                 if a in refs:
                     self.vehicles[a].send_reference(refs[a])
                 self.vehicles[a].step(dt)
             timings["physics"] += time.perf_counter() - tick
             t = float(t)
-            states = {a: self.vehicles[a].state() for a in ids}
+            states = {a: self.vehicles[a].state() for a in live}
             tick = time.perf_counter()
             if t >= next_traffic - 1e-9:
                 next_traffic += traffic_period
@@ -323,7 +344,7 @@ class BatchRun:
                 self.planner.set_tracks(_planner_tracks(tracks, t), t)
             timings["traffic"] += time.perf_counter() - tick
             tick = time.perf_counter()
-            for a in ids:
+            for a in live:
                 st, mode = states[a], self.agents[a].modes.mode
                 healthy = self.vehicles[a].healthy()
                 self.planner.observe(AgentObservation(
@@ -359,11 +380,11 @@ class BatchRun:
                     agent.note_tube_check(t)
             timings["reach"] += time.perf_counter() - tick
             tick = time.perf_counter()
-            for a in ids:
+            for a in live:
                 agent = self.agents[a]
-                for b in ids:
+                for b in live:
                     if b != a:
-                        agent.update_neighbour(b, t, states[b].pos, states[b].vel, t)
+                        agent.update_neighbour(b, t, states[b].pos, states[b].vel, t, mode=self.agents[b].modes.mode)
                 st = states[a]
                 out = agent.step(t, dt, OwnState(np.array(st.pos), np.array(st.vel), float(st.euler[2])),
                                  healthy=self.vehicles[a].healthy())
@@ -373,6 +394,10 @@ class BatchRun:
             timings["agents"] += time.perf_counter() - tick
             # ---- truth -------------------------------------------------------------------------------------
             for a in ids:
+                if a not in live:   # a killed agent's vehicle is out of the airspace (NaN: never airborne)
+                    records[a].pos.append(np.full(3, np.nan))
+                    records[a].mode.append(Mode.DISABLED)
+                    continue
                 p = self.vehicles[a].true_state().pos.copy()
                 records[a].pos.append(p)
                 mode = self.agents[a].modes.mode
@@ -382,6 +407,8 @@ class BatchRun:
                 s = ac.state(t)
                 if s is not None and not s.on_ground:
                     aircraft_pos[c][k] = s.pos
+            if formation is not None and live:
+                formation.observe(t, self.agents[live[0]].formation, {a: records[a].pos[-1] for a in live})
             if (k + 1) % max(1, round(cfg.coverage_sample / dt)) == 0:
                 idl = idleness(truth_grid, t)
                 cov_t.append(t)
@@ -406,7 +433,71 @@ class BatchRun:
             agent_pos={a: np.array(r.pos).reshape(-1, 3) for a, r in records.items()},
             agent_mode={a: r.mode for a, r in records.items()}, aircraft_pos=aircraft_pos, coverage=coverage,
             alerts=alerts, emergency_causes=causes, wall_time=wall, cpu_time=cpu, timings=dict(timings),
-            faults={a: f for a, v in self.vehicles.items() if (f := v.fault()) is not None}, errors=dict(errors))
+            faults={a: f for a, v in self.vehicles.items() if (f := v.fault()) is not None}, errors=dict(errors),
+            formation=(formation.as_dict(self.agents[live[0]].formation, kills=[
+                (f.at, f.target_id) for f in sc.faults if f.kill == "agent"]) if formation is not None and live
+                else None))
+
+
+@dataclass
+class FormationRecord:
+    """The formation error on the simulated truth per control step: of the leg being flown (outbound, then back),
+    the shape error (max over members of ‖x_i − goal slot_i‖, Formation.shape_error) and the tracking error (to
+    the slot on its way, what slows the reference); NaN while no leg is moving. One live agent's copy is read (the
+    copies agree: they see the same members)."""
+
+    t: list[float] = field(default_factory=list)
+    leg: list[str] = field(default_factory=list)
+    shape_error: list[float] = field(default_factory=list)
+    tracking_error: list[float] = field(default_factory=list)
+    reference_speed: list[float] = field(default_factory=list)
+
+    def observe(self, t: float, transit: FormationTransit | None, truth: dict[int, np.ndarray]) -> None:
+        leg, name = None, ""
+        if transit is not None:
+            name, leg = next(((n, f) for n, f in (("out", transit.outbound), ("back", transit.back))
+                              if f is not None and f.phase is Phase.MOVING), ("", None))
+        self.t.append(t)
+        self.leg.append(name)
+        moving = leg is not None
+        self.shape_error.append(leg.shape_error(truth) if moving else np.nan)
+        self.tracking_error.append(leg.tracking_error(t, truth) if moving else np.nan)
+        self.reference_speed.append(leg._rate if moving else np.nan)
+
+    def as_dict(self, transit: FormationTransit | None, kills: list[tuple[float, int]]) -> dict[str, Any]:
+        legs = [("out", transit.outbound), ("back", transit.back)] if transit is not None else []
+        return {"t": np.array(self.t), "leg": self.leg, "shape_error": np.array(self.shape_error),
+                "tracking_error": np.array(self.tracking_error), "reference_speed": np.array(self.reference_speed),
+                "events": [(name, e.t, e.kind, e.members) for name, f in legs if f is not None for e in f.events],
+                "legs": {name: float(f.length) for name, f in legs if f is not None}, "kills": kills}
+
+
+def formation_metrics(result: RunResult, bound: float = 2.0) -> dict[str, Any]:
+    """Formation figures of a run (JSON-ready): per leg its assembly and end times, length and mean reference speed
+    over the leg (length / (done − assembled)); per reconfiguration (a member lost or joined) the time until the shape
+    error is below `bound` [m] again (None: never within the leg); the largest shape error after every recovery."""
+    f = result.formation
+    t, err = f["t"], f["shape_error"]
+    out: dict[str, Any] = {"bound_m": bound, "legs": {}, "reconfigurations": []}
+    for name, length in f["legs"].items():
+        ev = [e for e in f["events"] if e[0] == name]
+        start = next((e[1] for e in ev if e[2] == "assembled"), None)
+        done = next((e[1] for e in ev if e[2] == "done"), None)
+        out["legs"][name] = {"length_m": length, "assembled_s": start, "done_s": done,
+                             "mean_speed_mps": length / (done - start) if start is not None and done is not None
+                             and done > start else None}
+        for _, at, kind, members in ev:
+            if kind != "reassigned":
+                continue
+            later = (t >= at) & np.isfinite(err)
+            below = np.flatnonzero(later & (err < bound))
+            rec = {"leg": name, "t_s": at, "members": len(members),
+                   "peak_error_m": float(np.nanmax(err[later])) if later.any() else None,
+                   "recovered_after_s": float(t[below[0]] - at) if below.size else None}
+            out["reconfigurations"].append(rec)
+    moving = np.isfinite(err)
+    out["max_shape_error_m"] = float(np.nanmax(err)) if moving.any() else None
+    return out
 
 
 _SEVERITIES = {0: "clear", 1: "separation", 2: "well_clear", 3: "nmac"}

@@ -35,6 +35,7 @@ from uas_controller.conflict import (
     straight_paths,
 )
 from uas_controller.descent import Envelope, ReferenceGenerator
+from uas_controller.formation import FormationTransit, Phase, check_weight_ordering
 from uas_controller.minima import MinimaEscape
 from uas_controller.modes import Command, Mode, ModeInputs, ModeMachine, Transition
 from uas_controller.obstacles import Prism
@@ -98,6 +99,7 @@ class _Mover:
     category: int = 0      # ADS-B emitter category (TrafficTrack.EMITTER_*), 0: unknown
     sigma: np.ndarray = field(default_factory=lambda: np.zeros(3))   # position 1-σ per ENU axis [m]
     vel_sigma: np.ndarray = field(default_factory=lambda: np.zeros(3))   # velocity 1-σ per ENU axis [m/s]
+    mode: Mode | None = None   # a neighbour's published mode (None: not known)
 
 
 @dataclass(frozen=True)
@@ -178,18 +180,20 @@ class Agent:
         self._last_tube_check: float | None = None
         self._anchor = self.home.copy()   # takeoff / hold / land point, set on mode entry
         self.cause_detail = ""            # what caused the last transition, e.g. "aircraft 7 (severity 3)"
+        self.formation: FormationTransit | None = None   # set_formation: transit launch site ↔ area in formation
 
     # ---- world picture -------------------------------------------------------------------------------------
     def _heard(self, t: float) -> None:
         self._last_ground = t if self._last_ground is None else max(self._last_ground, t)
 
-    def update_neighbour(self, agent_id: int, stamp: float, pos: np.ndarray, vel: np.ndarray, now: float) -> None:
+    def update_neighbour(self, agent_id: int, stamp: float, pos: np.ndarray, vel: np.ndarray, now: float,
+                         mode: Mode | None = None) -> None:
         """A neighbour's state (its own id is ignored); an older stamp than the one held is ignored."""
         if agent_id == self.agent_id:
             return
         held = self._neighbours.get(agent_id)
         if held is None or stamp >= held.stamp:
-            self._neighbours[agent_id] = _Mover(stamp, np.asarray(pos, float), np.asarray(vel, float))
+            self._neighbours[agent_id] = _Mover(stamp, np.asarray(pos, float), np.asarray(vel, float), mode=mode)
         self._heard(now)
 
     def update_tracks(self, tracks: Iterable[tuple], now: float) -> None:
@@ -330,6 +334,7 @@ class Agent:
                 transition.target is Mode.EMERGENCY_AVOID else ""
         degraded = self.degraded(t)
         mode = self.modes.mode
+        self._step_formation(t, dt, x, mode)
         # conservative speed while degraded, but never in an escape: halving it there doubles the time in danger
         scale = mc.degraded_speed_scale if degraded and mode is not Mode.EMERGENCY_AVOID else 1.0
         urgent = False
@@ -430,6 +435,8 @@ class Agent:
                           aircraft: Movers, mode: Mode) -> tuple[np.ndarray, Evaluation]:
         """v_des = −η ∇J_a with the mode's attracting point (+ local-minimum escape while following a path)."""
         eta = self.config.descent.gain
+        if (flown := self._formation_velocity(t, x, v, agents, aircraft, mode)) is not None:
+            return flown
         if mode is Mode.PATROL and self._path_pending:
             self._take_path(x)
         follow = mode in (Mode.PATROL, Mode.RETURN) and self.carrot.has_path
@@ -493,6 +500,62 @@ class Agent:
         if self._chose_landing:
             v_des[2] = min(v_des[2], self._escapes[self._last_escape][2])
         return v_des, ev
+
+    # ---- formation transit (docs/controller.md, "Formation transit") ------------------------------------------
+    def set_formation(self, transit: FormationTransit) -> None:
+        """Fly the transit to the area (and back on RETURN) in formation; checks the weights' ordering with the
+        formation term and that the reference leaves the vehicle room to correct (ValueError naming the field)."""
+        spec = transit.spec
+        if spec.speed >= self.envelope.max_speed:
+            raise ValueError(f"formation.speed: must be < vehicle max_speed ({self.envelope.max_speed}), "
+                             f"got {spec.speed}")
+        check_weight_ordering(self.config, spec, len(transit.outbound.roster))
+        self.formation = transit
+
+    def _formation_members(self, t: float, x: np.ndarray, mode: Mode) -> dict[int, tuple[Mode | None, np.ndarray]]:
+        """Itself and its fresh neighbours: (mode, position extrapolated to t)."""
+        out = {self.agent_id: (mode, x)}
+        for i, m in self._neighbours.items():
+            out[i] = (m.mode, m.pos + max(t - m.stamp, 0.0) * m.vel)
+        return out
+
+    def _step_formation(self, t: float, dt: float, x: np.ndarray, mode: Mode) -> None:
+        """Every step, whatever the mode (the copies of all agents must advance alike): a leg's end releases its
+        members to their assigned paths (out) or to home (back)."""
+        if self.formation is None:
+            return
+        for event in self.formation.step(t, dt, self._formation_members(t, x, mode)):
+            if event.kind == "out-done":
+                self._path_pending = True   # PATROL takes the newest assignment from here (_descent_velocity)
+            elif event.kind == "back-done" and mode is Mode.RETURN:
+                self.carrot.set_path(np.array([[self.home[0], self.home[1], x[2]]]), x)
+
+    def _formation_velocity(self, t: float, x: np.ndarray, v: np.ndarray, agents: Movers, aircraft: Movers,
+                            mode: Mode) -> tuple[np.ndarray, Evaluation] | None:
+        """v_des = ẋ_slot − η ∇(J_a + J_f) with the carrot at the slot (saturated at formation.stop_error, the bound
+        of the ordering check); hold where PATROL began while the formation waits. None: no leg in this mode."""
+        leg = self.formation.leg_for(mode) if self.formation is not None else None
+        if leg is None:
+            return None
+        eta = self.config.descent.gain
+        if leg.phase is Phase.WAITING or self.agent_id not in leg.members:
+            ev = self.potential.evaluate(x, v, self._anchor, agents, aircraft)
+            return -eta * ev.gradient, ev
+        spec = leg.spec
+        positions = {i: p for i, (_, p) in self._formation_members(t, x, mode).items()}
+        slot, slot_vel = leg.slot(self.agent_id, t, positions)
+        e = slot - x
+        n = float(np.linalg.norm(e))
+        carrot = x + e * min(1.0, spec.stop_error / n) if n > 0.0 else slot
+        ev = self.potential.evaluate(x, v, carrot, agents, aircraft)
+        if len(aircraft) and np.min(np.linalg.norm(aircraft.pos - x, axis=1)) < self.config.potential.dominance_radius:
+            return slot_vel - eta * ev.gradient, ev   # J_f yields to aircraft (formation.check_weight_ordering (a))
+        others = [i for i in leg.members if i != self.agent_id and i in self._neighbours]
+        movers = Movers.of([positions[i] for i in others], [self._neighbours[i].vel for i in others])
+        _, grad_f = self.potential.formation(x, v, slot, movers,
+                                             np.array([leg.slot(i, t, positions)[0] for i in others]).reshape(-1, 3),
+                                             spec.weight, spec.saturation)
+        return slot_vel - eta * (ev.gradient + grad_f), ev
 
     def _alerts_by_priority(self) -> list[Alert]:
         """Aircraft before agents (piloted aircraft always have priority), then by severity."""

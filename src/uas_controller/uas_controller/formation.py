@@ -12,7 +12,8 @@ and the agent's carrot is its slot (docs/controller.md, "Formation transit"). De
 * Shapes are regenerated for any count N at the same `spacing` (line, column, wedge, grid, circle: the smallest
   distance between two slots is `spacing`), centred on their centroid; a custom shape lists offsets in priority
   order and N agents take the first N.
-* Assignment: agents → slots by minimum total *squared* distance (scipy.optimize.linear_sum_assignment), and the
+* Assignment: agents → slots by minimum total *squared* distance (scipy.optimize.linear_sum_assignment), the new
+  shape shifted by the mean remaining offset (the translation that moves the members least) and assigned again; the
   slots then move from where they were to the new offsets on synchronised straight lines (one common duration, set by
   the farthest move at `reconfigure_speed`). This is CAPT (Turpin, Michael, Kumar, IJRR 2014): optimality of the
   assignment gives (a_i − a_j)·(b_i − b_j) ≥ 0 for any two agents' start and goal offsets, so their slots stay at
@@ -50,15 +51,16 @@ class FormationSpec:
 
     shape: str = "wedge"
     # [m] smallest slot distance. CAPT keeps moving slots ≥ spacing/√2 apart and the agents add twice their tracking
-    # error: √2·(5 m separation + 2·2 m) ≈ 13 m would do; 30 m is what the weight ordering needs with the default
-    # weights (check_weight_ordering: the neighbours' wells at spacing/√2, which J_f cancels, are then weak enough
-    # for the aircraft term to stay the steepest).
-    spacing: float = 30.0
+    # error: √2·(5 m separation + 2·2 m) ≈ 13 m would do; ≈ 38 m is what the weights' ordering needs for 8 agents
+    # with the default k_a (check_weight_ordering: J_f cancels the neighbours' wells at spacing/√2, up to 12× an
+    # isotropic well when elongated by a relative speed, and a neighbour at the separation distance must beat that).
+    spacing: float = 40.0
     offsets: tuple[tuple[float, float, float], ...] = ()   # [m] custom shape, formation frame, priority order
     reference: str = "virtual"        # virtual (structure) | leader
     heading_deg: float | None = None  # [deg] ENU yaw of the frame's x axis (CCW from east); None: along the leg
     speed: float = 4.5                # [m/s] reference speed: 90 % of the Hummingbird's 5 m/s, room for corrections
-    reconfigure_speed: float = 2.0    # [m/s] slot speed in the frame while (re)assembling: a 30 m move in 15 s
+    reconfigure_speed: float = 2.5    # [m/s] slot speed in the frame while (re)assembling: 8 → 7 agents of a 40 m
+    #                                   wedge move a slot ≤ 38 m, in ≤ 15 s (the reference flies on at 2 m/s)
     slow_error: float = 2.0           # [m] full reference speed while every member is this close to its slot
     stop_error: float = 8.0           # [m] the reference waits while a member is this far from its slot
     weight: float = 0.05              # k_f [1]: weight of the relative-position term (potential.formation_term)
@@ -287,11 +289,11 @@ class Formation:
             event = self._reassign(t, members, starts, "reassigned")
         if not self.members:
             return event
+        self.s = min(self.s + self._rate * dt, self.length)   # r(t): where the last step's speed carried it
         error = self.tracking_error(t, pos)
         sp = self.spec
         top = sp.speed - (sp.reconfigure_speed if self.reconfiguring(t) else 0.0)
         self._rate = top * float(np.clip((sp.stop_error - error) / (sp.stop_error - sp.slow_error), 0.0, 1.0))
-        self.s = min(self.s + self._rate * dt, self.length)
         if self.s >= self.length and not self.reconfiguring(t):
             self.phase, self._rate = Phase.DONE, 0.0
             self.events.append(Event(t, "done", self.members))
@@ -299,13 +301,19 @@ class Formation:
         return event
 
     def _reassign(self, t: float, members: tuple[int, ...], starts: dict[int, np.ndarray], kind: str) -> Event:
+        kept = [i for i in members if i in self._to] or list(members)   # members that had a slot (all: assembly)
         shape = slot_offsets(self.spec, len(members))
         a = np.array([starts[i] for i in members])
         slots = assign(a, shape)
+        if kind == "reassigned":   # place the new shape where it moves the members least (then assign for it)
+            shape = shape + np.mean(a - shape[slots], axis=0)
+            slots = assign(a, shape)
         self._from = {i: starts[i].copy() for i in members}
         self._to = {i: shape[slots[k]].copy() for k, i in enumerate(members)}
         self._leader = members[int(np.flatnonzero(slots == 0)[0])]
-        move = max((float(np.linalg.norm(self._to[i] - self._from[i])) for i in members), default=0.0)
+        # the common duration: the farthest move of a member that had a slot (all of them at the assembly); a joiner
+        # arrives from wherever it is on the same clock, faster if need be — the reference waits while it lags
+        move = max(float(np.linalg.norm(self._to[i] - self._from[i])) for i in kept)
         self._t0, self._duration = t, move / self.spec.reconfigure_speed
         self.members = members
         self.events.append(Event(t, kind, members))
@@ -323,37 +331,40 @@ def transit_legs(spec: FormationSpec, launch: Sequence[Sequence[float]], altitud
 
 
 def check_weight_ordering(controller: object, spec: FormationSpec, members: int) -> None:
-    """The weights' ordering of docs/controller.md with the formation term added: raise ValueError naming the field
-    unless, for relative speeds up to the speed units (as ControllerConfig checks the other terms),
-    (a) within `potential.dominance_radius` of an aircraft its weakest gradient beats `dominance_margin` × (the
-        slot term's strongest, 2 k_γ · stop_error — the slot carrot is saturated there — plus the formation term's
-        strongest, (N − 1)(2 k_f ρ + 2 k_a / (spacing/√2)³): CAPT keeps slots ≥ spacing/√2 apart);
-    (b) at the separation distance the weakest agent gradient beats the same sum by that margin.
+    """The weights' ordering of docs/controller.md with the formation terms added; ValueError naming the field unless
+    (a) the slot carrot, saturated at `stop_error`, is no stronger than the carrot ControllerConfig's check (a)
+        already bounds (2 k_γ · 2·carrot.range): the aircraft term then dominates it within `dominance_radius`. J_f
+        is not flown there (Agent: within dominance_radius of an aircraft only the slot carrot pulls);
+    (b) at the separation distance the weakest agent gradient (2·agent_push, isotropic) beats `dominance_margin` ×
+        the slot carrot's strongest (2 k_γ stop_error) plus J_f's strongest, (N − 1)(2 k_f ρ + 2 k_a ρ_max /
+        (spacing/√2)³): ρ_max = gradient_bound_ratio(min_axis, 1)'s upper bound (a well elongated by a relative
+        speed), spacing/√2 the closest two slots come on a synchronised move (CAPT).
     `controller` is a uas_controller.config.ControllerConfig."""
     from uas_controller.potential import gradient_bound_ratio  # local: keeps this module free of the config chain
 
     p = controller.potential
-    lo, _ = gradient_bound_ratio(p.min_axis, 1.0)
+    lo, hi = gradient_bound_ratio(p.min_axis, 1.0)
+    if spec.stop_error > 2.0 * controller.carrot.range:
+        raise ValueError(f"formation.stop_error: must be <= 2 x carrot.range ({2.0 * controller.carrot.range} m) for "
+                         f"the slot carrot to stay within the carrot's bound, got {spec.stop_error}")
     nearest = spec.spacing / math.sqrt(2.0)
     formation_max = max(members - 1, 0) * (2.0 * spec.weight * spec.saturation
-                                           + 2.0 * controller.agent_weight / nearest**3)
+                                           + 2.0 * controller.agent_weight * hi / nearest**3)
     competing = p.dominance_margin * (2.0 * p.attract_weight * spec.stop_error + formation_max)
-    aircraft_min = 2.0 * p.aircraft_weight * lo / p.dominance_radius**3
-    if aircraft_min < competing:
-        raise ValueError(f"formation.spacing: {spec.spacing} m with {members} agents and formation.weight "
-                         f"{spec.weight}: the slot and formation terms (up to {competing / p.dominance_margin:.3g}) "
-                         f"would outweigh the aircraft term ({aircraft_min:.3g}) within potential.dominance_radius; "
-                         f"widen the spacing or lower formation.weight / formation.stop_error")
     if 2.0 * p.agent_push * lo < competing:
-        raise ValueError(f"formation.weight: {spec.weight} with {members} agents: the slot and formation terms "
-                         f"would outweigh a neighbour at the separation distance; lower it")
+        raise ValueError(f"formation.spacing: {spec.spacing} m with {members} agents (formation.weight {spec.weight}):"
+                         f" the slot and formation terms (up to {competing / p.dominance_margin:.3g}) would outweigh "
+                         f"a neighbour at the separation distance ({2.0 * p.agent_push * lo:.3g}); widen the spacing")
 
 
-# Which modes make an agent a member of each leg (docs/controller.md, "Formation transit"): outbound, everyone on
-# its way out (an agent in EMERGENCY_AVOID stays a member — the reference waits for it); back, those in RETURN. An
-# agent that is DISABLED, lands, returns early or falls silent (state older than neighbour_timeout) drops out.
-OUTBOUND_MODES = frozenset({Mode.IDLE, Mode.TAKEOFF, Mode.PATROL, Mode.EMERGENCY_AVOID})
-NOT_READY = frozenset({Mode.IDLE, Mode.TAKEOFF})
+# Which modes make an agent a member of each leg (docs/controller.md, "Formation transit"). Outbound: before the
+# assembly those taking off or airborne (the assembly waits until none is still taking off); once it moves, those
+# in PATROL or EMERGENCY_AVOID (an avoiding agent stays a member — the reference waits for it; one that takes off
+# late joins when its take-off is complete). Back: those in RETURN. An agent that is DISABLED, lands, returns early
+# or falls silent (state older than neighbour_timeout) drops out.
+ASSEMBLING_MODES = frozenset({Mode.TAKEOFF, Mode.PATROL, Mode.EMERGENCY_AVOID})
+OUTBOUND_MODES = frozenset({Mode.PATROL, Mode.EMERGENCY_AVOID})
+NOT_READY = frozenset({Mode.TAKEOFF})
 
 
 class FormationTransit:
@@ -369,7 +380,8 @@ class FormationTransit:
 
     def step(self, t: float, dt: float, members: Mapping[int, tuple[Mode | None, np.ndarray]]) -> list[Event]:
         """Advance both legs; returns the events of this step (their `kind` with the leg: out-done, back-done…)."""
-        out = {i: p for i, (m, p) in members.items() if m is None or m in OUTBOUND_MODES}
+        modes = ASSEMBLING_MODES if self.outbound.phase is Phase.WAITING else OUTBOUND_MODES
+        out = {i: p for i, (m, p) in members.items() if m is None or m in modes}
         ready = not any(m in NOT_READY for i, (m, _) in members.items() if i in out)
         events = [Event(e.t, f"out-{e.kind}", e.members) for e in [self.outbound.step(t, dt, out, ready)] if e]
         if self.back is not None and self.outbound.phase is Phase.DONE:

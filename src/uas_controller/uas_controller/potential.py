@@ -174,6 +174,15 @@ class Potential:
             grad += -2.0 * cfg.obstacle_weight * inv / (delta_g * delta_g) * direction
         return value, grad
 
+    def formation(self, x: np.ndarray, v_a: np.ndarray, slot: np.ndarray, others: Movers, other_slots: np.ndarray,
+                  weight: float, saturation: float) -> tuple[float, np.ndarray]:
+        """J_f and ∇J_f (formation_term) with the agent wells' weight, radius and shapes (relative velocities)."""
+        cfg = self.config
+        u, c = well_coefficients(np.asarray(v_a, float)[None, :] - others.vel, cfg.agent_speed_unit, cfg.min_axis,
+                                 cfg.blend_speed)
+        return formation_term(x, slot, others.pos, other_slots, weight, saturation, self.agent_weight,
+                              cfg.comm_radius, u, c)
+
     def in_obstacle(self, x: np.ndarray) -> bool:
         """True if x is inside O enlarged by the margin (where J_a is infinite)."""
         m = self.config.obstacle_margin
@@ -195,34 +204,38 @@ def gradient_bound_ratio(min_axis: float, max_axis: float, samples: int = 181) -
     return lo, hi
 
 
+
 def formation_term(x: np.ndarray, slot: np.ndarray, others: np.ndarray, other_slots: np.ndarray, weight: float,
-                   saturation: float, agent_weight: float, comm_radius: float) -> tuple[float, np.ndarray]:
+                   saturation: float, agent_weight: float, comm_radius: float, u: np.ndarray | None = None,
+                   c: np.ndarray | None = None) -> tuple[float, np.ndarray]:
     """The formation term J_f of J_a during a formation transit (docs/controller.md, "Formation transit") and ∇J_f.
 
     For each other member j within ``comm_radius`` (the b_j of the agent wells), with the relative error
-    e_j = (x − x_j) − (x_slot − x_slot,j) and the nominal offset δ_j = x_slot − x_slot,j:
+    e_j = (x − x_j) − (x_slot − x_slot,j), the nominal offset δ_j = x_slot − x_slot,j and M_j = I + c_j u_j u_jᵀ
+    the shape of j's agent well (well_coefficients of the relative velocity; isotropic when u, c are None):
 
-        J_f = Σ_j k_f h(‖e_j‖) − c_jᵀ e_j,   h(r) = r² (r ≤ ρ), 2ρr − ρ² (r > ρ),   c_j = ∇_x (k_a/‖x − x_j‖²)|_δ_j
-        ∇J_f = Σ_j 2 k_f e_j min(1, ρ/‖e_j‖) − c_j,                                c_j = −2 k_a δ_j / ‖δ_j‖⁴
+        J_f = Σ_j k_f h(‖e_j‖) − w_jᵀ e_j,   h(r) = r² (r ≤ ρ), 2ρr − ρ² (r > ρ),   w_j = ∇_x (k_a / f_j) at δ_j
+        ∇J_f = Σ_j 2 k_f e_j min(1, ρ/‖e_j‖) − w_j,        w_j = −k_a ∇f_j(δ_j) / f_j(δ_j)²,  f_j(d) = dᵀ M_j d
 
     The first part pulls the agent toward its place *relative to its neighbours* (it speeds up the convergence of
-    the shape, not of the whole formation); the second cancels the isotropic agent well of j at the nominal offset,
-    so the slots are an equilibrium of J_a although the agent wells only push (without it each neighbour 20 m away
-    pushes the agent by 2 k_a / 20³ = 5, i.e. a 2.5 m offset at k_γ = 1). Both are bounded, per neighbour, by
-    2 k_f ρ + 2 k_a / ‖δ_j‖³ (the ordering check, formation.check_weight_ordering). x, slot (3,); others,
-    other_slots (N×3) [m ENU]."""
+    the shape, not of the whole formation); the second cancels j's agent well at the nominal offset, so the slots
+    are an equilibrium of J_a although the agent wells only push — with the well's own shape, since a relative
+    speed above `blend_speed` elongates a well up to 12× (gradient_bound_ratio) and the uncancelled difference
+    shook a 30 m wedge by ±2 m. x, slot (3,); others, other_slots (N×3) [m ENU]; u (N×3), c (N,)."""
     x, slot = np.asarray(x, float), np.asarray(slot, float)
     pos, slots = np.asarray(others, float).reshape(-1, 3), np.asarray(other_slots, float).reshape(-1, 3)
     near = np.einsum("ij,ij->i", x - pos, x - pos) <= comm_radius * comm_radius
     if not near.any():
         return 0.0, np.zeros(3)
+    u = np.zeros((len(pos), 3)) if u is None else np.asarray(u, float).reshape(-1, 3)
+    c = np.zeros(len(pos)) if c is None else np.asarray(c, float).reshape(-1)
     delta = slot - slots[near]
     e = (x - pos[near]) - delta
     r = np.linalg.norm(e, axis=1)
     h = np.where(r <= saturation, r * r, 2.0 * saturation * r - saturation * saturation)
     scale = np.minimum(1.0, saturation / np.maximum(r, 1e-12))
-    dn = np.maximum(np.linalg.norm(delta, axis=1), 1e-6)
-    c = -2.0 * agent_weight * delta / (dn**4)[:, None]
-    value = float(weight * h.sum() - np.einsum("ij,ij->", c, e))
-    grad = np.sum(2.0 * weight * scale[:, None] * e - c, axis=0)
+    f, grad_f = well_terms(np.zeros(3), -delta, u[near], c[near])     # f_j(δ_j), ∇f_j(δ_j)
+    w = -agent_weight * grad_f / np.maximum(f, _F_FLOOR)[:, None] ** 2
+    value = float(weight * h.sum() - np.einsum("ij,ij->", w, e))
+    grad = np.sum(2.0 * weight * scale[:, None] * e - w, axis=0)
     return value, grad

@@ -40,7 +40,7 @@ def test_scenarios_without_a_formation_have_none():
     ({"shape": "star"}, "scenario.formation.shape"),
     ({"spacing": "wide"}, "scenario.formation.spacing"),
     ({"spacing": 6.0}, "scenario.formation.spacing"),          # moving slots 4.2 m apart < 5 m separation
-    ({"spacing": 14.0}, "scenario.formation.spacing"),         # the weights' ordering fails for 8 agents
+    ({"spacing": 30.0}, "scenario.formation.spacing"),         # the weights' ordering fails for 8 agents
     ({"gate": [0, 1000]}, "scenario.formation.gate"),          # not in the area
     ({"gate": [0]}, "scenario.formation.gate"),
     ({"colour": "red"}, "scenario.formation"),

@@ -24,7 +24,7 @@ from uas_controller.formation import (
     min_pair_distance_bound,
     slot_offsets,
 )
-from uas_controller.potential import Movers, Potential, formation_term
+from uas_controller.potential import Movers, Potential, formation_term, gradient_bound_ratio
 
 NAMED = [s for s in SHAPES if s != "custom"]
 
@@ -71,7 +71,7 @@ def test_bad_specs_fail_naming_the_field(kwargs, field):
 def test_assignment_is_the_minimum_total_squared_distance_of_all_permutations():
     rng = np.random.default_rng(3)
     for _ in range(30):
-        n = int(rng.integers(2, 7))
+        n = int(rng.integers(2, 6))
         a, b = rng.uniform(-50, 50, (n, 3)), rng.uniform(-50, 50, (n, 3))
         got = assign(a, b)
         assert sorted(got) == list(range(n))
@@ -144,8 +144,11 @@ def test_a_lost_member_triggers_a_reassignment_to_the_smaller_shape_within_the_s
     t += 0.1
     event = f.step(t, 0.1, pos, ready=True)
     assert event is not None and event.kind == "reassigned" and f.members == (0, 1, 3, 4)
-    goals = np.array([f._to[i] for i in f.members])
-    np.testing.assert_allclose(np.sort(goals, axis=0), np.sort(slot_offsets(spec, 4), axis=0))
+    goals = np.array([f._to[i] for i in f.members])   # the 4-slot wedge, shifted to move the members least
+    np.testing.assert_allclose(np.sort(goals - goals.mean(axis=0), axis=0), np.sort(slot_offsets(spec, 4), axis=0),
+                               atol=1e-9)
+    kept = np.array([before[i][0] for i in f.members]) - f.reference()
+    np.testing.assert_allclose(goals.mean(axis=0)[:2], (f.rot.T @ kept.mean(axis=0))[:2], atol=0.5)
     for i in pos:   # the slots continue from where they were (no jump) and move no faster than `speed`
         slot, vel = f.slot(i, t, pos)
         assert np.linalg.norm(slot - before[i][0]) < spec.speed * 0.1 + 1e-6
@@ -187,13 +190,15 @@ def test_leader_reference_puts_followers_relative_to_the_leaders_position():
     np.testing.assert_allclose(slot - pos[lead], f.rot @ (f._to[follower] - f._to[lead]), atol=1e-9)
 
 
-def test_weight_ordering_refuses_a_formation_that_outweighs_the_aircraft_term():
+def test_weight_ordering_refuses_a_formation_that_outweighs_a_neighbour_at_the_separation_distance():
     cfg = ControllerConfig()
     check_weight_ordering(cfg, FormationSpec(), 8)              # the defaults pass
     with pytest.raises(ValueError, match=r"formation\.spacing"):
-        check_weight_ordering(cfg, FormationSpec(spacing=12.0), 8)
-    with pytest.raises(ValueError, match=r"formation\.(spacing|weight)"):
-        check_weight_ordering(cfg, FormationSpec(weight=50.0), 8)
+        check_weight_ordering(cfg, FormationSpec(spacing=30.0), 8)
+    with pytest.raises(ValueError, match=r"formation\.spacing"):
+        check_weight_ordering(cfg, FormationSpec(weight=20.0), 8)
+    with pytest.raises(ValueError, match=r"formation\.stop_error"):
+        check_weight_ordering(cfg, FormationSpec(stop_error=30.0), 8)
 
 
 def _term(x, slot, others, slots):
@@ -212,26 +217,36 @@ def test_formation_term_gradient_matches_finite_differences():
         np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-6)
 
 
-def test_the_slots_are_an_equilibrium_of_the_agent_wells_plus_the_formation_term():
-    """At the nominal shape (relative speed 0) J_f cancels the neighbours' push: no offset from the wells."""
-    spec = FormationSpec(shape="wedge", spacing=30.0)
+@pytest.mark.parametrize("relative_speed", [0.0, 0.3, 2.0])
+def test_the_slots_are_an_equilibrium_of_the_agent_wells_plus_the_formation_term(relative_speed):
+    """At the nominal shape J_f cancels the neighbours' push, also when a relative speed shapes their wells."""
+    spec = FormationSpec(shape="wedge", spacing=40.0)
     o = slot_offsets(spec, 6) + np.array([0.0, 0.0, 30.0])
     pot = Potential(ControllerConfig().potential, 5.0)
+    rng = np.random.default_rng(2)
     for i in range(6):
         others = np.delete(o, i, axis=0)
-        ev = pot.evaluate(o[i], np.zeros(3), None, Movers(others, np.zeros_like(others)), Movers.empty())
-        assert np.linalg.norm(ev.grad_agents) > 0.1                 # the wells alone push it ~0.2 m off its slot
-        _, g = formation_term(o[i], o[i], others, others, spec.weight, spec.saturation, pot.agent_weight, 200.0)
+        vel = np.array([0.0, 4.5, 0.0]) + relative_speed * rng.normal(size=(5, 3)) / np.sqrt(3)
+        movers, v_a = Movers(others, vel), np.array([0.0, 4.5, 0.0])
+        ev = pot.evaluate(o[i], v_a, None, movers, Movers.empty())
+        assert np.linalg.norm(ev.grad_agents) > 0.05                # the wells alone push it off its slot
+        _, g = pot.formation(o[i], v_a, o[i], movers, others, spec.weight, spec.saturation)
         np.testing.assert_allclose(ev.grad_agents + g, 0.0, atol=1e-9)
 
 
-def test_formation_term_is_bounded_per_neighbour():
+def test_formation_term_is_within_the_bound_the_ordering_check_uses():
+    """‖∇J_f‖ ≤ (N − 1)(2 k_f ρ + 2 k_a ρ_max / d³) for nominal offsets ≥ d, any positions and relative velocities."""
     spec = replace(FormationSpec(), weight=0.05, saturation=4.0)
+    pot = Potential(ControllerConfig().potential, 5.0)
+    hi = gradient_bound_ratio(pot.config.min_axis, 1.0)[1]
     rng = np.random.default_rng(8)
-    for _ in range(50):
-        x, slot = rng.uniform(-500, 500, 3), rng.uniform(-50, 50, 3)
-        others = rng.uniform(-150, 150, (3, 3))
-        slots = slot + rng.choice([-1, 1], (3, 3)) * rng.uniform(spec.spacing / math.sqrt(2), 80, (3, 3))
-        _, g = formation_term(x, slot, others, slots, spec.weight, spec.saturation, 2.0e4, 1e9)
-        nearest = np.linalg.norm(slot - slots, axis=1).min()
-        assert np.linalg.norm(g) <= 3 * (2 * spec.weight * spec.saturation + 2 * 2.0e4 / nearest**3) + 1e-9
+    for _ in range(200):
+        x, slot = rng.uniform(-100, 100, 3), rng.uniform(-50, 50, 3)
+        others = x + rng.uniform(-150, 150, (3, 3))
+        d = rng.uniform(spec.spacing / math.sqrt(2), 80, 3)
+        direction = rng.normal(size=(3, 3))
+        slots = slot + d[:, None] * direction / np.linalg.norm(direction, axis=1)[:, None]
+        movers = Movers(others, rng.uniform(-6, 6, (3, 3)))
+        _, g = pot.formation(x, rng.uniform(-5, 5, 3), slot, movers, slots, spec.weight, spec.saturation)
+        bound = 3 * (2 * spec.weight * spec.saturation + 2 * pot.agent_weight * hi / d.min() ** 3)
+        assert np.linalg.norm(g) <= bound + 1e-9

@@ -21,7 +21,7 @@ agents:
   start_line: [[-70, 0], [70, 0]]
 formation:
   shape: wedge
-  spacing: 30.0
+  spacing: 40.0
   reference: virtual
   speed: 4.5
   gate: [0, 2000]
