@@ -132,10 +132,11 @@ class RunResult:
         s = self.scenario.safety
         dt = 1.0 / cfg.control_rate
         airborne = {a: p[:, 2] > cfg.airborne_height for a, p in self.agent_pos.items()}
+        present = {a: np.isfinite(p[:, 0]) for a, p in self.agent_pos.items()}   # NaN once its process is killed
         ids = sorted(self.agent_pos)
         aa = [ps for i, a in enumerate(ids) for b in ids[i + 1:]
               if (ps := PairSeries.from_positions(a, b, self.t, self.agent_pos[a], self.agent_pos[b],
-                                                  airborne[a] | airborne[b])) is not None]
+                                                  (airborne[a] | airborne[b]) & present[a] & present[b])) is not None]
         ac = [ps for a in ids for c, pc in sorted(self.aircraft_pos.items())
               if (ps := PairSeries.from_positions(a, c, self.t, self.agent_pos[a], pc,
                                                   airborne[a] & np.isfinite(pc[:, 0]))) is not None]

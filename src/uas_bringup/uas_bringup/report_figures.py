@@ -9,6 +9,7 @@ extract and compute (report.py), write `metrics.json` and four figures:
 - separation.png: closest agent–aircraft horizontal / vertical distance and closest agent–agent 3-D distance
   over time, with the well-clear, NMAC and separation thresholds drawn;
 - modes.png: each agent's mode over time.
+`formation_figure` draws a batch run's formation error over time (formation.png; bench/formation_transit.py).
 """
 
 from __future__ import annotations
@@ -167,6 +168,33 @@ def mode_figure(data: RunData, path: Path) -> Path:
     ax.legend(handles, [n.lower() for n in names.values()], fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1))
     ax.set_xlabel("time since the start of the recording [s]")
     ax.set_title("agent modes")
+    return _finish(fig, path)
+
+
+def formation_figure(formation: dict[str, Any], bound: float, path: Path) -> Path:
+    """Formation error over time (a batch run's `RunResult.formation`, uas_bringup.batch_sim.FormationRecord): the
+    shape error (max over members of the distance to the slot of the shape) and the tracking error (to the slot on
+    its way), the bound dashed, kills and reassignments marked; the reference speed below."""
+    t = np.asarray(formation["t"], float)
+    fig, (ax, sp) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True, height_ratios=(3, 1))
+    ax.plot(t, formation["shape_error"], color="tab:blue", lw=1.2, label="shape error (to the shape's slot)")
+    ax.plot(t, formation["tracking_error"], color="tab:orange", lw=0.9, alpha=0.8,
+            label="tracking error (to the moving slot)")
+    ax.axhline(bound, color="k", ls="--", lw=0.8, label=f"{bound:g} m")
+    for at, ident in formation["kills"]:
+        ax.axvline(at, color="tab:red", lw=1.0)
+        ax.annotate(f"agent {ident} killed", (at, ax.get_ylim()[1] * 0.9), color="tab:red", fontsize=8,
+                    xytext=(3, 0), textcoords="offset points")
+    for _leg, at, kind, _members in formation["events"]:
+        if kind == "reassigned":
+            ax.axvline(at, color="0.5", ls=":", lw=0.8)
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_ylabel("formation error [m]")
+    ax.legend(fontsize=8, loc="upper right")
+    ax.set_title("formation error (max over members); dotted: reassignments")
+    sp.plot(t, formation["reference_speed"], color="tab:green", lw=1.0)
+    sp.set_ylabel("reference [m/s]")
+    sp.set_xlabel("time [s]")
     return _finish(fig, path)
 
 

@@ -53,14 +53,16 @@ class FormationSpec:
     # [m] smallest slot distance. CAPT keeps moving slots ≥ spacing/√2 apart and the agents add twice their tracking
     # error: √2·(5 m separation + 2·2 m) ≈ 13 m would do; ≈ 38 m is what the weights' ordering needs for 8 agents
     # with the default k_a (check_weight_ordering: J_f cancels the neighbours' wells at spacing/√2, up to 12× an
-    # isotropic well when elongated by a relative speed, and a neighbour at the separation distance must beat that).
-    spacing: float = 40.0
+    # isotropic well when elongated by a relative speed, and a neighbour at the separation distance must beat that);
+    # 60 m is what the reach layer needs: its agent-agent tubes (envelope reach sets over reach.agent_horizon, 3 s)
+    # alerted formation neighbours 40 m apart (204 alerts, 7 emergencies in 90 s of 3 agents), none at 60 m.
+    spacing: float = 60.0
     offsets: tuple[tuple[float, float, float], ...] = ()   # [m] custom shape, formation frame, priority order
     reference: str = "virtual"        # virtual (structure) | leader
     heading_deg: float | None = None  # [deg] ENU yaw of the frame's x axis (CCW from east); None: along the leg
     speed: float = 4.5                # [m/s] reference speed: 90 % of the Hummingbird's 5 m/s, room for corrections
-    reconfigure_speed: float = 2.5    # [m/s] slot speed in the frame while (re)assembling: 8 → 7 agents of a 40 m
-    #                                   wedge move a slot ≤ 38 m, in ≤ 15 s (the reference flies on at 2 m/s)
+    reconfigure_speed: float = 4.0    # [m/s] slot speed in the frame while (re)assembling: 8 → 7 agents of a 60 m
+    #                                   wedge move a slot ≤ 57 m, in ≤ 15 s (the reference flies on at 0.5 m/s)
     slow_error: float = 2.0           # [m] full reference speed while every member is this close to its slot
     stop_error: float = 8.0           # [m] the reference waits while a member is this far from its slot
     weight: float = 0.05              # k_f [1]: weight of the relative-position term (potential.formation_term)
@@ -82,8 +84,8 @@ class FormationSpec:
             raise ValueError(f"{s}.weight: must be a finite number >= 0, got {self.weight!r}")
         if self.heading_deg is not None and not math.isfinite(self.heading_deg):
             raise ValueError(f"{s}.heading_deg: must be a finite number, got {self.heading_deg!r}")
-        if self.reconfigure_speed >= self.speed:
-            raise ValueError(f"{s}.reconfigure_speed: must be < formation.speed ({self.speed}), "
+        if self.reconfigure_speed > self.speed:
+            raise ValueError(f"{s}.reconfigure_speed: must be <= formation.speed ({self.speed}), "
                              f"got {self.reconfigure_speed}")
         if self.stop_error <= self.slow_error:
             raise ValueError(f"{s}.stop_error: must be > formation.slow_error ({self.slow_error}), "

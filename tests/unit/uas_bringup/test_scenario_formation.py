@@ -28,7 +28,7 @@ def test_the_shipped_formation_scenario_is_eight_agents_two_km_out_with_a_kill_h
 def test_without_a_gate_the_formation_flies_to_the_nearest_point_of_the_area(data):
     d = copy.deepcopy(data)
     del d["formation"]["gate"]
-    d["agents"]["start_line"] = [[90, 0], [230, 0]]    # launch centroid (160, 0): nearest area point (160, 2000)
+    d["agents"] = {"count": 8, "start_line": [[-50, 0], [370, 0]]}   # launch (160, 0): nearest point (160, 2000)
     assert parse_scenario(d).formation.gate == pytest.approx((160.0, 2000.0))
 
 

@@ -1,5 +1,5 @@
 # Formation transit (issue #22): eight agents launch from a site 2 km south of the coverage area, fly there in a
-# wedge (virtual structure at 4.5 m/s, 90 % of the Hummingbird's 5 m/s) and are released to their corridors at the
+# 60 m wedge (virtual structure at 4.5 m/s, 90 % of the Hummingbird's 5 m/s) and are released to their corridors at the
 # gate; agent 3's process is killed half-way, the other seven close up into a seven-slot wedge. No piloted traffic:
 # the run isolates the formation (emergency avoidance pre-empting it is shown in tests/unit/uas_controller).
 # Figures: bench/formation_transit.py (README "Formation transit").
@@ -17,11 +17,19 @@ area:
   decay_time: 300.0
   patrol_altitude: 30.0
 agents:
-  count: 8
-  start_line: [[-70, 0], [70, 0]]
+  # launch pads laid out as the 60 m wedge (heading north), centred on the launch site (0, 0)
+  list:
+    - {id: 0, start: [21.2, 84.9, 0.0]}
+    - {id: 1, start: [-21.2, 42.4, 0.0]}
+    - {id: 2, start: [63.6, 42.4, 0.0]}
+    - {id: 3, start: [-63.6, 0.0, 0.0]}
+    - {id: 4, start: [106.1, 0.0, 0.0]}
+    - {id: 5, start: [-106.1, -42.4, 0.0]}
+    - {id: 6, start: [148.5, -42.4, 0.0]}
+    - {id: 7, start: [-148.5, -84.9, 0.0]}
 formation:
   shape: wedge
-  spacing: 40.0
+  spacing: 60.0
   reference: virtual
   speed: 4.5
   gate: [0, 2000]
