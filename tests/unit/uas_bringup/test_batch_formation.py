@@ -42,7 +42,7 @@ def flown():
 
 
 def test_the_reach_layer_checks_every_live_agents_tube_during_the_transit(flown):
-    result, m, cycles, reach = flown
+    _, m, cycles, reach = flown
     legs = m["formation"]["legs"]["out"]
     during = [c for c in cycles if legs["assembled_s"] <= c[0] <= legs["done_s"]]
     assert len(during) >= 20
