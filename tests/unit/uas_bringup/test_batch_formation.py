@@ -11,13 +11,13 @@ from uas_bringup.batch_sim import BatchConfig, BatchRun, reach_layer
 from uas_bringup.scenario import parse_scenario
 
 SCENARIO = {
-    "schema_version": 1, "name": "formation_small", "duration": 75.0, "seed": 3,
+    "schema_version": 1, "name": "formation_small", "duration": 66.0, "seed": 3,
     "origin": {"lat": 52.46, "lon": 5.52, "alt": 0.0},
-    "area": {"polygon": [[-300, 150], [300, 150], [300, 400], [-300, 400]], "sensor_range": 50.0,
+    "area": {"polygon": [[-300, 130], [300, 130], [300, 400], [-300, 400]], "sensor_range": 50.0,
              "decay_time": 300.0, "patrol_altitude": 30.0},
     "agents": {"count": 3, "start_line": [[-60, 0], [60, 0]]},
-    "formation": {"shape": "wedge", "spacing": 60.0, "gate": [0, 150]},
-    "faults": [{"at": 40.0, "kill": "agent", "id": 1}],
+    "formation": {"shape": "wedge", "spacing": 60.0, "gate": [0, 130]},
+    "faults": [{"at": 36.0, "kill": "agent", "id": 1}],
     "safety": {"uncertified": True},
 }
 
@@ -48,7 +48,7 @@ def test_the_reach_layer_checks_every_live_agents_tube_during_the_transit(flown)
     assert len(during) >= 20
     assert all(live and live <= checked for _, live, checked in during)   # (a killed one's last tube is kept)
     assert {1} <= {a for _, live, _ in cycles[:5] for a in live} and all(1 not in live for t, live, _ in cycles
-                                                                         if t > 40.0)
+                                                                         if t > 36.0)
     assert dict(reach.onsets) == {} and m["alerts_total"] == 0 and m["emergency_entries"] == {}
 
 
@@ -56,8 +56,8 @@ def test_a_killed_agent_is_dropped_and_the_shape_recovers_within_twenty_seconds(
     _, m, _, _ = flown
     rec = m["formation"]["reconfigurations"]
     assert [(r["members"], r["leg"]) for r in rec] == [(2, "out")]
-    assert 40.0 < rec[0]["t_s"] <= 41.2
-    assert rec[0]["recovered_after_s"] is not None and rec[0]["t_s"] + rec[0]["recovered_after_s"] - 40.0 <= 20.0
+    assert 36.0 < rec[0]["t_s"] <= 37.2
+    assert rec[0]["recovered_after_s"] is not None and rec[0]["t_s"] + rec[0]["recovered_after_s"] - 36.0 <= 20.0
     assert m["formation"]["legs"]["out"]["done_s"] is not None
 
 
