@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
@@ -47,6 +48,19 @@ def _flown(result, origin, length: float) -> float | None:
     return None
 
 
+def _run(job: tuple[str, str, str]) -> tuple[str, dict, dict | None]:
+    """One batch run (in a worker process): 'main' (the scenario, `mode`) or a single agent ('alone' / 'one')."""
+    name, scenario, mode = job
+    sc, cfg = load_scenario(scenario), BatchConfig()
+    leg = float(np.hypot(*(np.asarray(sc.formation.gate) - np.mean([a.start[:2] for a in sc.agents], axis=0))))
+    if name != "main":
+        sc, mode = _single(sc, name == "one"), "no_reach"
+    res = BatchRun(sc, mode, cfg, reach=reach_layer(sc, cfg) if mode == "full" else None).run()
+    m = res.metrics(cfg)
+    m["flown_leg_s"] = _flown(res, sc.agents[0].start, leg) if name == "alone" else None
+    return name, m, res.formation
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", default="formation_transit")
@@ -56,34 +70,33 @@ def main() -> None:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     sc = load_scenario(a.scenario)
-    cfg = BatchConfig()
     cpu = time.process_time()
-    run = BatchRun(sc, a.mode, cfg, reach=reach_layer(sc, cfg) if a.mode == "full" else None)
-    res = run.run()
-    m = res.metrics(cfg)
+    with ProcessPoolExecutor(3) as pool:   # the three runs are independent: main, one agent alone, a formation of one
+        runs = {name: (m, form) for name, m, form in pool.map(_run, [(n, a.scenario, a.mode)
+                                                                    for n in ("main", "alone", "one")])}
+    m, formation = runs["main"]
     f = m["formation"]
     out_leg = f["legs"]["out"]
     vmax = load_vehicle(sc.agents[0].vehicle).max_speed
-    singles = {}
-    for name, with_formation in (("alone", False), ("formation_of_one", True)):
-        s1 = _single(sc, with_formation)
-        r1 = BatchRun(s1, "no_reach", cfg).run()
-        singles[name] = _flown(r1, s1.agents[0].start, out_leg["length_m"]) if not with_formation else \
-            r1.metrics(cfg)["formation"]["legs"]["out"]["done_s"]
-    kills = [(at, i) for at, i in res.formation["kills"]]
+    singles = {"alone": runs["alone"][0]["flown_leg_s"],
+               "formation_of_one": runs["one"][0]["formation"]["legs"]["out"]["done_s"]}
     after = []
-    for at, ident in kills:
+    for at, ident in formation["kills"]:
         rec = next((r for r in f["reconfigurations"] if r["t_s"] >= at), None)
         after.append({"agent": ident, "killed_s": at, "reassigned_s": rec["t_s"] if rec else None,
                       "below_bound_after_kill_s": (rec["t_s"] + rec["recovered_after_s"] - at)
                       if rec and rec["recovered_after_s"] is not None else None,
                       "peak_error_m": rec["peak_error_m"] if rec else None})
     transit = out_leg["done_s"]
+    t, err = formation["t"], formation["shape_error"]
+    steady = np.isfinite(err) & (t > (out_leg["assembled_s"] or 0.0) + 30.0) & \
+        (t < (formation["kills"][0][0] if formation["kills"] else np.inf))
     figures = {
         "scenario": sc.name, "mode": a.mode, "agents": len(sc.agents), "leg_length_m": out_leg["length_m"],
         "kills": after, "separation_violations": m["separation"], "collisions": m["collisions"], "nmac": m["nmac"],
         "closest_agent_agent_m": (m["closest_agent_agent"] or {}).get("distance"),
         "alerts": m["alerts"], "emergency_entries": m["emergency_entries"],
+        "steady_shape_error_max_m": float(err[steady].max()) if steady.any() else None,
         "mean_reference_speed_mps": out_leg["mean_speed_mps"], "max_speed_mps": vmax,
         "speed_fraction": (out_leg["mean_speed_mps"] or 0.0) / vmax,
         "transit_s": transit, "single_agent_alone_s": singles["alone"],
@@ -92,10 +105,10 @@ def main() -> None:
         "ratio_to_formation_of_one": transit / singles["formation_of_one"]
         if transit and singles["formation_of_one"] else None,
         "max_shape_error_m": f["max_shape_error_m"], "formation": f, "errors": m["errors"],
-        "cpu_time_s": time.process_time() - cpu,
+        "cpu_time_s_main_run": m["cpu_time_s"], "cpu_time_s_this_process": time.process_time() - cpu,
     }
     (out / "formation_transit.json").write_text(json.dumps(figures, indent=1, default=float))
-    formation_figure(res.formation, BOUND, out / "formation.png")
+    formation_figure(formation, BOUND, out / "formation.png")
     for k, v in figures.items():
         if k != "formation":
             print(f"{k}: {v}")
