@@ -63,10 +63,13 @@ class FormationSpec:
     speed: float = 4.5                # [m/s] reference speed: 90 % of the Hummingbird's 5 m/s, room for corrections
     reconfigure_speed: float = 4.0    # [m/s] slot speed in the frame while (re)assembling: 8 → 7 agents of a 60 m
     #                                   wedge move a slot ≤ 57 m, in ≤ 15 s (the reference flies on at 0.5 m/s)
-    slow_error: float = 2.0           # [m] full reference speed while every member is this close to its slot
-    stop_error: float = 8.0           # [m] the reference waits while a member is this far from its slot
-    weight: float = 0.05              # k_f [1]: weight of the relative-position term (potential.formation_term)
-    saturation: float = 4.0           # ρ [m]: the term is quadratic up to this relative error, linear beyond
+    slow_error: float = 2.0           # [m] full reference speed while every member is this close to its slot (the
+    #                                   issue's formation-error bound)
+    stop_error: float = 8.0           # [m] the reference waits while a member is this far from its slot (the carrot's
+    #                                   resume_range); also where the slot carrot saturates (ordering check (a))
+    weight: float = 0.05              # k_f [1]: weight of the relative-position term (potential.formation_term); small
+    #                                   against k_γ = 1: the shape converges at 2η(k_γ + N k_f), 1.4× faster for N = 8
+    saturation: float = 4.0           # ρ [m]: quadratic up to this relative error (2 slow_error), linear beyond
     gate: tuple[float, float] | None = None   # [m] end of the outbound leg (None: nearest point of the area)
     return_leg: bool = True           # fly back from the gate to the launch site in formation on RETURN
 
