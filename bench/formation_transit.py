@@ -26,6 +26,7 @@ import numpy as np
 from uas_bringup.batch_sim import BatchConfig, BatchRun, reach_layer
 from uas_bringup.report_figures import formation_figure
 from uas_bringup.scenario import AgentSpec, load_scenario
+from uas_controller.modes import Mode
 from uas_sim.vehicle_params import load_vehicle
 
 BOUND = 2.0   # [m] the formation-error bound
@@ -58,6 +59,15 @@ def _run(job: tuple[str, str, str]) -> tuple[str, dict, dict | None]:
     res = BatchRun(sc, mode, cfg, reach=reach_layer(sc, cfg) if mode == "full" else None).run()
     m = res.metrics(cfg)
     m["flown_leg_s"] = _flown(res, sc.agents[0].start, leg) if name == "alone" else None
+    if res.formation is not None:   # agent-seconds in EMERGENCY_AVOID during the outbound transit and after it
+        out = m["formation"]["legs"]["out"]
+        start, done = out["assembled_s"] or 0.0, out["done_s"] or np.inf
+        ea = np.array([[mode is Mode.EMERGENCY_AVOID for mode in modes] for modes in res.agent_mode.values()])
+        dt = 1.0 / cfg.control_rate
+        during = (res.t >= start) & (res.t <= done)
+        m["emergency_agent_s"] = {"before_transit": float(ea[:, res.t < start].sum() * dt),
+                                  "during_transit": float(ea[:, during].sum() * dt),
+                                  "after_release": float(ea[:, res.t > done].sum() * dt)}
     return name, m, res.formation
 
 
@@ -96,6 +106,7 @@ def main() -> None:
         "kills": after, "separation_violations": m["separation"], "collisions": m["collisions"], "nmac": m["nmac"],
         "closest_agent_agent_m": (m["closest_agent_agent"] or {}).get("distance"),
         "alerts": m["alerts"], "emergency_entries": m["emergency_entries"],
+        "emergency_agent_s": m.get("emergency_agent_s"),
         "steady_shape_error_max_m": float(err[steady].max()) if steady.any() else None,
         "mean_reference_speed_mps": out_leg["mean_speed_mps"], "max_speed_mps": vmax,
         "speed_fraction": (out_leg["mean_speed_mps"] or 0.0) / vmax,

@@ -177,8 +177,10 @@ def formation_figure(formation: dict[str, Any], bound: float, path: Path) -> Pat
     its way), the bound dashed, kills and reassignments marked; the reference speed below."""
     t = np.asarray(formation["t"], float)
     fig, (ax, sp) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True, height_ratios=(3, 1))
-    ax.plot(t, formation["shape_error"], color="tab:blue", lw=1.2, label="shape error (to the shape's slot)")
-    ax.plot(t, formation["tracking_error"], color="tab:orange", lw=0.9, alpha=0.8,
+    floor = 0.01   # [m] log axis: smaller errors are drawn at the floor
+    ax.plot(t, np.maximum(formation["shape_error"], floor), color="tab:blue", lw=1.2,
+            label="shape error (to the shape's slot)")
+    ax.plot(t, np.maximum(formation["tracking_error"], floor), color="tab:orange", lw=0.9, alpha=0.8,
             label="tracking error (to the moving slot)")
     ax.axhline(bound, color="k", ls="--", lw=0.8, label=f"{bound:g} m")
     for at, ident in formation["kills"]:
@@ -188,7 +190,8 @@ def formation_figure(formation: dict[str, Any], bound: float, path: Path) -> Pat
     for _leg, at, kind, _members in formation["events"]:
         if kind == "reassigned":
             ax.axvline(at, color="0.5", ls=":", lw=0.8)
-    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_yscale("log")
+    ax.set_ylim(bottom=floor)
     ax.set_ylabel("formation error [m]")
     ax.legend(fontsize=8, loc="upper right")
     ax.set_title("formation error (max over members); dotted: reassignments")
