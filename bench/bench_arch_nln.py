@@ -9,9 +9,7 @@ sampled range, at T/4, T/2, 3T/4, T).
     nice -n 10 .venv/bin/python bench/bench_arch_nln.py                 # every instance, 2,000 samples
     nice -n 10 .venv/bin/python bench/bench_arch_nln.py --only ll01 vdp1 --samples 500
 
-Model definitions follow the ARCH-COMP NLN benchmark descriptions (Van der Pol: Geretti et al. 2020/2021;
-Laub–Loomis: Laub & Loomis 1998 as in ARCH-COMP; QUAD: Beard's quadrotor with the benchmark's PD controllers,
-m = 1.4, Jx = Jy = 0.054, Jz = 0.104, desired height 1, roll/pitch 0).
+The models are those of :mod:`uas_reach.arch_systems` (shared with the tests).
 """
 
 from __future__ import annotations
@@ -23,52 +21,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from uas_reach.arch_systems import laub_loomis, laub_loomis_box, quadrotor, van_der_pol
 from uas_reach.reach_linear import ReachOptions
 from uas_reach.reach_nonlinear import NonlinearOptions, ReachError, SymbolicODE, reach_nonlinear
 from uas_reach.specification import Halfspace, Monitor, Requirement
 from uas_reach.zonotope import Zonotope
 
 NO_INPUT = Zonotope(np.zeros(0))
-
-
-def van_der_pol(mu: float):
-    return lambda x, w, m: [x[1], mu * (1 - x[0] ** 2) * x[1] - x[0]]
-
-
-def laub_loomis(x, w, m):
-    return [
-        1.4 * x[2] - 0.9 * x[0],
-        2.5 * x[4] - 1.5 * x[1],
-        0.6 * x[6] - 0.8 * x[1] * x[2],
-        2 - 1.3 * x[2] * x[3],
-        0.7 * x[0] - x[3] * x[4],
-        0.3 * x[0] - 3.1 * x[5],
-        1.8 * x[5] - 1.5 * x[1] * x[6],
-    ]
-
-
-def quadrotor(x, w, m):
-    g, mass, jx, jy, jz = 9.81, 1.4, 0.054, 0.054, 0.104
-    u1, u2, u3 = 1.0, 0.0, 0.0  # desired height, roll, pitch
-    thrust = mass * g - 10 * (x[2] - u1) + 3 * x[5]
-    tau_phi = -(x[6] - u2) - x[9]
-    tau_theta = -(x[7] - u3) - x[10]
-    s7, c7, s8, c8, s9, c9 = m.sin(x[6]), m.cos(x[6]), m.sin(x[7]), m.cos(x[7]), m.sin(x[8]), m.cos(x[8])
-    t8 = s8 / c8
-    return [
-        c8 * c9 * x[3] + (s7 * s8 * c9 - c7 * s9) * x[4] + (c7 * s8 * c9 + s7 * s9) * x[5],
-        c8 * s9 * x[3] + (s7 * s8 * s9 + c7 * c9) * x[4] + (c7 * s8 * s9 - s7 * c9) * x[5],
-        s8 * x[3] - s7 * c8 * x[4] - c7 * c8 * x[5],
-        x[11] * x[4] - x[10] * x[5] - g * s8,
-        x[9] * x[5] - x[11] * x[3] + g * c8 * s7,
-        x[10] * x[3] - x[9] * x[4] + g * c8 * c7 - thrust / mass,
-        x[9] + s7 * t8 * x[10] + c7 * t8 * x[11],
-        c7 * x[10] - s7 * x[11],
-        s7 / c8 * x[10] + c7 / c8 * x[11],
-        (jy - jz) / jx * x[10] * x[11] + tau_phi / jx,
-        (jz - jx) / jy * x[9] * x[11] + tau_theta / jy,
-        (jx - jy) / jz * x[9] * x[10],
-    ]
 
 
 @dataclass
@@ -104,7 +63,6 @@ def instances() -> list[Instance]:
             [], [1], "CORA verified",
         )
     )  # fmt: skip
-    c = np.array([1.2, 1.05, 1.5, 2.4, 1.0, 0.1, 0.45])
     for w, bound, pub in [
         (0.01, 4.5, "x4 width 0.004, ~9 s"),
         (0.05, 4.5, "0.042, ~17 s"),
@@ -112,7 +70,7 @@ def instances() -> list[Instance]:
     ]:
         out.append(
             Instance(
-                f"ll{w:g}", 7, laub_loomis, Zonotope.box(c - w, c + w), 20.0,
+                f"ll{w:g}", 7, laub_loomis, laub_loomis_box(w), 20.0,
                 [Requirement(Halfspace.upper(7, 3, bound), name=f"x4<{bound}")],
                 NonlinearOptions(ReachOptions(0.02, 20.0, 20), remainder="poly", max_pieces=8),
                 [3], [3], f"CORA {pub}",

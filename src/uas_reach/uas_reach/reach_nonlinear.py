@@ -32,6 +32,7 @@ from uas_reach import affine
 from uas_reach import interval as iv
 from uas_reach.affine import Affine
 from uas_reach.interval import Interval, as_interval
+from uas_reach.polynomial_zonotope import PolyZonotope
 from uas_reach.polynomialization import (
     dynamic_error,
     hessian_rounding,
@@ -42,6 +43,9 @@ from uas_reach.polynomialization import (
 from uas_reach.reach_linear import LinearStep, ReachOptions
 from uas_reach.tube import ReachTube
 from uas_reach.zonotope import Zonotope
+
+_EPS = np.finfo(float).eps
+_TINY = np.finfo(float).tiny
 
 
 class ReachError(RuntimeError):
@@ -203,6 +207,25 @@ class SymbolicODE:
         vals = self._third_iv(self._zargs(x, w))
         return self.third_idx, np.array([as_interval(v).mag for v in vals], dtype=float).reshape(-1)
 
+    def third_constant(self) -> np.ndarray | None:
+        """Dense ``(n, nz, nz, nz)`` third derivatives if every one is a constant number (polynomial dynamics of degree
+        <= 3: the cubic Taylor term is then exact), else ``None``."""
+        if not self._third_built:
+            self._build_third()
+        if not hasattr(self, "_third_const"):
+            out = np.zeros((self.n, self.nz, self.nz, self.nz))
+            const = True
+            hess = {(i, j, k): sp.diff(self._jac[i, j], self._z[k]) for i, j, k in self._hess_idx}
+            for i, j, k, q in self.third_idx:
+                e = sp.diff(hess[(i, j, k)], self._z[q])
+                if not e.is_number:
+                    const = False
+                    break
+                for a, b, c in {(j, k, q), (j, q, k), (k, j, q), (k, q, j), (q, j, k), (q, k, j)}:
+                    out[i, a, b, c] = float(e)
+            self._third_const = out if const else None
+        return self._third_const
+
     def undefined_subexpression(self, x: Interval, w: Interval) -> str | None:
         """The innermost sub-expression of ``f`` or ``∂f`` whose interval value over ``x × w`` is undefined/non-finite.
 
@@ -275,7 +298,7 @@ class SymbolicODE:
         return symmetric_dense(self.n, self.nz, self._hess_idx, vals)
 
 
-Remainder = Literal["hessian", "affine", "affine-zonotope", "poly"]
+Remainder = Literal["hessian", "affine", "affine-zonotope", "poly", "spz"]
 
 
 @dataclass(frozen=True)
@@ -284,7 +307,10 @@ class NonlinearOptions:
 
     ``remainder`` chooses the engine: ``"hessian"`` / ``"affine"`` / ``"affine-zonotope"`` are the fast
     linearisation paths (second-order remainder as a box); ``"poly"`` is conservative polynomialization (Althoff
-    2013: the quadratic term as a zonotope, third-order remainder as a box) for strongly nonlinear specifications.
+    2013: the quadratic term as a zonotope, third-order remainder as a box) for strongly nonlinear specifications;
+    ``"spz"`` is polynomialization on sparse polynomial zonotopes (:mod:`uas_reach.polynomial_zonotope`): the
+    time-point sets stay polynomials of the initial state's factors, so the nonlinear images are not re-wrapped
+    as independent noise each step (see docs/reachability.md, "Nonlinear engine").
     """
 
     base: ReachOptions = field(default_factory=ReachOptions)
@@ -302,16 +328,26 @@ class NonlinearOptions:
     merge_overlap: float = math.inf  # merge two pieces when their boxes overlap by more than this fraction
     time_limit: float = math.inf  # [s] of ``time_limit_clock``; exceeded -> ReachError with the partial tube
     time_limit_clock: Literal["cpu", "wall"] = "cpu"
+    # "spz" only. Defaults: the smallest values that verified Van der Pol mu=2 and Laub-Loomis W=0.1 in
+    # bench/bench_arch_nln.py (docs/reachability.md); larger ones cost CPU quadratically in the products.
+    spz_max_degree: int = 6  # monomials of higher total degree become independent generators
+    spz_dependent: int = 60  # dependent terms kept after each step (the smaller ones are enclosed as a zonotope)
+    spz_product_terms: int = 30  # dependent terms of the copy of R(t_k) the quadratic/cubic maps are evaluated on
+    spz_independent_order: float = 3.0  # zonotope order of the independent part
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1:
             raise ValueError(f"nonlinear.max_iterations: must be >= 1, got {self.max_iterations}")
         if not self.enlarge > 1.0:
             raise ValueError(f"nonlinear.enlarge: must be > 1, got {self.enlarge}")
-        if self.remainder not in ("hessian", "affine", "affine-zonotope", "poly"):
+        if self.remainder not in ("hessian", "affine", "affine-zonotope", "poly", "spz"):
             raise ValueError(
-                f"nonlinear.remainder: must be hessian, affine, affine-zonotope or poly, got {self.remainder!r}"
+                f"nonlinear.remainder: must be hessian, affine, affine-zonotope, poly or spz, got {self.remainder!r}"
             )
+        if self.spz_max_degree < 1 or self.spz_dependent < 1 or self.spz_product_terms < 1:
+            raise ValueError("nonlinear.spz_max_degree / spz_dependent / spz_product_terms: must be >= 1")
+        if self.spz_independent_order < 1:
+            raise ValueError(f"nonlinear.spz_independent_order: must be >= 1, got {self.spz_independent_order}")
         if not self.max_remainder > 0:
             raise ValueError(f"nonlinear.max_remainder: must be > 0, got {self.max_remainder}")
         if self.max_pieces < 1:
@@ -438,6 +474,7 @@ class ReachProgress:
     wall_seconds: float
     interval_sets: tuple[Zonotope, ...] = ()
     point_sets: tuple[Zonotope, ...] = ()
+    poly_sets: tuple[PolyZonotope, ...] = ()  # remainder="spz": the time-point sets themselves, per piece
 
 
 def _checked(fn: Callable, x: Interval, w: Interval):
@@ -460,6 +497,8 @@ def _step(
         with np.errstate(over="ignore", invalid="ignore"):
             if opt.remainder == "poly":
                 return _step_poly(ode, r_set, w, opt, l_guess, r)
+            if opt.remainder == "spz":
+                return _step_spz(ode, r_set, w, opt, l_guess, r)
             return _step_linearised(ode, r_set, w, opt, l_guess, r)
     except _DomainError as exc:
         return _Failure("f is undefined or not finite over the set", domain=True, box=exc.box)
@@ -600,6 +639,131 @@ def _step_poly(ode: ODE, r_set: Zonotope, w: Zonotope, opt: NonlinearOptions, l_
     return _Failure(f"remainder did not close in {opt.max_iterations} iterations (last bound {need.max():.3g})")
 
 
+def _input_integral2(a: np.ndarray, r: float, eta: int, e: Interval) -> Interval:
+    """Interval matrix containing ``∫_0^r e^{A(r-s)} s ds = Σ_i A^i r^{i+2}/(i+2)!`` (remainder within ``E r²/2``)."""
+    step_m = as_interval(a) * r
+    term = as_interval(np.eye(a.shape[0]))
+    g = term * (r * r / 2) + e * (r * r / 2)
+    for i in range(1, eta + 1):
+        term = (term @ step_m) * (1.0 / i)
+        g = g + term * (r * r / ((i + 1) * (i + 2)))
+    return g
+
+
+def _abs_integral(a: np.ndarray, r: float, eta: int) -> np.ndarray:
+    """Upper bound of ``∫_0^r e^{|A|σ} dσ`` (entrywise ``>= ∫_0^r |e^{Aσ}| dσ``): bounds ``|∫_0^s e^{A(s-τ)} u dτ|``
+    by ``Γ_abs |u|_max`` for every ``s <= r``."""
+    return LinearStep(np.abs(a), r, eta).Gamma.hi
+
+
+def _step_spz(ode: ODE, r_set: PolyZonotope, w: Zonotope, opt: NonlinearOptions, l_guess: np.ndarray, r: float):
+    """Polynomialization on a sparse polynomial zonotope ``R(t_k)`` (docs/reachability.md, "Nonlinear engine").
+
+    With ``δ_k = x(t_k) - x*`` and ``d(s) = x(t_k + s) - x(t_k)``, the linearisation error over the step is
+    ``err(s) = ½ δ_kᵀHδ_k + ⅙ T δ_k³ + s δ_kᵀ H v + dyn(s)``, ``v = f(z*) + A δ_k`` (the first-order drift, so
+    ``d(s) = Γ(s) v + ρ(s)``). The first three terms are polynomials of ``R(t_k)``'s factors, computed on the set
+    itself; their effect at ``t_k + r`` is ``Γ(r)·`` and ``Γ₂(r) = ∫ e^{A(r-s)} s ds·`` of them — *exact* linear
+    maps of the same factors, so ``R(t_{k+1})`` stays a polynomial of the initial state. ``dyn`` (terms of order
+    ``r²`` or of the independent parts) is bounded by magnitudes and assumed in ``L̄`` as in the other engines.
+    The time-interval set is a zonotope (from ``R(t_k)``'s zonotope enclosure) and is not propagated.
+    """
+    n, m, base = ode.n, ode.m, opt.base
+    rz = r_set.to_zonotope().reduce(base.order, base.reduction)
+    x_star, w_star, f0, jac, a_mat, b_mat = _linearisation_point(ode, rz, w, r)
+    z_star = np.concatenate([x_star, w_star])
+    hess = _checked(ode.hessian_interval, as_interval(x_star), as_interval(w_star))
+    h_mid, h_rad = hess.mid, hess.rad
+    abs_h = np.abs(h_mid)
+    u_c_iv = f0 - as_interval(a_mat) @ x_star
+    u_c = u_c_iv.mid
+    step = LinearStep(a_mat, r, base.taylor_terms)
+    deg = opt.spz_max_degree
+    # polynomial parts on (a reduced copy of) R(t_k) - x*: sound, terms moved to independent generators stay
+    # within their ranges for each value of the dependent factors
+    dk = (r_set - x_star).reduce(opt.spz_product_terms, opt.spz_independent_order)
+    stat = dk.quadratic_map(h_mid[:, :n, :n], deg) * 0.5
+    t3 = ode.third_constant() if hasattr(ode, "third_constant") else None
+    if t3 is not None and m and np.abs(t3[:, n:]).sum() + np.abs(t3[:, :, n:]).sum() > 0:
+        t3 = None  # the input enters a cubic term: leave it to the box remainder
+    if t3 is not None and np.abs(t3).sum() > 0:
+        stat = stat.exact_plus(dk.cubic_map(t3[:, :n, :n, :n] / 6.0, deg))
+    v_err = (n + 2) * _EPS * (np.abs(a_mat) @ dk._magnitude()) + f0.rad + _TINY
+    v = PolyZonotope(a_mat @ dk.c + f0.mid, a_mat @ dk.G, dk.E, a_mat @ dk.GI)
+    q_mix = np.zeros((n, 2 * n, 2 * n))
+    q_mix[:, :n, n:] = h_mid[:, :n, :n]
+    mixed = dk.stack(v).quadratic_map(q_mix, deg)
+    stat_z, mixed_z = stat.to_zonotope(), mixed.to_zonotope()
+    # time-interval set of the linear part and of the polynomial error input (s·mixed ⊆ <½r c, [½r c, r G]>)
+    h, _ = step.first_interval(rz, u_c)
+    p_w = step.input_solution(_input_zonotope(b_mat, w, n).add_box(u_c_iv.rad))
+    omega0 = (h + p_w).reduce(base.order, base.reduction)
+    v_in = stat_z + Zonotope._raw(0.5 * r * mixed_z.c, np.hstack([0.5 * r * mixed_z.c[:, None], r * mixed_z.G]))
+    v_in = v_in.reduce(base.order, base.reduction)
+    v_in = v_in.add_box(v_in.rounding_radius())
+    v_c = as_interval(v_in.c)
+    v_t = Zonotope._raw(np.zeros(n), v_in.G)
+    e_centre = (_input_integral(a_mat, r, step.eta, step.E) @ v_c).mag
+    gamma2 = _input_integral2(a_mat, r, step.eta, step.E)
+    g_abs = _abs_integral(a_mat, r, step.eta)
+    g_abs1 = np.maximum(g_abs - r * np.eye(n), 0.0) * (1 + 4 * _EPS) + _TINY  # Σ_{i>=1} |A|^i r^{i+1}/(i+1)!
+    dk_mag = np.abs(rz.c - x_star) + np.abs(rz.G).sum(axis=1)
+    dk_mag = (1 + 4 * _EPS) * dk_mag + _TINY
+    box_w = w.interval_hull()
+    dw_mag = (box_w - w_star).mag
+    v_mag = v.interval_hull().mag + v_err
+    stat_mag = stat_z.interval_hull().mag
+    mixed_mag = mixed_z.interval_hull().mag
+    bw = np.abs(b_mat) @ dw_mag if m else np.zeros(n)
+    a_hat = np.concatenate([dk_mag, np.zeros(m)])
+    l_bar = np.asarray(l_guess, dtype=float)
+    need = l_bar
+    for _ in range(opt.max_iterations):
+        p_e = step.input_solution(v_t.add_box(l_bar))
+        omega = omega0 + p_e.add_box(e_centre)
+        box_x = omega.interval_hull()
+        box_z = Interval(np.concatenate([box_x.lo, box_w.lo]), np.concatenate([box_x.hi, box_w.hi]))
+        box_z = box_z.hull(as_interval(z_star))
+        delta = (box_z - z_star).mag
+        rho = g_abs @ (bw + stat_mag + r * mixed_mag + l_bar)
+        d_mag = np.concatenate([g_abs @ v_mag + rho, dw_mag])
+        # δ̂_kᵀ H D without the s·v part: x-x block with (Γ(s) - sI) v + ρ + s·v_err, x-w block with δ_w
+        rest = np.concatenate([g_abs1 @ v_mag + rho + r * v_err, dw_mag])
+        cross = np.einsum("ijk,j,k->i", abs_h, a_hat, rest)
+        quad_d = 0.5 * np.einsum("ijk,j,k->i", abs_h, d_mag, d_mag)
+        if t3 is not None:
+            third = _cubic_increment(np.abs(t3), a_hat, d_mag)
+        else:
+            idx, t_mag = _checked(lambda x, ww: _MagInterval(*ode.third_magnitudes(x, ww)), box_z[:n], box_z[n:]).pair
+            third = third_order_remainder(n, idx, t_mag, delta)
+        need = (cross + quad_d) * (1 + 8 * (n + m + 2) * _EPS) + third + hessian_rounding(h_rad, delta)
+        need = need + jac.rad @ delta + _TINY
+        if not np.isfinite(need).all():
+            return _Failure("remainder not finite", domain=True, box=(box_z[:n], box_z[n:]))
+        if need.max() > opt.max_remainder:
+            return _Failure(f"remainder {need.max():.3g} above max_remainder")
+        if (need <= l_bar).all():
+            nxt = (
+                r_set.map_interval(step.Phi)
+                .exact_plus(stat.map_interval(step.Gamma))
+                .exact_plus(mixed.map_interval(gamma2))
+            )
+            nxt = nxt + (Zonotope.from_interval(step.Gamma @ as_interval(u_c)) + p_w)
+            nxt = nxt + step.input_solution(Zonotope(np.zeros(n)).add_box(l_bar))
+            return _StepResult(omega, nxt, Interval(-l_bar, l_bar))
+        l_bar = np.maximum(l_bar, need) * opt.enlarge
+    return _Failure(f"remainder did not close in {opt.max_iterations} iterations (last bound {need.max():.3g})")
+
+
+def _cubic_increment(t_abs: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``⅙ Σ_jkl |T_ijkl| ((a+b)_j (a+b)_k (a+b)_l - a_j a_k a_l)``: bound of ``⅙ T (δ+D)³ - ⅙ T δ³`` for
+    ``|δ| <= a``, ``|D| <= b`` (every term of the expansion holds a factor of D)."""
+    s = a + b
+    full = np.einsum("ijkl,j,k,l->i", t_abs, s, s, b)  # terms with D in the last slot
+    full += np.einsum("ijkl,j,k,l->i", t_abs, s, b, a)
+    full += np.einsum("ijkl,j,k,l->i", t_abs, b, a, a)
+    return full / 6.0 * (1 + 16 * (t_abs.shape[1] + 2) * _EPS) + _TINY
+
+
 class _MagInterval:
     """Adapter so :func:`_checked` can vet third-derivative magnitudes like an interval result."""
 
@@ -716,7 +880,10 @@ def reach_nonlinear(
     r_max = options.max_time_step or base.time_step
     r_min = options.min_time_step or base.time_step / 64
     t_end = t0 + (base.n_steps * base.time_step if not options.adaptive_step else base.horizon)
-    pieces = [(z, np.zeros(ode.n)) for z in _initial_pieces(ode, x0, w, options)]
+    spz = options.remainder == "spz"
+    pieces = [
+        (PolyZonotope.from_zonotope(z) if spz else z, np.zeros(ode.n)) for z in _initial_pieces(ode, x0, w, options)
+    ]
     times: list[tuple[float, float]] = []
     sets: list[Zonotope] = []
     points: list[Zonotope] = []
@@ -754,15 +921,20 @@ def reach_nonlinear(
                     queue += [(a, l_guess), (b, l_guess)]
                     continue
                 step_sets.append(res.interval_set)
-                nxt = res.next_point.reduce(base.order, base.reduction)
+                nxt = (
+                    res.next_point.reduce(options.spz_dependent, options.spz_independent_order)
+                    if spz
+                    else res.next_point.reduce(base.order, base.reduction)
+                )
                 new_pieces.append((nxt.add_box(nxt.rounding_radius()), res.remainder.rad))
             if not shrink:
                 break
             r /= 2
-        pieces = _merge(new_pieces, options)
+        pieces = new_pieces if spz else _merge(new_pieces, options)
+        point_sets = [p.to_zonotope() if spz else p for p, _ in pieces]
         times.append((t, t + r))
         sets.append(_enclose_union(step_sets, base).add_box(step_sets[0].rounding_radius()))
-        points.append(_enclose_union([p for p, _ in pieces], base))
+        points.append(_enclose_union(point_sets, base))
         t, k = (t0 + (k + 1) * r if not options.adaptive_step else t + r), k + 1
         if options.adaptive_step:
             r = min(r_max, r * options.step_grow)
@@ -776,7 +948,8 @@ def reach_nonlinear(
                     clock.cpu,
                     clock.wall,
                     tuple(z.add_box(z.rounding_radius()) for z in step_sets),
-                    tuple(p for p, _ in pieces),
+                    tuple(point_sets),
+                    tuple(p for p, _ in pieces) if spz else (),
                 )
             )
     return ReachTube(np.array(times), sets, points)

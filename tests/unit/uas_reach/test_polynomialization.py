@@ -5,28 +5,13 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from uas_reach.arch_systems import laub_loomis, laub_loomis_box, van_der_pol
 from uas_reach.polynomialization import quadratic_map, third_order_remainder
 from uas_reach.reach_linear import ReachOptions
 from uas_reach.reach_nonlinear import NonlinearOptions, ReachError, SymbolicODE, reach_nonlinear
 from uas_reach.zonotope import Zonotope
 
 NO_INPUT = Zonotope(np.zeros(0))
-
-
-def van_der_pol(mu):
-    return lambda x, w, m: [x[1], mu * (1 - x[0] ** 2) * x[1] - x[0] + (w[0] if w else 0)]
-
-
-def laub_loomis(x, w, m):
-    return [
-        1.4 * x[2] - 0.9 * x[0],
-        2.5 * x[4] - 1.5 * x[1],
-        0.6 * x[6] - 0.8 * x[1] * x[2],
-        2 - 1.3 * x[2] * x[3],
-        0.7 * x[0] - x[3] * x[4],
-        0.3 * x[0] - 3.1 * x[5],
-        1.8 * x[5] - 1.5 * x[1] * x[6],
-    ]
 
 
 def samples(x0, n, rng):
@@ -95,8 +80,7 @@ def test_poly_tube_contains_van_der_pol_with_input():
 
 def test_poly_tube_contains_laub_loomis_and_quadratic_dynamics_have_no_third_order_term():
     ode = SymbolicODE.from_function(laub_loomis, 7, 0)
-    c = np.array([1.2, 1.05, 1.5, 2.4, 1.0, 0.1, 0.45])
-    x0 = Zonotope.box(c - 0.05, c + 0.05)
+    x0 = laub_loomis_box(0.05)
     tube = reach_nonlinear(ode, x0, NO_INPUT, NonlinearOptions(ReachOptions(0.05, 0.5, 10), remainder="poly"))
     n_out, _ = escapes(ode, tube, samples(x0, 300, np.random.default_rng(2)), exact=False)
     assert n_out == 0
@@ -179,8 +163,7 @@ def test_laub_loomis_arch_instance_verified_and_sound():
     from uas_reach.specification import Halfspace, Monitor, Requirement
 
     ode = SymbolicODE.from_function(laub_loomis, 7, 0)
-    c = np.array([1.2, 1.05, 1.5, 2.4, 1.0, 0.1, 0.45])
-    x0 = Zonotope.box(c - 0.01, c + 0.01)
+    x0 = laub_loomis_box(0.01)
     mon = Monitor([Requirement(Halfspace.upper(7, 3, 4.5))])
     opts = NonlinearOptions(ReachOptions(0.02, 20.0, 20), remainder="poly")
     tube = reach_nonlinear(ode, x0, NO_INPUT, opts, progress=mon)

@@ -1,0 +1,127 @@
+"""Sparse polynomial zonotopes (``uas_reach.polynomial_zonotope``): every operation contains the sampled images of
+its operands (factor corners included), dependent parts are exact, and the ``"spz"`` engine's tubes contain RK4
+trajectories."""
+
+import numpy as np
+import pytest
+
+from uas_reach.arch_systems import laub_loomis, laub_loomis_box, van_der_pol
+from uas_reach.polynomial_zonotope import PolyZonotope
+from uas_reach.reach_linear import ReachOptions
+from uas_reach.reach_nonlinear import NonlinearOptions, SymbolicODE, reach_nonlinear
+from uas_reach.zonotope import Zonotope
+
+NO_INPUT = Zonotope(np.zeros(0))
+
+
+def factors(rng, n, p):
+    a = rng.uniform(-1, 1, (n, p))
+    a[: n // 4] = np.sign(a[: n // 4])  # corners
+    return a
+
+
+@pytest.fixture
+def pz():
+    rng = np.random.default_rng(5)
+    z = Zonotope(rng.normal(size=2), rng.normal(size=(2, 3)))
+    return PolyZonotope.from_zonotope(z), rng
+
+
+def test_dependent_quadratic_and_cubic_maps_are_exact(pz):
+    p, rng = pz
+    q = rng.normal(size=(2, 2, 2))
+    t3 = rng.normal(size=(2, 2, 2, 2))
+    a = factors(rng, 2000, 3)
+    x = p.evaluate(a)
+    quad = p.quadratic_map(q)
+    cub = p.cubic_map(t3)
+    assert np.abs(quad.evaluate(a) - np.einsum("sj,ijk,sk->si", x, q, x)).max() < 1e-12
+    assert np.abs(cub.evaluate(a) - np.einsum("sj,ijkl,sk,sl->si", x, t3, x, x)).max() < 1e-11
+    # the images at the same factors: the dependence is kept (an exact sum, not a Minkowski sum)
+    both = quad.exact_plus(p)
+    assert np.abs(both.evaluate(a) - (quad.evaluate(a) + x)).max() < 1e-12
+
+
+def test_independent_generators_and_degree_cap_are_enclosed(pz):
+    p, rng = pz
+    p = p.add_box(np.array([0.2, 0.1]))
+    q = rng.normal(size=(2, 2, 2))
+    a, b = factors(rng, 4000, 3), factors(rng, 4000, 2)
+    x = p.evaluate(a, b)
+    img = np.einsum("sj,ijk,sk->si", x, q, x)
+    for out in (p.quadratic_map(q), p.quadratic_map(q, max_degree=1)):
+        assert out.to_zonotope().contains_points(img).all()
+    assert p.quadratic_map(q, max_degree=1).degree <= 1
+
+
+def test_enclosures_reduce_and_split_contain_the_set(pz):
+    p, rng = pz
+    p = p.quadratic_map(rng.normal(size=(2, 2, 2))).exact_plus(p)  # degree 2, several terms
+    a = factors(rng, 3000, 3)
+    x = p.evaluate(a)
+    assert p.to_zonotope().contains_points(x).all()
+    assert p.reduce(2, 1.0).to_zonotope().contains_points(x).all()
+    lo, hi = p.split(1)
+    left = a[:, 1] <= 0  # α1 = -½ + ½α' on the first half, +½ + ½α' on the second
+    a_lo, a_hi = a.copy(), a.copy()
+    a_lo[:, 1], a_hi[:, 1] = 2 * a[:, 1] + 1, 2 * a[:, 1] - 1
+    assert np.abs(lo.evaluate(a_lo[left]) - x[left]).max() < 1e-12
+    assert np.abs(hi.evaluate(a_hi[~left]) - x[~left]).max() < 1e-12
+
+
+def test_interval_map_and_minkowski_sum_contain_samples(pz):
+    from uas_reach.interval import Interval
+
+    p, rng = pz
+    m = Interval.from_mid_rad(rng.normal(size=(2, 2)), 0.05 * np.ones((2, 2)))
+    out = p.map_interval(m) + Zonotope.box([-0.1, -0.1], [0.1, 0.1])
+    a = factors(rng, 2000, 3)
+    mats = m.mid + rng.choice([-1.0, 1.0], (2000, 2, 2)) * m.rad
+    img = np.einsum("sij,sj->si", mats, p.evaluate(a)) + rng.uniform(-0.1, 0.1, (2000, 2))
+    assert out.to_zonotope().contains_points(img).all()
+
+
+def rk4_escapes(ode, tube, x, dt=0.002, exact=True):
+    """States outside the time-interval sets' boxes at every RK4 step or outside the time-point sets."""
+    w, count = np.zeros((len(x), 0)), 0
+    for k in range(len(tube)):
+        n_sub = max(1, round((tube.times[k, 1] - tube.times[k, 0]) / dt))
+        h = (tube.times[k, 1] - tube.times[k, 0]) / n_sub
+        for _ in range(n_sub):
+            k1 = ode.f(x, w)
+            k2 = ode.f(x + h / 2 * k1, w)
+            k3 = ode.f(x + h / 2 * k2, w)
+            k4 = ode.f(x + h * k3, w)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            count += int((~tube.sets[k].interval_hull().contains(x).all(axis=1)).sum())
+        pt = tube.points[k]
+        count += int((~(pt.contains_points(x) if exact else pt.interval_hull().contains(x).all(axis=1))).sum())
+    return count, x
+
+
+def test_spz_tube_contains_van_der_pol_mu2_and_keeps_the_initial_state_dependence():
+    ode = SymbolicODE.from_function(van_der_pol(2.0), 2, 0)
+    x0 = Zonotope.box([1.55, 2.35], [1.85, 2.45])
+    rng = np.random.default_rng(11)
+    alpha = factors(rng, 300, 2)
+    seen = []
+    opts = NonlinearOptions(ReachOptions(0.01, 0.8, 10), remainder="spz")
+    tube = reach_nonlinear(ode, x0, NO_INPUT, opts, progress=seen.append)
+    n_out, x_end = rk4_escapes(ode, tube, x0.c + alpha @ x0.G.T)
+    assert n_out == 0
+    # the final set is a polynomial of the initial factors: for each initial state x0(α) the end state lies
+    # within the independent part of PZ(α) (a necessary condition of soundness), and that part is small
+    (pz,) = seen[-1].poly_sets
+    slack = np.abs(pz.GI).sum(axis=1)
+    assert (np.abs(x_end - pz.evaluate(alpha)) <= slack + 1e-9).all()
+    assert slack.max() < 0.1 * np.ptp(x_end, axis=0).max()  # measured 0.014 vs 0.186
+
+
+def test_spz_tube_contains_laub_loomis_with_split_pieces():
+    ode = SymbolicODE.from_function(laub_loomis, 7, 0)
+    x0 = laub_loomis_box(0.1)
+    opts = NonlinearOptions(ReachOptions(0.05, 0.5, 10), remainder="spz", initial_splits=1, max_pieces=2)
+    tube = reach_nonlinear(ode, x0, NO_INPUT, opts)
+    x = x0.c + factors(np.random.default_rng(3), 300, 7) @ x0.G.T
+    n_out, _ = rk4_escapes(ode, tube, x, dt=0.005, exact=False)
+    assert n_out == 0
