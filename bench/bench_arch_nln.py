@@ -7,7 +7,11 @@ higher dimensions; outside by more than ``MC_TOL`` relative) and the tightness (
 sampled range, at T/4, T/2, 3T/4, T).
 
     nice -n 10 .venv/bin/python bench/bench_arch_nln.py                 # every instance, 2,000 samples
-    nice -n 10 .venv/bin/python bench/bench_arch_nln.py --only ll01 vdp1 --samples 500
+    nice -n 10 .venv/bin/python bench/bench_arch_nln.py --only ll0.1 vdp2 --samples 500
+    nice -n 10 .venv/bin/python bench/bench_arch_nln.py --engine poly    # the zonotope polynomialization figures
+
+``--engine spz`` (default) runs each instance with its ``spz`` options (sparse polynomial zonotopes), ``poly`` with
+the zonotope polynomialization options of the first table in docs/reachability.md.
 
 The models are those of :mod:`uas_reach.arch_systems` (shared with the tests).
 """
@@ -15,6 +19,7 @@ The models are those of :mod:`uas_reach.arch_systems` (shared with the tests).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -42,7 +47,13 @@ class Instance:
     width_dims: list[int]  # dimensions whose final width ARCH-COMP reports
     tight_dims: list[int]
     published: str  # CORA figures as published (see docs/reachability.md, "Nonlinear engine")
+    spz: NonlinearOptions | None = None  # options of the "spz" engine (None: the poly options with remainder="spz")
     ode: SymbolicODE | None = field(default=None, repr=False)
+
+    def options_for(self, engine: str) -> NonlinearOptions:
+        if engine == "poly":
+            return self.options
+        return self.spz or dataclasses.replace(self.options, remainder="spz")
 
 
 def instances() -> list[Instance]:
@@ -159,19 +170,19 @@ def monte_carlo(inst: Instance, tube, n: int, dt: float, rng) -> tuple[int, floa
     return escapes, worst, ranges
 
 
-def run(inst: Instance, n_samples: int, rng) -> None:
+def run(inst: Instance, n_samples: int, rng, engine: str) -> None:
     inst.ode = SymbolicODE.from_function(inst.fn, inst.n, 0)
     monitor = Monitor(inst.requirements)
     t_cpu = time.process_time()
     error = None
     try:
-        tube = reach_nonlinear(inst.ode, inst.x0, NO_INPUT, inst.options, progress=monitor)
+        tube = reach_nonlinear(inst.ode, inst.x0, NO_INPUT, inst.options_for(engine), progress=monitor)
     except ReachError as e:
         tube, error = e.tube, e
     cpu = time.process_time() - t_cpu
     verdict, results = monitor.result(inst.horizon)
     margins = ", ".join(f"{r.requirement.name}: {r.verdict} {r.margin:+.4f}" for r in results)
-    print(f"\n[{inst.name}] verified? {verdict.upper()}  CPU {cpu:.1f} s  ({margins})")
+    print(f"\n[{inst.name}, {engine}] verified? {verdict.upper()}  CPU {cpu:.1f} s  ({margins})")
     if error is not None:
         print(f"  ReachError at t={error.time}: {error}")
     if tube is None:
@@ -200,12 +211,13 @@ def main() -> None:
     parser.add_argument("--only", nargs="*", help="instance names (vdp1 vdp2 ll0.01 ll0.05 ll0.1 quad0.1 ...)")
     parser.add_argument("--samples", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=2026)
+    parser.add_argument("--engine", choices=["spz", "poly"], default="spz")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     for inst in instances():
         if args.only and inst.name not in args.only:
             continue
-        run(inst, args.samples, rng)
+        run(inst, args.samples, rng, args.engine)
 
 
 if __name__ == "__main__":

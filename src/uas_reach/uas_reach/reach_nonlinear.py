@@ -639,33 +639,62 @@ def _step_poly(ode: ODE, r_set: Zonotope, w: Zonotope, opt: NonlinearOptions, l_
     return _Failure(f"remainder did not close in {opt.max_iterations} iterations (last bound {need.max():.3g})")
 
 
-def _input_integral2(a: np.ndarray, r: float, eta: int, e: Interval) -> Interval:
-    """Interval matrix containing ``∫_0^r e^{A(r-s)} s ds = Σ_i A^i r^{i+2}/(i+2)!`` (remainder within ``E r²/2``)."""
+def _input_integral_power(a: np.ndarray, r: float, eta: int, e: Interval, k: int) -> Interval:
+    """Interval matrix containing ``∫_0^r e^{A(r-s)} s^k/k! ds = Σ_i A^i r^{i+k+1}/(i+k+1)!`` (``k = 1, 2``; the
+    remainder ``∫ E s^k/k! ds`` lies in ``E r^{k+1}/(k+1)!``)."""
     step_m = as_interval(a) * r
     term = as_interval(np.eye(a.shape[0]))
-    g = term * (r * r / 2) + e * (r * r / 2)
+    base = r ** (k + 1) / math.factorial(k + 1)
+    g = term * base + e * base
     for i in range(1, eta + 1):
         term = (term @ step_m) * (1.0 / i)
-        g = g + term * (r * r / ((i + 1) * (i + 2)))
+        g = g + term * (r ** (k + 1) * math.factorial(i) / math.factorial(i + k + 1))
     return g
 
 
 def _abs_integral(a: np.ndarray, r: float, eta: int) -> np.ndarray:
     """Upper bound of ``∫_0^r e^{|A|σ} dσ`` (entrywise ``>= ∫_0^r |e^{Aσ}| dσ``): bounds ``|∫_0^s e^{A(s-τ)} u dτ|``
     by ``Γ_abs |u|_max`` for every ``s <= r``."""
-    return LinearStep(np.abs(a), r, eta).Gamma.hi
+    m = np.abs(a) * r
+    norm = float(m.sum(axis=1).max())
+    term, out = np.eye(a.shape[0]), np.eye(a.shape[0])
+    k = 0
+    while True:  # non-negative terms: relative rounding error below (n + k + 2) eps per term
+        k += 1
+        term = term @ m / (k + 1)  # (r|A|)^k / (k+1)!
+        out = out + term
+        eps_tail = norm / (k + 3)
+        if eps_tail < 0.5 and norm ** (k + 1) / math.factorial(k + 2) / (1 - eps_tail) < 1e-17:
+            break
+        if k > _MAX_ABS_TERMS:
+            raise ValueError(f"reach.time_step: |A| r = {norm:.3g} too large for the Taylor enclosure")
+    tail = norm ** (k + 1) / math.factorial(k + 2) / (1 - eps_tail)  # entrywise bound of the rest
+    return r * (out * (1 + 4 * (a.shape[0] + k + 2) * _EPS) + tail) + _TINY
+
+
+_MAX_ABS_TERMS = 120
+
+
+def _time_power_set(z: Zonotope, scale: float) -> Zonotope:
+    """``{σ y : σ ∈ [0, scale], y ∈ Z} ⊆ <½ scale c, [½ scale c, scale G]>``."""
+    return Zonotope._raw(0.5 * scale * z.c, np.hstack([0.5 * scale * z.c[:, None], scale * z.G]))
+
+
+def _bilinear(h_abs: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("ijk,j,k->i", h_abs, a, b)
 
 
 def _step_spz(ode: ODE, r_set: PolyZonotope, w: Zonotope, opt: NonlinearOptions, l_guess: np.ndarray, r: float):
     """Polynomialization on a sparse polynomial zonotope ``R(t_k)`` (docs/reachability.md, "Nonlinear engine").
 
-    With ``δ_k = x(t_k) - x*`` and ``d(s) = x(t_k + s) - x(t_k)``, the linearisation error over the step is
-    ``err(s) = ½ δ_kᵀHδ_k + ⅙ T δ_k³ + s δ_kᵀ H v + dyn(s)``, ``v = f(z*) + A δ_k`` (the first-order drift, so
-    ``d(s) = Γ(s) v + ρ(s)``). The first three terms are polynomials of ``R(t_k)``'s factors, computed on the set
-    itself; their effect at ``t_k + r`` is ``Γ(r)·`` and ``Γ₂(r) = ∫ e^{A(r-s)} s ds·`` of them — *exact* linear
-    maps of the same factors, so ``R(t_{k+1})`` stays a polynomial of the initial state. ``dyn`` (terms of order
-    ``r²`` or of the independent parts) is bounded by magnitudes and assumed in ``L̄`` as in the other engines.
-    The time-interval set is a zonotope (from ``R(t_k)``'s zonotope enclosure) and is not propagated.
+    With ``δ = x(t_k) - x*``, ``v = f(z*) + A δ`` (the first-order drift) and ``d(s) = x(t_k + s) - x(t_k) =
+    s v + ρ(s)``, the linearisation error over the step is ``err(s) = P0 + s P1 + s² P2 + dyn(s)`` with the
+    polynomials of ``R(t_k)``'s factors ``P0 = ½ δᵀHδ + ⅙ Tδ³``, ``P1 = δᵀHv + ½ Tδδv``, ``P2 = ½ vᵀHv`` (``T`` the
+    third derivatives when they are constant, else the cubic terms go to the box remainder). Their effect at
+    ``t_k + r`` is ``Γ(r) P0 + Γ₁(r) P1 + 2Γ₂(r) P2`` (``Γ_k = ∫ e^{A(r-s)} s^k/k! ds``) — *exact* linear maps of the
+    same factors, so ``R(t_{k+1})`` stays a polynomial of the initial state. ``dyn`` (higher order in ``r``, or from
+    the independent parts) is bounded by magnitudes and assumed in ``L̄`` as in the other engines. The
+    time-interval set is a zonotope (from ``R(t_k)``'s zonotope enclosure) and is not propagated.
     """
     n, m, base = ode.n, ode.m, opt.base
     rz = r_set.to_zonotope().reduce(base.order, base.reduction)
@@ -674,6 +703,7 @@ def _step_spz(ode: ODE, r_set: PolyZonotope, w: Zonotope, opt: NonlinearOptions,
     hess = _checked(ode.hessian_interval, as_interval(x_star), as_interval(w_star))
     h_mid, h_rad = hess.mid, hess.rad
     abs_h = np.abs(h_mid)
+    hxx = h_mid[:, :n, :n]
     u_c_iv = f0 - as_interval(a_mat) @ x_star
     u_c = u_c_iv.mid
     step = LinearStep(a_mat, r, base.taylor_terms)
@@ -681,87 +711,94 @@ def _step_spz(ode: ODE, r_set: PolyZonotope, w: Zonotope, opt: NonlinearOptions,
     # polynomial parts on (a reduced copy of) R(t_k) - x*: sound, terms moved to independent generators stay
     # within their ranges for each value of the dependent factors
     dk = (r_set - x_star).reduce(opt.spz_product_terms, opt.spz_independent_order)
-    stat = dk.quadratic_map(h_mid[:, :n, :n], deg) * 0.5
     t3 = ode.third_constant() if hasattr(ode, "third_constant") else None
     if t3 is not None and m and np.abs(t3[:, n:]).sum() + np.abs(t3[:, :, n:]).sum() > 0:
         t3 = None  # the input enters a cubic term: leave it to the box remainder
-    if t3 is not None and np.abs(t3).sum() > 0:
-        stat = stat.exact_plus(dk.cubic_map(t3[:, :n, :n, :n] / 6.0, deg))
+    cubic = t3 is not None and np.abs(t3).sum() > 0
     v_err = (n + 2) * _EPS * (np.abs(a_mat) @ dk._magnitude()) + f0.rad + _TINY
     v = PolyZonotope(a_mat @ dk.c + f0.mid, a_mat @ dk.G, dk.E, a_mat @ dk.GI)
+    dv = dk.stack(v)
+    p0 = dk.quadratic_map(hxx, deg) * 0.5
     q_mix = np.zeros((n, 2 * n, 2 * n))
-    q_mix[:, :n, n:] = h_mid[:, :n, :n]
-    mixed = dk.stack(v).quadratic_map(q_mix, deg)
-    stat_z, mixed_z = stat.to_zonotope(), mixed.to_zonotope()
-    # time-interval set of the linear part and of the polynomial error input (s·mixed ⊆ <½r c, [½r c, r G]>)
+    q_mix[:, :n, n:] = hxx
+    p1 = dv.quadratic_map(q_mix, deg)
+    p2 = v.quadratic_map(hxx, deg) * 0.5
+    if cubic:
+        p0 = p0.exact_plus(dk.cubic_map(t3[:, :n, :n, :n] / 6.0, deg))
+        t_mix = np.zeros((n, 2 * n, 2 * n, 2 * n))
+        t_mix[:, :n, :n, n:] = 0.5 * t3[:, :n, :n, :n]
+        p1 = p1.exact_plus(dv.cubic_map(t_mix, deg))
+    pz = [p.to_zonotope() for p in (p0, p1, p2)]
+    # time-interval set of the linear part and of the polynomial error input
     h, _ = step.first_interval(rz, u_c)
     p_w = step.input_solution(_input_zonotope(b_mat, w, n).add_box(u_c_iv.rad))
     omega0 = (h + p_w).reduce(base.order, base.reduction)
-    v_in = stat_z + Zonotope._raw(0.5 * r * mixed_z.c, np.hstack([0.5 * r * mixed_z.c[:, None], r * mixed_z.G]))
-    v_in = v_in.reduce(base.order, base.reduction)
+    v_in = (pz[0] + _time_power_set(pz[1], r) + _time_power_set(pz[2], r * r)).reduce(base.order, base.reduction)
     v_in = v_in.add_box(v_in.rounding_radius())
-    v_c = as_interval(v_in.c)
     v_t = Zonotope._raw(np.zeros(n), v_in.G)
-    e_centre = (_input_integral(a_mat, r, step.eta, step.E) @ v_c).mag
-    gamma2 = _input_integral2(a_mat, r, step.eta, step.E)
+    e_centre = (_input_integral(a_mat, r, step.eta, step.E) @ as_interval(v_in.c)).mag
     g_abs = _abs_integral(a_mat, r, step.eta)
     g_abs1 = np.maximum(g_abs - r * np.eye(n), 0.0) * (1 + 4 * _EPS) + _TINY  # Σ_{i>=1} |A|^i r^{i+1}/(i+1)!
-    dk_mag = np.abs(rz.c - x_star) + np.abs(rz.G).sum(axis=1)
-    dk_mag = (1 + 4 * _EPS) * dk_mag + _TINY
+    dk_mag = (1 + 4 * _EPS) * (np.abs(rz.c - x_star) + np.abs(rz.G).sum(axis=1)) + _TINY
     box_w = w.interval_hull()
     dw_mag = (box_w - w_star).mag
     v_mag = v.interval_hull().mag + v_err
-    stat_mag = stat_z.interval_hull().mag
-    mixed_mag = mixed_z.interval_hull().mag
+    p_mag = [z.interval_hull().mag for z in pz]
+    err_mag = p_mag[0] + r * p_mag[1] + r * r * p_mag[2]
     bw = np.abs(b_mat) @ dw_mag if m else np.zeros(n)
     a_hat = np.concatenate([dk_mag, np.zeros(m)])
-    l_bar = np.asarray(l_guess, dtype=float)
-    need = l_bar
-    for _ in range(opt.max_iterations):
+    zeros_m = np.zeros(m)
+
+    def bound(l_bar: np.ndarray):
         p_e = step.input_solution(v_t.add_box(l_bar))
         omega = omega0 + p_e.add_box(e_centre)
         box_x = omega.interval_hull()
         box_z = Interval(np.concatenate([box_x.lo, box_w.lo]), np.concatenate([box_x.hi, box_w.hi]))
         box_z = box_z.hull(as_interval(z_star))
         delta = (box_z - z_star).mag
-        rho = g_abs @ (bw + stat_mag + r * mixed_mag + l_bar)
-        d_mag = np.concatenate([g_abs @ v_mag + rho, dw_mag])
-        # δ̂_kᵀ H D without the s·v part: x-x block with (Γ(s) - sI) v + ρ + s·v_err, x-w block with δ_w
-        rest = np.concatenate([g_abs1 @ v_mag + rho + r * v_err, dw_mag])
-        cross = np.einsum("ijk,j,k->i", abs_h, a_hat, rest)
-        quad_d = 0.5 * np.einsum("ijk,j,k->i", abs_h, d_mag, d_mag)
-        if t3 is not None:
-            third = _cubic_increment(np.abs(t3), a_hat, d_mag)
+        rho = g_abs @ (bw + err_mag + l_bar)
+        # D = (d, δ_w) = P + R: P = (s v, 0) is in P1/P2, R = ((Γ(s) - sI) v + s e_v + ρ, δ_w) is not
+        big_p = np.concatenate([r * v_mag, zeros_m])
+        big_r = np.concatenate([g_abs1 @ v_mag + r * v_err + rho, dw_mag])
+        dd = big_p + big_r
+        need = _bilinear(abs_h, a_hat, big_r) + _bilinear(abs_h, big_p, big_r) + 0.5 * _bilinear(abs_h, big_r, big_r)
+        if cubic:
+            ta = np.abs(t3)
+            need = need + 0.5 * np.einsum("ijkl,j,k,l->i", ta, a_hat, a_hat, big_r)
+            need = need + 0.5 * np.einsum("ijkl,j,k,l->i", ta, a_hat, dd, dd)
+            need = need + np.einsum("ijkl,j,k,l->i", ta, dd, dd, dd) / 6.0
+            third = np.zeros(n)
         else:
             idx, t_mag = _checked(lambda x, ww: _MagInterval(*ode.third_magnitudes(x, ww)), box_z[:n], box_z[n:]).pair
             third = third_order_remainder(n, idx, t_mag, delta)
-        need = (cross + quad_d) * (1 + 8 * (n + m + 2) * _EPS) + third + hessian_rounding(h_rad, delta)
-        need = need + jac.rad @ delta + _TINY
+        need = need * (1 + 16 * (n + m + 2) * _EPS) + third + hessian_rounding(h_rad, delta) + jac.rad @ delta
+        return need + _TINY, omega, box_z
+
+    l_bar = np.asarray(l_guess, dtype=float)
+    need = l_bar
+    for _ in range(opt.max_iterations):
+        need, omega, box_z = bound(l_bar)
         if not np.isfinite(need).all():
             return _Failure("remainder not finite", domain=True, box=(box_z[:n], box_z[n:]))
         if need.max() > opt.max_remainder:
             return _Failure(f"remainder {need.max():.3g} above max_remainder")
         if (need <= l_bar).all():
+            # need is monotone in L̄: L̄' = need(L̄) closes too if need(L̄') <= L̄' (checked, not assumed)
+            tight = need * (1 + 1e-9)
+            need2, omega2, _ = bound(tight)
+            if np.isfinite(need2).all() and (need2 <= tight).all():
+                l_bar, omega = tight, omega2
             nxt = (
                 r_set.map_interval(step.Phi)
-                .exact_plus(stat.map_interval(step.Gamma))
-                .exact_plus(mixed.map_interval(gamma2))
+                .exact_plus(p0.map_interval(step.Gamma))
+                .exact_plus(p1.map_interval(_input_integral_power(a_mat, r, step.eta, step.E, 1)))
+                .exact_plus(p2.map_interval(_input_integral_power(a_mat, r, step.eta, step.E, 2) * 2.0))
             )
             nxt = nxt + (Zonotope.from_interval(step.Gamma @ as_interval(u_c)) + p_w)
             nxt = nxt + step.input_solution(Zonotope(np.zeros(n)).add_box(l_bar))
             return _StepResult(omega, nxt, Interval(-l_bar, l_bar))
         l_bar = np.maximum(l_bar, need) * opt.enlarge
     return _Failure(f"remainder did not close in {opt.max_iterations} iterations (last bound {need.max():.3g})")
-
-
-def _cubic_increment(t_abs: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``⅙ Σ_jkl |T_ijkl| ((a+b)_j (a+b)_k (a+b)_l - a_j a_k a_l)``: bound of ``⅙ T (δ+D)³ - ⅙ T δ³`` for
-    ``|δ| <= a``, ``|D| <= b`` (every term of the expansion holds a factor of D)."""
-    s = a + b
-    full = np.einsum("ijkl,j,k,l->i", t_abs, s, s, b)  # terms with D in the last slot
-    full += np.einsum("ijkl,j,k,l->i", t_abs, s, b, a)
-    full += np.einsum("ijkl,j,k,l->i", t_abs, b, a, a)
-    return full / 6.0 * (1 + 16 * (t_abs.shape[1] + 2) * _EPS) + _TINY
 
 
 class _MagInterval:
