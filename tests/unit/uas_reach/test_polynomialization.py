@@ -135,7 +135,7 @@ def test_time_limit_raises_with_partial_tube():
         (lambda x: x * sp.nan, ([0.5], [1.5]), "nan"),
     ],
 )
-@pytest.mark.parametrize("remainder", ["hessian", "poly"])
+@pytest.mark.parametrize("remainder", ["hessian", "poly", "spz"])
 def test_undefined_ode_raises_naming_the_expression(expr, x0, named, remainder):
     x = sp.Symbol("x")
     ode = SymbolicODE([expr(x)], [x], [])
