@@ -56,6 +56,13 @@ class Instance:
         return self.spz or dataclasses.replace(self.options, remainder="spz")
 
 
+def vdp_spz(horizon: float, splits: int) -> NonlinearOptions:
+    """Van der Pol with sparse polynomial zonotopes: step 0.02 s, halved where the fast part of the cycle needs it."""
+    return NonlinearOptions(
+        ReachOptions(0.02, horizon, 20), remainder="spz", adaptive_step=True, initial_splits=splits, max_pieces=16
+    )
+
+
 def instances() -> list[Instance]:
     out = []
     vdp_opts = NonlinearOptions(ReachOptions(0.005, 7.0, 20), remainder="poly", initial_splits=2, max_pieces=16)
@@ -63,7 +70,7 @@ def instances() -> list[Instance]:
         Instance(
             "vdp1", 2, van_der_pol(1.0), Zonotope.box([1.25, 2.35], [1.55, 2.45]), 7.0,
             [Requirement(Halfspace.upper(2, 1, 2.75), name="y<2.75")], vdp_opts, [], [1],
-            "CORA verified (time in the ARCH-COMP report)",
+            "CORA verified (time in the ARCH-COMP report)", spz=vdp_spz(7.0, 2),
         )
     )  # fmt: skip
     out.append(
@@ -71,7 +78,7 @@ def instances() -> list[Instance]:
             "vdp2", 2, van_der_pol(2.0), Zonotope.box([1.55, 2.35], [1.85, 2.45]), 8.0,
             [Requirement(Halfspace.upper(2, 1, 4.05), name="y<4.05")],
             NonlinearOptions(ReachOptions(0.01, 8.0, 20), remainder="poly", initial_splits=2, max_pieces=16),
-            [], [1], "CORA verified",
+            [], [1], "CORA verified", spz=vdp_spz(8.0, 3),
         )
     )  # fmt: skip
     for w, bound, pub in [
