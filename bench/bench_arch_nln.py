@@ -7,68 +7,32 @@ higher dimensions; outside by more than ``MC_TOL`` relative) and the tightness (
 sampled range, at T/4, T/2, 3T/4, T).
 
     nice -n 10 .venv/bin/python bench/bench_arch_nln.py                 # every instance, 2,000 samples
-    nice -n 10 .venv/bin/python bench/bench_arch_nln.py --only ll01 vdp1 --samples 500
+    nice -n 10 .venv/bin/python bench/bench_arch_nln.py --only ll0.1 vdp2 --samples 500
+    nice -n 10 .venv/bin/python bench/bench_arch_nln.py --engine poly    # the zonotope polynomialization figures
 
-Model definitions follow the ARCH-COMP NLN benchmark descriptions (Van der Pol: Geretti et al. 2020/2021;
-Laub–Loomis: Laub & Loomis 1998 as in ARCH-COMP; QUAD: Beard's quadrotor with the benchmark's PD controllers,
-m = 1.4, Jx = Jy = 0.054, Jz = 0.104, desired height 1, roll/pitch 0).
+``--engine spz`` (default) runs each instance with its ``spz`` options (sparse polynomial zonotopes), ``poly`` with
+the zonotope polynomialization options of the first table in docs/reachability.md.
+
+The models are those of :mod:`uas_reach.arch_systems` (shared with the tests).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from uas_reach.arch_systems import laub_loomis, laub_loomis_box, quadrotor, van_der_pol
 from uas_reach.reach_linear import ReachOptions
 from uas_reach.reach_nonlinear import NonlinearOptions, ReachError, SymbolicODE, reach_nonlinear
 from uas_reach.specification import Halfspace, Monitor, Requirement
 from uas_reach.zonotope import Zonotope
 
 NO_INPUT = Zonotope(np.zeros(0))
-
-
-def van_der_pol(mu: float):
-    return lambda x, w, m: [x[1], mu * (1 - x[0] ** 2) * x[1] - x[0]]
-
-
-def laub_loomis(x, w, m):
-    return [
-        1.4 * x[2] - 0.9 * x[0],
-        2.5 * x[4] - 1.5 * x[1],
-        0.6 * x[6] - 0.8 * x[1] * x[2],
-        2 - 1.3 * x[2] * x[3],
-        0.7 * x[0] - x[3] * x[4],
-        0.3 * x[0] - 3.1 * x[5],
-        1.8 * x[5] - 1.5 * x[1] * x[6],
-    ]
-
-
-def quadrotor(x, w, m):
-    g, mass, jx, jy, jz = 9.81, 1.4, 0.054, 0.054, 0.104
-    u1, u2, u3 = 1.0, 0.0, 0.0  # desired height, roll, pitch
-    thrust = mass * g - 10 * (x[2] - u1) + 3 * x[5]
-    tau_phi = -(x[6] - u2) - x[9]
-    tau_theta = -(x[7] - u3) - x[10]
-    s7, c7, s8, c8, s9, c9 = m.sin(x[6]), m.cos(x[6]), m.sin(x[7]), m.cos(x[7]), m.sin(x[8]), m.cos(x[8])
-    t8 = s8 / c8
-    return [
-        c8 * c9 * x[3] + (s7 * s8 * c9 - c7 * s9) * x[4] + (c7 * s8 * c9 + s7 * s9) * x[5],
-        c8 * s9 * x[3] + (s7 * s8 * s9 + c7 * c9) * x[4] + (c7 * s8 * s9 - s7 * c9) * x[5],
-        s8 * x[3] - s7 * c8 * x[4] - c7 * c8 * x[5],
-        x[11] * x[4] - x[10] * x[5] - g * s8,
-        x[9] * x[5] - x[11] * x[3] + g * c8 * s7,
-        x[10] * x[3] - x[9] * x[4] + g * c8 * c7 - thrust / mass,
-        x[9] + s7 * t8 * x[10] + c7 * t8 * x[11],
-        c7 * x[10] - s7 * x[11],
-        s7 / c8 * x[10] + c7 / c8 * x[11],
-        (jy - jz) / jx * x[10] * x[11] + tau_phi / jx,
-        (jz - jx) / jy * x[9] * x[11] + tau_theta / jy,
-        (jx - jy) / jz * x[9] * x[10],
-    ]
 
 
 @dataclass
@@ -83,7 +47,20 @@ class Instance:
     width_dims: list[int]  # dimensions whose final width ARCH-COMP reports
     tight_dims: list[int]
     published: str  # CORA figures as published (see docs/reachability.md, "Nonlinear engine")
+    spz: NonlinearOptions | None = None  # options of the "spz" engine (None: the poly options with remainder="spz")
     ode: SymbolicODE | None = field(default=None, repr=False)
+
+    def options_for(self, engine: str) -> NonlinearOptions:
+        if engine == "poly":
+            return self.options
+        return self.spz or dataclasses.replace(self.options, remainder="spz")
+
+
+def vdp_spz(horizon: float, splits: int) -> NonlinearOptions:
+    """Van der Pol with sparse polynomial zonotopes: step 0.02 s, halved where the fast part of the cycle needs it."""
+    return NonlinearOptions(
+        ReachOptions(0.02, horizon, 20), remainder="spz", adaptive_step=True, initial_splits=splits, max_pieces=16
+    )
 
 
 def instances() -> list[Instance]:
@@ -93,7 +70,7 @@ def instances() -> list[Instance]:
         Instance(
             "vdp1", 2, van_der_pol(1.0), Zonotope.box([1.25, 2.35], [1.55, 2.45]), 7.0,
             [Requirement(Halfspace.upper(2, 1, 2.75), name="y<2.75")], vdp_opts, [], [1],
-            "CORA verified (time in the ARCH-COMP report)",
+            "CORA verified (time in the ARCH-COMP report)", spz=vdp_spz(7.0, 2),
         )
     )  # fmt: skip
     out.append(
@@ -101,10 +78,9 @@ def instances() -> list[Instance]:
             "vdp2", 2, van_der_pol(2.0), Zonotope.box([1.55, 2.35], [1.85, 2.45]), 8.0,
             [Requirement(Halfspace.upper(2, 1, 4.05), name="y<4.05")],
             NonlinearOptions(ReachOptions(0.01, 8.0, 20), remainder="poly", initial_splits=2, max_pieces=16),
-            [], [1], "CORA verified",
+            [], [1], "CORA verified", spz=vdp_spz(8.0, 3),
         )
     )  # fmt: skip
-    c = np.array([1.2, 1.05, 1.5, 2.4, 1.0, 0.1, 0.45])
     for w, bound, pub in [
         (0.01, 4.5, "x4 width 0.004, ~9 s"),
         (0.05, 4.5, "0.042, ~17 s"),
@@ -112,7 +88,7 @@ def instances() -> list[Instance]:
     ]:
         out.append(
             Instance(
-                f"ll{w:g}", 7, laub_loomis, Zonotope.box(c - w, c + w), 20.0,
+                f"ll{w:g}", 7, laub_loomis, laub_loomis_box(w), 20.0,
                 [Requirement(Halfspace.upper(7, 3, bound), name=f"x4<{bound}")],
                 NonlinearOptions(ReachOptions(0.02, 20.0, 20), remainder="poly", max_pieces=8),
                 [3], [3], f"CORA {pub}",
@@ -201,19 +177,19 @@ def monte_carlo(inst: Instance, tube, n: int, dt: float, rng) -> tuple[int, floa
     return escapes, worst, ranges
 
 
-def run(inst: Instance, n_samples: int, rng) -> None:
+def run(inst: Instance, n_samples: int, rng, engine: str) -> None:
     inst.ode = SymbolicODE.from_function(inst.fn, inst.n, 0)
     monitor = Monitor(inst.requirements)
     t_cpu = time.process_time()
     error = None
     try:
-        tube = reach_nonlinear(inst.ode, inst.x0, NO_INPUT, inst.options, progress=monitor)
+        tube = reach_nonlinear(inst.ode, inst.x0, NO_INPUT, inst.options_for(engine), progress=monitor)
     except ReachError as e:
         tube, error = e.tube, e
     cpu = time.process_time() - t_cpu
     verdict, results = monitor.result(inst.horizon)
     margins = ", ".join(f"{r.requirement.name}: {r.verdict} {r.margin:+.4f}" for r in results)
-    print(f"\n[{inst.name}] verified? {verdict.upper()}  CPU {cpu:.1f} s  ({margins})")
+    print(f"\n[{inst.name}, {engine}] verified? {verdict.upper()}  CPU {cpu:.1f} s  ({margins})")
     if error is not None:
         print(f"  ReachError at t={error.time}: {error}")
     if tube is None:
@@ -242,12 +218,13 @@ def main() -> None:
     parser.add_argument("--only", nargs="*", help="instance names (vdp1 vdp2 ll0.01 ll0.05 ll0.1 quad0.1 ...)")
     parser.add_argument("--samples", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=2026)
+    parser.add_argument("--engine", choices=["spz", "poly"], default="spz")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     for inst in instances():
         if args.only and inst.name not in args.only:
             continue
-        run(inst, args.samples, rng)
+        run(inst, args.samples, rng, args.engine)
 
 
 if __name__ == "__main__":
