@@ -47,6 +47,7 @@ def patrol_row(result, label: str) -> dict:
             "eta": round(cov / ideal, 3) if ideal > 0 else None,
             "emergency_s": round(emergency, 1), "airborne_s": round(airborne, 1),
             "emergency_airborne_share": round(em_air / airborne, 3) if airborne > 0 else None,
+            "emergency_by_threat_s": m["emergency_by_threat_s"],
             "emergency_entries": m["emergency_entries"], "alerts": m["alerts"],
             "nmac": m["nmac"], "collisions": m["collisions"],
             "closest_aircraft_m": round(closest["distance"], 1) if closest else None,

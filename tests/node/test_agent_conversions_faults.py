@@ -83,3 +83,13 @@ def test_a_track_is_stamped_with_its_picture_time_not_its_last_report():
     picture = TrafficTracks(header=Header(frame_id="world", stamp=cv.time_msg(44.5)), tracks=[coasted])
     (track,) = cv.tracks_from_msg(picture)
     assert track[1] == pytest.approx(44.5)
+
+
+@pytest.mark.parametrize("speed", [float("nan"), float("inf"), -1.0])
+def test_bad_waypoint_speeds_are_rejected(speed):
+    msg = _assignment((10.0, 0.0, 30.0))
+    msg.waypoints[0].speed = speed
+    with pytest.raises(cv.BadMessageError, match="waypoint speed"):
+        cv.waypoint_speeds_from_msg(msg)
+    msg.waypoints[0].speed = 5.0
+    assert cv.waypoint_speeds_from_msg(msg).tolist() == [5.0]

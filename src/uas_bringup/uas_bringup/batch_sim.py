@@ -103,6 +103,7 @@ class AgentRecord:
 
     pos: list[np.ndarray] = field(default_factory=list)
     mode: list[Mode] = field(default_factory=list)
+    threat: list[str] = field(default_factory=list)   # emergency_threat() per step ("" outside EMERGENCY_AVOID)
 
 
 @dataclass
@@ -123,6 +124,8 @@ class RunResult:
     timings: dict[str, float]              # [s] per component
     faults: dict[int, str]
     errors: dict[str, int]                 # exceptions raised by a component's core, by cause (counted, run goes on)
+    # id -> n: what held each EMERGENCY_AVOID step (`emergency_threat`, "" in other modes)
+    agent_threat: dict[int, list[str]] = field(default_factory=dict)
 
     def metrics(self, config: BatchConfig | None = None) -> dict[str, Any]:
         """The per-run safety / coverage figures (JSON-ready), on the simulated truth."""
@@ -138,6 +141,14 @@ class RunResult:
               if (ps := PairSeries.from_positions(a, c, self.t, self.agent_pos[a], pc,
                                                   airborne[a] & np.isfinite(pc[:, 0]))) is not None]
         emergency = {a: dt * sum(m is Mode.EMERGENCY_AVOID for m in ms) for a, ms in self.agent_mode.items()}
+        # EMERGENCY_AVOID split by what held it and by where the agent was (the airborne mask above): a landed escape
+        # waits on the ground in that mode, and the target of #17 is a share of the airborne time
+        held: Counter = Counter()
+        for a, threats in self.agent_threat.items():
+            for up, why in zip(airborne[a], threats, strict=True):
+                if why:
+                    held[f"{'airborne' if up else 'ground'}/{why}"] += dt
+        airborne_s = dt * float(sum(np.count_nonzero(m) for m in airborne.values()))
         wc = violations(ac, in_cylinder(s.well_clear_horizontal, s.well_clear_vertical), "aircraft")
         nmac = violations(ac, in_cylinder(s.nmac_horizontal, s.nmac_vertical), "aircraft")
         sep = violations(aa, in_sphere(s.agent_separation), "other_agent")
@@ -157,6 +168,10 @@ class RunResult:
             "alerts": dict(self.alerts), "alerts_total": int(sum(self.alerts.values())),
             "emergency_entries": dict(self.emergency_causes),
             "emergency_time_s": float(sum(emergency.values())),
+            "emergency_airborne_s": float(sum(v for k, v in held.items() if k.startswith("airborne/"))),
+            "emergency_airborne_share": (float(sum(v for k, v in held.items() if k.startswith("airborne/")))
+                                         / airborne_s if airborne_s > 0 else None),
+            "emergency_by_threat_s": {k: round(v, 1) for k, v in sorted(held.items())},
             **self.coverage,
             "faults": {str(k): v for k, v in self.faults.items()}, "errors": self.errors,
             "wall_time_s": self.wall_time, "cpu_time_s": self.cpu_time, "timings_s": self.timings,
@@ -340,7 +355,8 @@ class BatchRun:
                 for a, asg in (out.assignments.items() if out is not None else ()):
                     if a in self.agents:
                         wps = np.array([[w.x, w.y, w.z] for w in asg.waypoints]).reshape(-1, 3)
-                        self.agents[a].set_assignment(wps, asg.revision, t)
+                        speeds = np.array([w.speed for w in asg.waypoints], dtype=float)
+                        self.agents[a].set_assignment(wps, asg.revision, t, speeds)
             timings["planner"] += time.perf_counter() - tick
             tick = time.perf_counter()
             if self.reach is not None:
@@ -377,6 +393,7 @@ class BatchRun:
                 records[a].pos.append(p)
                 mode = self.agents[a].modes.mode
                 records[a].mode.append(mode)
+                records[a].threat.append(emergency_threat(self.agents[a]) if mode is Mode.EMERGENCY_AVOID else "")
                 truth_sweep.observe(a, t, p[:2], mode in SENSING)
             for c, ac in enumerate(aircraft):
                 s = ac.state(t)
@@ -406,10 +423,23 @@ class BatchRun:
             agent_pos={a: np.array(r.pos).reshape(-1, 3) for a, r in records.items()},
             agent_mode={a: r.mode for a, r in records.items()}, aircraft_pos=aircraft_pos, coverage=coverage,
             alerts=alerts, emergency_causes=causes, wall_time=wall, cpu_time=cpu, timings=dict(timings),
-            faults={a: f for a, v in self.vehicles.items() if (f := v.fault()) is not None}, errors=dict(errors))
+            faults={a: f for a, v in self.vehicles.items() if (f := v.fault()) is not None}, errors=dict(errors),
+            agent_threat={a: r.threat for a, r in records.items()})
 
 
 _SEVERITIES = {0: "clear", 1: "separation", 2: "well_clear", 3: "nmac"}
+
+
+def emergency_threat(agent: Agent) -> str:
+    """What holds an agent in EMERGENCY_AVOID, for the metrics: "agent" (an agent–agent tube alert), "aircraft_<sev>"
+    (an aircraft tube alert of that severity), else "probe" (its predicted-conflict probe or an aircraft inside well
+    clear; also the hold time, 0 by default)."""
+    alerts = agent.emergency_alerts()
+    if any(not a.other_is_aircraft for a in alerts):
+        return "agent"
+    if alerts:
+        return f"aircraft_{_severity_name(max(a.severity for a in alerts))}"
+    return "probe"
 
 
 def _severity_name(severity: int) -> str:

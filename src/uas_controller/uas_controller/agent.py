@@ -167,6 +167,7 @@ class Agent:
         self.generator.reset(self.home, np.zeros(3), 0.0)
         self.stats = AgentStats()
         self.waypoints = np.zeros((0, 3))
+        self.speeds = np.zeros(0)   # planned speed towards each waypoint, within the envelope (0: carrot.speed)
         self.revision = 0
         self._path_pending = False
         self._neighbours: dict[int, _Mover] = {}
@@ -177,6 +178,7 @@ class Agent:
         self._last_traffic: float | None = None
         self._last_tube_check: float | None = None
         self._anchor = self.home.copy()   # takeoff / hold / land point, set on mode entry
+        self._airborne = False            # more than conflict.LANDED above home at the last step
         self.cause_detail = ""            # what caused the last transition, e.g. "aircraft 7 (severity 3)"
 
     # ---- world picture -------------------------------------------------------------------------------------
@@ -218,9 +220,16 @@ class Agent:
         self._last_tube_check = now
         self._heard(now)
 
-    def set_assignment(self, waypoints: np.ndarray, revision: int, now: float) -> None:
-        """A new path from the planner; flown at once in PATROL, else from the next PATROL entry."""
-        self.waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 3).copy()
+    def set_assignment(self, waypoints: np.ndarray, revision: int, now: float,
+                       speeds: np.ndarray | None = None) -> None:
+        """A new path from the planner; flown at once in PATROL, else from the next PATROL entry. ``speeds``: the
+        planned speed towards each waypoint (the planner's Waypoint.speed; ≤ 0 or None: ``carrot.speed``), flown
+        up to the vehicle's max_speed (the carrot must not outrun the envelope)."""
+        wps = np.asarray(waypoints, dtype=float).reshape(-1, 3).copy()
+        planned = np.zeros(wps.shape[0]) if speeds is None else np.asarray(speeds, float).reshape(-1)
+        if planned.shape[0] != wps.shape[0] or not np.all(np.isfinite(planned)):
+            raise ValueError(f"assignment: {wps.shape[0]} finite speeds needed, got {planned.tolist()}")
+        self.waypoints, self.speeds = wps, np.minimum(planned, self.envelope.max_speed)
         self.revision = int(revision)
         self._path_pending = True
         self._heard(now)
@@ -316,6 +325,7 @@ class Agent:
         link_ok = self._last_ground is None or t - self._last_ground <= mc.link_timeout
         traffic_ok = self._last_traffic is None or t - self._last_traffic <= mc.traffic_timeout
         height = float(x[2] - self.home[2])
+        self._airborne = height > LANDED
         inputs = ModeInputs(t=t, height=height, has_assignment=self._path_pending and self.waypoints.shape[0] > 0,
                             tube_alert=bool(self.emergency_alerts()),
                             aircraft_well_clear=bool(np.isfinite(threats).any()),
@@ -364,18 +374,26 @@ class Agent:
                            path_complete=self.carrot.complete(x))
 
     def emergency_alerts(self) -> list[Alert]:
-        """Alerts that demand EMERGENCY_AVOID: every agent-agent alert, and aircraft alerts from
-        `modes.emergency_aircraft_severity` (default NMAC) on. Milder aircraft alerts (the tubes may enter the
-        well-clear volume) are cautions: the agent keeps its mode at reduced speed, with g pushing it away; an
-        aircraft actually inside the well-clear volume triggers EMERGENCY_AVOID through `aircraft_well_clear`."""
+        """Alerts that demand EMERGENCY_AVOID: aircraft alerts from `modes.emergency_aircraft_severity` (default
+        NMAC) on, and agent-agent alerts while this agent is airborne. Milder aircraft alerts (the tubes may enter
+        the well-clear volume) are cautions: the agent keeps its mode at reduced speed, with g pushing it away; an
+        aircraft actually inside the well-clear volume triggers EMERGENCY_AVOID through `aircraft_well_clear`.
+
+        Why agent-agent alerts only in the air (issue #17): on the ground (within conflict.LANDED of its home, the
+        height below which the campaign's metrics count an agent out of the airspace) an agent cannot move into
+        another; the other side of the pair gets the same alert (the reach layer alerts both) and escapes if it
+        is airborne, and this agent's alert counts again as soon as it lifts off. Agents parked up to ~40 m apart
+        have touching 3 s tubes from the start, and with the alert on the ground each held the other on the
+        ground in EMERGENCY_AVOID (a grounded escape stays down until the emergency ends)."""
         floor = self.config.modes.emergency_aircraft_severity
-        return [a for a in self._alerts.values() if not a.other_is_aircraft or a.severity >= floor]
+        return [a for a in self._alerts.values() if (a.severity >= floor if a.other_is_aircraft else self._airborne)]
 
     def degraded(self, t: float) -> tuple[str, ...]:
         """Reasons for conservative behaviour at time t (empty: nominal)."""
         last = self._last_tube_check
         reasons = () if last is not None and t - last <= self.config.modes.reach_timeout else ("no tube checks",)
-        if len(self.emergency_alerts()) < len(self._alerts):
+        floor = self.config.modes.emergency_aircraft_severity
+        if any(a.other_is_aircraft and a.severity < floor for a in self._alerts.values()):
             reasons += ("well-clear caution",)
         return reasons
 
@@ -408,7 +426,7 @@ class Agent:
             if self._path_pending or tr.source not in (Mode.EMERGENCY_AVOID, Mode.DISABLED):
                 self._take_path(x)
             else:  # resume (after an emergency or a recovered hold): back to the carrot, then the rest of the path
-                self.carrot.set_path(self.carrot.remaining(), x)
+                self.carrot.set_path(self.carrot.remaining(), x, self.carrot.remaining_speeds())
         elif tr.target is Mode.RETURN:
             z = max(x[2], self.home[2] + self.config.descent.min_altitude)
             self.carrot.set_path(np.array([[self.home[0], self.home[1], z]]), x)
@@ -421,7 +439,7 @@ class Agent:
 
     def _take_path(self, x: np.ndarray) -> None:
         """Fly the newest assignment from here; an empty one means hold here."""
-        self.carrot.set_path(self.waypoints, x)
+        self.carrot.set_path(self.waypoints, x, self.speeds)
         if not self.carrot.has_path:
             self._anchor = x.copy()
         self._path_pending = False

@@ -155,9 +155,10 @@ class AgentNode(Node):
     def _on_assignment(self, msg: Assignment) -> None:
         try:
             waypoints, revision = cv.assignment_from_msg(msg, self.cfg.agent_id)
+            speeds = cv.waypoint_speeds_from_msg(msg)
         except cv.BadMessageError as exc:
             return self._reject(f"assignment: {exc}")
-        self.core.set_assignment(waypoints, revision, self._now())
+        self.core.set_assignment(waypoints, revision, self._now(), speeds)
 
     def _on_corridors(self, msg: CorridorMap) -> None:
         try:

@@ -2,8 +2,10 @@
 
 Seed paper, last term of J_a: "The target moves along the path while the UAS is within a given range. If the UAS
 falls too far behind the target, the target stops moving until the UAS agent is once again within range."
-Here: the carrot advances at ``speed`` along the polyline while the agent is within ``range``; beyond it the
-carrot waits, and resumes once the agent is within ``resume_range`` (≤ range, a hysteresis so it does not chatter).
+Here: the carrot advances along the polyline while the agent is within ``range``; beyond it the carrot waits, and
+resumes once the agent is within ``resume_range`` (≤ range, a hysteresis so it does not chatter). It advances at
+the speed planned for each leg (the planner's ``Waypoint.speed``: the speed towards that waypoint), where the
+path carries one, else at ``speed``; the Agent caps planned speeds at the vehicle's max_speed.
 A new path (new assignment, also mid-flight) is prefixed with the agent's current position, so the carrot leads
 the agent along a straight transit to the path instead of jumping there; the carrot term's gradient therefore
 stays bounded by about 2 k_γ · range, which the aircraft-dominance check in ``config.py`` relies on.
@@ -33,6 +35,7 @@ class Carrot:
         self.config = config
         self._points = np.zeros((0, 3))
         self._cum = np.zeros(0)
+        self._speeds = np.zeros(0)   # (K-1,) [m/s] per segment: the speed towards its end point
         self._s = 0.0
         self._waiting = False
         self.status = CarrotStatus.NO_PATH
@@ -63,17 +66,40 @@ class Carrot:
         after = self._points[self._cum > self._s]
         return np.vstack([self._point_at(self._s), after])
 
-    def set_path(self, waypoints: np.ndarray, agent_pos: np.ndarray) -> None:
-        """Replace the path; the carrot restarts at the agent's position on a transit leg to waypoint 0."""
+    def remaining_speeds(self) -> np.ndarray:
+        """The planned speed towards each point of `remaining()` (the carrot point: its current segment's)."""
+        if not self.has_path:
+            return np.zeros(0)
+        return np.concatenate([[self.speed()], self._speeds[self._cum[1:] > self._s]])
+
+    def speed(self) -> float:
+        """The speed the carrot advances at on its current segment [m/s]."""
+        if self._speeds.size == 0:
+            return self.config.speed
+        return float(self._speeds[min(self._segment(self._s), self._speeds.size - 1)])
+
+    def set_path(self, waypoints: np.ndarray, agent_pos: np.ndarray, speeds: np.ndarray | None = None) -> None:
+        """Replace the path; the carrot restarts at the agent's position on a transit leg to waypoint 0.
+
+        ``speeds`` (K,): the planned speed towards each waypoint [m/s], the transit leg takes waypoint 0's; a value
+        ≤ 0 (not planned) or no ``speeds`` means ``config.speed``."""
         wps = np.asarray(waypoints, dtype=float).reshape(-1, 3)
         if wps.shape[0] == 0:
             self.clear()
             return
+        v = np.full(wps.shape[0], self.config.speed) if speeds is None else np.asarray(speeds, float).reshape(-1)
+        if v.shape[0] != wps.shape[0]:
+            raise ValueError(f"carrot: {v.shape[0]} speeds for {wps.shape[0]} waypoints")
+        v = np.where(v > 0.0, v, self.config.speed)
         start = np.asarray(agent_pos, dtype=float)
-        pts = np.vstack([start, wps]) if np.linalg.norm(wps[0] - start) > 1e-9 else wps
+        if np.linalg.norm(wps[0] - start) > 1e-9:
+            pts, v = np.vstack([start, wps]), np.concatenate([[v[0]], v])
+        else:
+            pts = wps
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         keep = np.concatenate([[True], seg > 1e-9])  # drop repeated vertices (zero-length segments)
         self._points = pts[keep]
+        self._speeds = v[keep][1:]
         self._cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(self._points, axis=0), axis=1))])
         self._s = 0.0
         self._waiting = False
@@ -82,6 +108,7 @@ class Carrot:
     def clear(self) -> None:
         self._points = np.zeros((0, 3))
         self._cum = np.zeros(0)
+        self._speeds = np.zeros(0)
         self._s = 0.0
         self._waiting = False
         self.status = CarrotStatus.NO_PATH
@@ -92,9 +119,12 @@ class Carrot:
             return None
         return self._point_at(self._s)
 
-    def _point_at(self, s: float) -> np.ndarray:
+    def _segment(self, s: float) -> int:
         k = int(np.searchsorted(self._cum, s, side="right")) - 1
-        k = min(max(k, 0), self._points.shape[0] - 2)
+        return min(max(k, 0), max(self._points.shape[0] - 2, 0))
+
+    def _point_at(self, s: float) -> np.ndarray:
+        k = self._segment(s)
         if self._points.shape[0] == 1:
             return self._points[0].copy()
         seg = self._cum[k + 1] - self._cum[k]
@@ -119,7 +149,7 @@ class Carrot:
         elif not self._waiting and dist > self.config.range:
             self._waiting = True
         if not self._waiting:
-            self._s = min(self._s + self.config.speed * dt, self.length)
+            self._s = min(self._s + self.speed() * dt, self.length)
         if self._s >= self.length:
             self.status = CarrotStatus.AT_END
         else:

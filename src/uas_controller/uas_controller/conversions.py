@@ -108,6 +108,14 @@ def assignment_from_msg(msg: Assignment, own_id: int) -> tuple[np.ndarray, int]:
     return wps, int(msg.revision)
 
 
+def waypoint_speeds_from_msg(msg: Assignment) -> np.ndarray:
+    """The planned speed towards each waypoint [m/s] (0: not planned, the carrot's default speed)."""
+    v = np.array([float(w.speed) for w in msg.waypoints], dtype=float)
+    if not np.all(np.isfinite(v)) or np.any(v < 0.0):
+        raise BadMessageError("waypoint speed: must be finite and >= 0")
+    return v
+
+
 _COMMANDS = {ModeCommand.CMD_TAKEOFF: Command.START, ModeCommand.CMD_PATROL: Command.START,
              ModeCommand.CMD_RETURN: Command.RETURN, ModeCommand.CMD_LAND: Command.LAND,
              ModeCommand.CMD_DISABLE: Command.DISABLE, ModeCommand.CMD_RESET: Command.RESET}

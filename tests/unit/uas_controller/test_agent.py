@@ -305,9 +305,35 @@ def test_well_clear_tube_alert_is_a_caution_and_nmac_level_an_emergency():
     fleet.run(0.2)
     assert fleet.outputs[0].mode is Mode.EMERGENCY_AVOID
     agent.update_alert(Alert(7, True, 0, fleet.t), fleet.t)
-    agent.update_alert(Alert(4, False, 1, fleet.t), fleet.t)  # agent-agent: always an emergency
+    agent.update_alert(Alert(4, False, 1, fleet.t), fleet.t)  # agent-agent: an emergency in the air
     fleet.run(fleet.config.modes.alert_hold_time + 1.0)
     assert fleet.outputs[0].mode is Mode.EMERGENCY_AVOID
+
+
+def test_agent_alerts_count_only_in_the_air():
+    """Two agents parked 15 m apart: their tubes touch from the start, so the reach layer alerts both for as long as
+    they stand there. On the ground that is no emergency (each held the other down in EMERGENCY_AVOID for the
+    whole run); the agent takes off, and the alert is one again once it is airborne (conflict.LANDED)."""
+    from uas_controller.conflict import LANDED
+
+    fleet = Fleet([(0.0, 0.0), (15.0, 0.0)])
+    fleet.assign(0, [(0.0, -100.0, ALT)])
+    fleet.assign(1, [(15.0, 100.0, ALT)])
+    first_emergency = {}
+
+    def alerting(f: Fleet) -> None:
+        for i, a in enumerate(f.agents):
+            a.update_alert(Alert(1 - i, False, 1, f.t, np.array([-1.0 if i == 0 else 1.0, 0.0, 0.0])), f.t)
+            if f.outputs[i].mode is Mode.EMERGENCY_AVOID and i not in first_emergency:
+                first_emergency[i] = float(f.pos[i][2])
+    fleet.run(3.0, each=alerting)
+    assert set(first_emergency) == {0, 1} and min(first_emergency.values()) > LANDED   # entered in the air only
+    assert all(o.mode is Mode.EMERGENCY_AVOID for o in fleet.outputs)
+    assert fleet.pos[0][0] < -1.0 and fleet.pos[1][0] > 16.0                              # escaping apart
+    for i, a in enumerate(fleet.agents):
+        a.update_alert(Alert(1 - i, False, 0, fleet.t), fleet.t)   # the tubes are apart: CLEAR
+    fleet.run(30.0)
+    assert [a.modes.mode for a in fleet.agents] == [Mode.PATROL, Mode.PATROL] and fleet.min_pair > 14.0
 
 
 def test_away_from_path_points_off_the_predicted_line():
@@ -461,3 +487,18 @@ def test_an_uncertain_climb_rate_turns_the_climb_over_the_aircraft_into_a_landin
                                       np.array([-50.0, 0.0, 0.0]), False, glider, np.zeros(3), sigma_v)])
     assert fleet.outputs[0].mode is Mode.EMERGENCY_AVOID
     assert (fleet.vel[0][2] < -0.5) if lands else (fleet.vel[0][2] > 0.5)
+
+
+def test_planned_speeds_are_flown_within_the_envelope():
+    """The planner's Waypoint.speed is the carrot's speed, capped at the vehicle's max_speed; a malformed speed
+    list is refused before it replaces the held assignment."""
+    fleet = Fleet([(0.0, 0.0)])
+    agent = fleet.agents[0]
+    agent.set_assignment(np.array([[0.0, 0.0, ALT], [300.0, 0.0, ALT]]), 1, 0.0, np.array([ENV.max_speed, 9.0]))
+    np.testing.assert_allclose(agent.speeds, [ENV.max_speed, ENV.max_speed])
+    with pytest.raises(ValueError, match="speeds"):
+        agent.set_assignment(np.array([[0.0, 0.0, ALT]]), 2, 0.0, np.array([np.nan]))
+    assert agent.revision == 1 and agent.waypoints.shape == (2, 3)
+    fleet.run(40.0)   # take-off, then along the 300 m leg at the planned (capped) speed
+    assert agent.modes.mode is Mode.PATROL and agent.carrot.speed() == ENV.max_speed
+    assert np.hypot(*fleet.vel[0][:2]) == pytest.approx(ENV.max_speed, rel=0.05)

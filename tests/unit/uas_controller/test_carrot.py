@@ -90,3 +90,34 @@ def test_remaining_path_starts_at_the_carrot():
     for _ in range(300):  # 120 m along: past the corner
         c.update(c.position(), 0.1)
     np.testing.assert_allclose(c.remaining(), [[100.0, 20.0, 30.0], PATH[2]], atol=1e-9)
+
+
+def test_advances_at_the_planned_speed_of_each_leg():
+    """The planner's Waypoint.speed is the speed towards that waypoint: 5 m/s along the first leg, 2 m/s along the
+    second; 0 (not planned) falls back to carrot.speed."""
+    c = Carrot(CFG)
+    c.set_path(PATH, PATH[0], np.array([5.0, 5.0, 2.0]))
+    for _ in range(100):  # 10 s at 5 m/s
+        c.update(c.position(), 0.1)
+    assert c.arc == pytest.approx(50.0) and c.speed() == 5.0
+    for _ in range(110):  # 11 more s: the corner at 100 m after 10 s, then 1 s at 2 m/s
+        c.update(c.position(), 0.1)
+    assert c.speed() == 2.0 and c.arc == pytest.approx(102.0, abs=0.3)
+    c.set_path(PATH, PATH[0], np.zeros(3))
+    c.update(c.position(), 1.0)
+    assert c.arc == pytest.approx(CFG.speed)
+    with pytest.raises(ValueError, match="speeds"):
+        c.set_path(PATH, PATH[0], np.array([5.0]))
+
+
+def test_transit_leg_and_remaining_path_keep_the_planned_speeds():
+    c = Carrot(CFG)
+    c.set_path(PATH[1:], PATH[0], np.array([3.0, 1.0]))   # transit from the agent to PATH[1] at waypoint 0's 3 m/s
+    assert c.speed() == 3.0
+    for _ in range(400):  # 40 s at 3 m/s: past the corner at 100 m
+        c.update(c.position(), 0.1)
+    assert c.speed() == 1.0
+    np.testing.assert_allclose(c.remaining_speeds(), [1.0, 1.0])
+    resumed = Carrot(CFG)
+    resumed.set_path(c.remaining(), c.position() + np.array([0.0, 0.0, 10.0]), c.remaining_speeds())
+    assert resumed.speed() == 1.0   # back to the frozen carrot at that leg's speed, then on at it
