@@ -3,16 +3,16 @@
 The default airport scenario without traffic in the batch simulation (uas_bringup.batch_sim, mode no_reach: with no
 aircraft the mode does not matter), 180 s: coverage of the free area on the simulated truth, seconds per agent in
 each mode, the share of control steps the carrot waited, and the mean speed in PATROL against the planner's speed.
-`--plan` turns the coverage plan and the orientation optimisation on; `--carrot-speed` overrides the controller's
-carrot.speed for the run (an experiment: the packaged value stays what controller.yaml says).
+`--plan` turns the coverage plan and the orientation optimisation on; `--speed` overrides the planner's speed for
+the run (the carrot flies the waypoints' planned speed within the vehicle envelope since #17; the planner's η
+baseline moves with it).
 
-Usage: .venv/bin/python bench/bench_full_sweep.py [--plan] [--carrot-speed 5.0]
+Usage: .venv/bin/python bench/bench_full_sweep.py [--plan] [--speed 4.0]
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 from collections import Counter
 from importlib import resources
@@ -28,20 +28,14 @@ from uas_controller import carrot as carrot_module
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--plan", action="store_true", help="coverage plan + orientation optimisation on")
-    ap.add_argument("--carrot-speed", type=float, default=None, help="override carrot.speed [m/s]")
+    ap.add_argument("--speed", type=float, default=None, help="override the planner's speed [m/s]")
     args = ap.parse_args()
     doc = yaml.safe_load(resources.files("uas_bringup").joinpath("scenarios/airport.yaml").read_text())
     doc["traffic"]["flights"] = []
     if args.plan:
         doc.setdefault("nodes", {}).setdefault("planner", {}).update(coverage_plan=True, optimise_orientation=True)
-    if args.carrot_speed is not None:
-        load = batch_sim.load_controller_config
-
-        def with_speed(path, _load=load, _v=args.carrot_speed):
-            c = _load(path)
-            return dataclasses.replace(c, carrot=dataclasses.replace(c.carrot, speed=_v))
-
-        batch_sim.load_controller_config = with_speed
+    if args.speed is not None:
+        doc.setdefault("nodes", {}).setdefault("planner", {})["speed"] = args.speed
     status: Counter = Counter()
     update = carrot_module.Carrot.update
 
@@ -64,7 +58,7 @@ def main() -> None:
         patrol = np.array([m.name == "PATROL" for m in ms[1:]])
         speeds.append(float(v[patrol].mean()) if patrol.any() else 0.0)
     n = len(result.agent_mode)
-    print(f"# bench_full_sweep plan={args.plan} carrot_speed={args.carrot_speed} (cpu {cpu:.0f} s)")
+    print(f"# bench_full_sweep plan={args.plan} speed={args.speed} (cpu {cpu:.0f} s)")
     print(f"coverage at {result.t[-1]:.0f} s: {result.metrics()['coverage_fraction']:.3f}")
     print("mode seconds per agent:", {k: round(v * dt / n, 1) for k, v in modes.items()})
     print("carrot status share:", {k: round(v / max(1, sum(status.values())), 3) for k, v in status.items()})
