@@ -432,14 +432,16 @@ _SEVERITIES = {0: "clear", 1: "separation", 2: "well_clear", 3: "nmac"}
 
 def emergency_threat(agent: Agent) -> str:
     """What holds an agent in EMERGENCY_AVOID, for the metrics: "agent" (an agent–agent tube alert), "aircraft_<sev>"
-    (an aircraft tube alert of that severity), else "probe" (its predicted-conflict probe or an aircraft inside well
-    clear; also the hold time, 0 by default)."""
+    (an aircraft tube alert of that severity), "well_clear" (an aircraft inside the well-clear volume now),
+    "predicted" (the probe's predicted conflict), else "hold" (the hold time after the threat cleared)."""
     alerts = agent.emergency_alerts()
     if any(not a.other_is_aircraft for a in alerts):
         return "agent"
     if alerts:
         return f"aircraft_{_severity_name(max(a.severity for a in alerts))}"
-    return "probe"
+    if np.any(agent.threats == 0.0):
+        return "well_clear"
+    return "predicted" if np.isfinite(agent.threats).any() else "hold"
 
 
 def _severity_name(severity: int) -> str:

@@ -179,6 +179,7 @@ class Agent:
         self._last_tube_check: float | None = None
         self._anchor = self.home.copy()   # takeoff / hold / land point, set on mode entry
         self._airborne = False            # more than conflict.LANDED above home at the last step
+        self.threats = np.zeros(0)        # the last step's _aircraft_threats (0: inside well clear, inf: none)
         self.cause_detail = ""            # what caused the last transition, e.g. "aircraft 7 (severity 3)"
 
     # ---- world picture -------------------------------------------------------------------------------------
@@ -322,6 +323,7 @@ class Agent:
         agents, aircraft = self._movers(self._neighbours, t), self._movers(self._tracks, t)
         pred = self._predict(aircraft)
         threats = self._aircraft_threats(x, v, aircraft, pred)
+        self.threats = threats
         link_ok = self._last_ground is None or t - self._last_ground <= mc.link_timeout
         traffic_ok = self._last_traffic is None or t - self._last_traffic <= mc.traffic_timeout
         height = float(x[2] - self.home[2])

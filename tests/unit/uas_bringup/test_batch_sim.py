@@ -80,17 +80,17 @@ def test_metrics_on_known_geometry():
 def test_emergency_time_is_split_by_airborne_and_by_what_held_it():
     """#17 measures EMERGENCY_AVOID as a share of airborne time: an agent waiting on the ground in that mode (a
     landing escape) is out of the airspace. Agent 0 is airborne for 4 s in EMERGENCY_AVOID (1 s for an agent
-    alert, 3 s for its probe), then 2 s on the ground in it; 10 s in all, 8 s airborne."""
+    alert, 3 s for a predicted conflict), then 2 s on the ground in it; 10 s in all, 8 s airborne."""
     t = np.arange(0.1, 10.05, 0.1)
     pos = np.c_[np.zeros((t.size, 2)), np.where(t > 8.0, 0.0, 20.0)]
-    threat = ["agent"] * 10 + ["probe"] * 30 + [""] * 40 + ["aircraft_nmac"] * 20
+    threat = ["agent"] * 10 + ["predicted"] * 30 + [""] * 40 + ["aircraft_nmac"] * 20
     r = synthetic({0: pos}, {}, t)
     r.agent_mode[0][:] = [Mode.EMERGENCY_AVOID if w else Mode.PATROL for w in threat]
     r.agent_threat[0] = threat
     m = r.metrics(BatchConfig())
     assert m["emergency_time_s"] == pytest.approx(6.0)
     assert m["emergency_airborne_s"] == pytest.approx(4.0) and m["emergency_airborne_share"] == pytest.approx(0.5)
-    assert m["emergency_by_threat_s"] == {"airborne/agent": 1.0, "airborne/probe": 3.0, "ground/aircraft_nmac": 2.0}
+    assert m["emergency_by_threat_s"] == {"airborne/agent": 1.0, "airborne/predicted": 3.0, "ground/aircraft_nmac": 2.0}
 
 
 def test_modes_are_validated():
