@@ -24,7 +24,9 @@ launcher gives the nodes (`launch_plan.node_parameters`), and replaces only the 
 Every run records the simulated TRUTH (vehicle true states, aircraft truth trajectories) at every control step;
 `RunResult.metrics` computes the safety metrics with uas_bringup.safety_metrics and coverage/idleness with
 uas_planner.metrics on a coverage grid swept by the true positions (uas_bringup.coverage_sweep, as the report), and
-the patrol efficiency η (coverage fraction / ideal-sweep fraction at the planner's speed over the run).
+the patrol efficiency η (coverage fraction / ideal-sweep fraction at the planner's speed over the run), and the
+time in EMERGENCY_AVOID split by where the agent was (airborne: the metrics' `airborne_height`) and by what held it
+(`emergency_threat`; issue #17's target is a share of the airborne time).
 Differences from the multi-process system (no transport latency, states delivered at the control rate, one clock)
 are listed in docs/campaign.md.
 """
