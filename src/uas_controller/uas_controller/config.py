@@ -83,7 +83,7 @@ class PotentialConfig:
 class CarrotConfig:
     """Moving target point x_γa (seed paper, last term of J_a)."""
 
-    speed: float = 4.0            # [m/s] speed of the carrot along the path while it advances
+    speed: float = 4.0            # [m/s] carrot speed on legs without a planned speed (Waypoint.speed 0)
     range: float = 12.0           # [m] the carrot advances while the agent is within this distance
     resume_range: float = 8.0     # [m] a waiting carrot resumes once the agent is this close (hysteresis)
     arrive_tolerance: float = 2.0  # [m] path complete when the carrot is at the end and the agent this close

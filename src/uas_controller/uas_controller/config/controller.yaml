@@ -18,7 +18,7 @@ potential:
   dominance_radius: 400.0  # m
   dominance_margin: 1.5
 carrot:
-  speed: 4.0               # m/s
+  speed: 4.0               # m/s, legs without a planned speed (Waypoint.speed 0: return home); planned legs fly theirs
   range: 12.0              # m
   resume_range: 8.0        # m
   arrive_tolerance: 2.0    # m
