@@ -24,7 +24,9 @@ launcher gives the nodes (`launch_plan.node_parameters`), and replaces only the 
 Every run records the simulated TRUTH (vehicle true states, aircraft truth trajectories) at every control step;
 `RunResult.metrics` computes the safety metrics with uas_bringup.safety_metrics and coverage/idleness with
 uas_planner.metrics on a coverage grid swept by the true positions (uas_bringup.coverage_sweep, as the report), and
-the patrol efficiency η (coverage fraction / ideal-sweep fraction at the planner's speed over the run).
+the patrol efficiency η (coverage fraction / ideal-sweep fraction at the planner's speed over the run), and the
+time in EMERGENCY_AVOID split by where the agent was (airborne: the metrics' `airborne_height`) and by what held it
+(`emergency_threat`; issue #17's target is a share of the airborne time).
 Differences from the multi-process system (no transport latency, states delivered at the control rate, one clock)
 are listed in docs/campaign.md.
 """
@@ -114,6 +116,7 @@ class AgentRecord:
 
     pos: list[np.ndarray] = field(default_factory=list)
     mode: list[Mode] = field(default_factory=list)
+    threat: list[str] = field(default_factory=list)   # emergency_threat() per step ("" outside EMERGENCY_AVOID)
 
 
 @dataclass
@@ -138,6 +141,8 @@ class RunResult:
     aircraft_cooperative: dict[int, bool] = field(default_factory=dict)     # index -> ADS-B equipped
     probe: dl.Probe | None = None          # the shipped look-ahead (modes.conflict_*): detection_latency.py
     formation: dict[str, Any] | None = None   # formation runs: FormationRecord.as_dict() (formation error series)
+    # id -> n: what held each EMERGENCY_AVOID step (`emergency_threat`, "" in other modes)
+    agent_threat: dict[int, list[str]] = field(default_factory=dict)
 
     def metrics(self, config: BatchConfig | None = None) -> dict[str, Any]:
         """The per-run safety / coverage figures (JSON-ready), on the simulated truth."""
@@ -145,7 +150,16 @@ class RunResult:
         s = self.scenario.safety
         dt = 1.0 / cfg.control_rate
         aa, ac = truth_pairs(self.t, self.agent_pos, self.aircraft_pos, cfg.airborne_height)
+        airborne = airborne_series(self.agent_pos, cfg.airborne_height)
         emergency = {a: dt * sum(m is Mode.EMERGENCY_AVOID for m in ms) for a, ms in self.agent_mode.items()}
+        # EMERGENCY_AVOID split by what held it and by where the agent was (the airborne mask above): a landed escape
+        # waits on the ground in that mode, and the target of #17 is a share of the airborne time
+        held: Counter = Counter()
+        for a, threats in self.agent_threat.items():
+            for up, why in zip(airborne[a], threats, strict=True):
+                if why:
+                    held[f"{'airborne' if up else 'ground'}/{why}"] += dt
+        airborne_s = dt * float(sum(np.count_nonzero(m) for m in airborne.values()))
         wc = violations(ac, in_cylinder(s.well_clear_horizontal, s.well_clear_vertical), "aircraft")
         nmac = violations(ac, in_cylinder(s.nmac_horizontal, s.nmac_vertical), "aircraft")
         sep = violations(aa, in_sphere(s.agent_separation), "other_agent")
@@ -154,8 +168,8 @@ class RunResult:
             seen = np.isfinite(self.aircraft_pos[pair["aircraft"]][:, 0])
             pair["warning_s"] = pair["first_s"] - float(self.t[int(np.argmax(seen))])
         lookahead = [] if self.probe is None else dl.encounters(
-            self.t, self.agent_pos, self.agent_mode, airborne_series(self.agent_pos, cfg.airborne_height),
-            self.aircraft_pos, self.aircraft_tracked, self.aircraft_cooperative, self.probe)
+            self.t, self.agent_pos, self.agent_mode, airborne, self.aircraft_pos, self.aircraft_tracked,
+            self.aircraft_cooperative, self.probe)
         return {
             "scenario": self.scenario.name, "mode": self.mode, "duration": float(self.t[-1]) if self.t.size else 0.0,
             "agents": len(self.agent_pos), "aircraft": len(self.aircraft_pos),
@@ -169,6 +183,10 @@ class RunResult:
             "alerts": dict(self.alerts), "alerts_total": int(sum(self.alerts.values())),
             "emergency_entries": dict(self.emergency_causes),
             "emergency_time_s": float(sum(emergency.values())),
+            "emergency_airborne_s": float(sum(v for k, v in held.items() if k.startswith("airborne/"))),
+            "emergency_airborne_share": (float(sum(v for k, v in held.items() if k.startswith("airborne/")))
+                                         / airborne_s if airborne_s > 0 else None),
+            "emergency_by_threat_s": {k: round(v, 1) for k, v in sorted(held.items())},
             **self.coverage,
             "faults": {str(k): v for k, v in self.faults.items()}, "errors": self.errors,
             "wall_time_s": self.wall_time, "cpu_time_s": self.cpu_time, "timings_s": self.timings,
@@ -379,7 +397,8 @@ class BatchRun:
                 for a, asg in (out.assignments.items() if out is not None else ()):
                     if a in self.agents:
                         wps = np.array([[w.x, w.y, w.z] for w in asg.waypoints]).reshape(-1, 3)
-                        self.agents[a].set_assignment(wps, asg.revision, t)
+                        speeds = np.array([w.speed for w in asg.waypoints], dtype=float)
+                        self.agents[a].set_assignment(wps, asg.revision, t, speeds)
             timings["planner"] += time.perf_counter() - tick
             tick = time.perf_counter()
             if self.reach is not None:
@@ -420,6 +439,7 @@ class BatchRun:
                 records[a].pos.append(p)
                 mode = self.agents[a].modes.mode
                 records[a].mode.append(mode)
+                records[a].threat.append(emergency_threat(self.agents[a]) if mode is Mode.EMERGENCY_AVOID else "")
                 truth_sweep.observe(a, t, p[:2], mode in SENSING)
             for c, ac in enumerate(aircraft):
                 s = ac.state(t)
@@ -457,7 +477,8 @@ class BatchRun:
             probe=self.probe,
             formation=(formation.as_dict(self.agents[live[0]].formation, kills=[
                 (f.at, f.target_id) for f in sc.faults if f.kill == "agent"]) if formation is not None and live
-                else None))
+                else None),
+            agent_threat={a: r.threat for a, r in records.items()})
 
 
 @dataclass
@@ -522,6 +543,20 @@ def formation_metrics(result: RunResult, bound: float = 2.0) -> dict[str, Any]:
 
 
 _SEVERITIES = {0: "clear", 1: "separation", 2: "well_clear", 3: "nmac"}
+
+
+def emergency_threat(agent: Agent) -> str:
+    """What holds an agent in EMERGENCY_AVOID, for the metrics: "agent" (an agent–agent tube alert), "aircraft_<sev>"
+    (an aircraft tube alert of that severity), "well_clear" (an aircraft inside the well-clear volume now),
+    "predicted" (the probe's predicted conflict), else "hold" (the hold time after the threat cleared)."""
+    alerts = agent.emergency_alerts()
+    if any(not a.other_is_aircraft for a in alerts):
+        return "agent"
+    if alerts:
+        return f"aircraft_{_severity_name(max(a.severity for a in alerts))}"
+    if np.any(agent.threats == 0.0):
+        return "well_clear"
+    return "predicted" if np.isfinite(agent.threats).any() else "hold"
 
 
 def _severity_name(severity: int) -> str:
