@@ -8,9 +8,9 @@ Two flavours of the same computation:
   heading rate is bounded by the bank limit (|ψ'| ≤ g tan φ_max / v) and whose vertical rate is bounded and changes
   at a bounded rate; the initial state anywhere in the track's declared hard bounds. Per time interval [t0, t1] a
   convex polygon (outer approximation by support functions in ``directions`` directions) and an altitude interval.
-  Intent known for sure enters as constraints: an aircraft on the ground cannot leave it before Vr + rotation (a
-  rotorcraft at once) and does not go below the ground it stands on; a take-off roll stays on its runway until
-  rotation (``runway``).
+  Intent known for sure enters as constraints: an aircraft on the ground surely below Vr cannot leave it before
+  Vr + rotation (one that may be at or past Vr, or a rotorcraft: at once) and does not go below the ground it stands
+  on; a take-off roll stays on its runway until rotation (``runway``).
 * :func:`intended` — **a forecast** (for the planner's strategic layer, 60–180 s ahead, where the sound set covers the
   whole airport): the sound set intersected with a tube around the nominal path of the aircraft's intent (take-off
   and straight climb-out, final approach on the glide path, straight flight), whose deviation bound grows with the
@@ -335,9 +335,11 @@ def _profile(tr: TrackState, env: AircraftEnvelope, horizon: float, ds: float, d
         v0_lo, v0_hi, spread0, psi0, vc, dvc = 0.0, v_cap, math.pi, 0.0, np.zeros(2), v_cap
     on_ground = bool(tr.on_ground)
     liftoff = 0.0
-    if on_ground:
-        liftoff = 0.0 if env.rotate_speed <= 0 else max(0.0, env.rotate_speed - v0_hi) / env.max_accel \
-            + MIN_ROTATION_S
+    if on_ground and env.rotate_speed > 0 and v0_hi < env.rotate_speed:
+        # below Vr for sure: it reaches Vr, then rotates for at least MIN_ROTATION_S. A track that may be at or past
+        # Vr may be rotating already and lift off at any moment (the test's flight library found the tube 2 s late
+        # at lift-off for such tracks: a mm-level escape that grows as ½·a_z·t²)
+        liftoff = (env.rotate_speed - v0_hi) / env.max_accel + MIN_ROTATION_S
     v_hi = np.minimum(v_cap, v0_hi + env.max_accel * sb)
     # vertical rate band
     vz, dvz = float(tr.velocity[2]), float(tr.velocity_bound[2])

@@ -3,6 +3,7 @@ library and random flights anywhere in the envelope — seen through tracks with
 never raising on inconsistent tracks; the forecast follows the intent."""
 
 import math
+import zlib
 
 import numpy as np
 import pytest
@@ -71,7 +72,7 @@ BOUNDS = [  # (position, velocity) bounds: truth, ADS-B-like, radar-like
 @pytest.mark.parametrize("spec", SPECS, ids=lambda s: f"{s.kind}-{s.category.name}")
 def test_flight_library_stays_inside_the_sound_sets(spec):
     traj = FLIGHT_KINDS[spec.kind](spec, RUNWAYS)
-    rng = np.random.default_rng(hash(spec.kind) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(f"{spec.kind}-{spec.category.name}".encode()))   # stable across processes
     bad = checked = 0
     for stamp in rng.uniform(traj.start, traj.end - 1.0, 25):
         truth = traj.state(stamp)
