@@ -434,6 +434,7 @@ class BatchRun:
                 if a not in live:   # a killed agent's vehicle is out of the airspace (NaN: never airborne)
                     records[a].pos.append(np.full(3, np.nan))
                     records[a].mode.append(Mode.DISABLED)
+                    records[a].threat.append("")
                     continue
                 p = self.vehicles[a].true_state().pos.copy()
                 records[a].pos.append(p)
