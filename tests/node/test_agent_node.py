@@ -229,9 +229,10 @@ def test_head_on_swap_and_crossing_keep_separation(ros, controller_yaml):
 
 
 def test_agents_yield_to_a_fast_aircraft_and_resume(ros, controller_yaml):
-    """Three agents on parallel paths; a 50 m/s aircraft crosses all of them at their altitude: each leaves its path
-    (emergency avoidance on the predicted conflict, carrot frozen), lets it pass, and completes the path."""
-    xs = (-30.0, 0.0, 30.0)
+    """Two agents on parallel paths; a 50 m/s aircraft crosses both at their altitude: each leaves its path
+    (emergency avoidance on the predicted conflict, carrot frozen), lets it pass, and completes the path. (Two, not
+    three: each in-process agent costs ~18 s of CI time; the unit tests in test_agent.py fly the variants.)"""
+    xs = (-30.0, 30.0)
     world = World(ros, controller_yaml, [(x, -60.0) for x in xs])
     world.wait_discovery()
     t0 = ros.now

@@ -20,6 +20,7 @@ pytestmark = pytest.mark.system
 
 RUNS = 2
 SEED = 1
+DURATION = 60.0   # [s] sim time per run (the campaign's default is 90 s): CI time
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +32,8 @@ def campaign(tmp_path_factory):
     exe = Path(sys.executable).parent / "uas-campaign"
     argv = [str(exe)] if exe.exists() else [sys.executable, "-m", "uas_bringup.campaign"]
     proc = subprocess.run([*argv, "--runs", str(RUNS), "--seed", str(SEED), "--modes", ",".join(modes),
-                           "--jobs", "2", "--out", str(out)], capture_output=True, text=True, timeout=900)
+                           "--jobs", "2", "--duration", str(DURATION), "--out", str(out)],
+                          capture_output=True, text=True, timeout=900)
     rows = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()] \
         if (out / "runs.jsonl").exists() else []
     return modes, proc, rows, out
