@@ -249,6 +249,17 @@ def half_width(zonotope) -> float:
     return max(sum(abs(g) for g in zonotope.generators[i * m:(i + 1) * m]) for i in range(n))
 
 
+def horizontal_area(zonotope) -> float:
+    """Area of a zonotope's horizontal (x, y) projection [m²]: 4 Σ_{i<j} |det(g_i, g_j)| over its generators. The
+    reach node keeps, per interval, whichever of two sound aircraft sets is smaller by this measure, so it grows with
+    the age of a coasting track where a half-width may not (the choice can switch to a set that is smaller in area
+    but wider along an axis: CI of 2026-12-17)."""
+    m = zonotope.num_generators
+    gx, gy = np.asarray(zonotope.generators[:m]), np.asarray(zonotope.generators[m:2 * m])
+    return 4.0 * float(np.abs(np.outer(gx, gy) - np.outer(gy, gx))[
+        np.triu_indices(m, 1)].sum())
+
+
 def test_traffic_feed_stops_tracks_coast_with_growing_tubes_then_agents_hold(fault_run):
     run = fault_run(scenario_data("fault_traffic", duration=60.0, flights=FAR_DEPARTURE))
     run.run_until(16.0)
@@ -262,17 +273,19 @@ def test_traffic_feed_stops_tracks_coast_with_growing_tubes_then_agents_hold(fau
     # (computed tubes only: a grown cached tube of a period that overran its budget is wider than the next computed
     # one, so fallbacks on a loaded host would break the monotonicity below without anything being wrong)
     aircraft = [m for _t, _tp, m in run.messages("/reach/tubes") if m.owner_kind == m.OWNER_AIRCRAFT]
-    tubes = [(t_of(m.header.stamp), half_width(m.sets[0])) for m in aircraft if not m.conservative_fallback]
+    tubes = [(t_of(m.header.stamp), half_width(m.sets[0]), horizontal_area(m.sets[0])) for m in aircraft
+             if not m.conservative_fallback]
     last_track = max(tracks)
     # (the last fed tubes: in CI a stalled host once left no computed tube in the last 2 s before the kill)
-    before = [w for t, w in tubes if t <= last_track][-5:]
-    coast = [(t - last_track, w) for t, w in tubes if t > last_track + 0.5]
+    before = [(w, a) for t, w, a in tubes if t <= last_track][-5:]
+    coast = sorted((t - last_track, w, a) for t, w, a in tubes if t > last_track + 0.5)
     assert before, "no computed aircraft tube while the feed was up"
     assert coast, "no computed aircraft tube while the track coasted"
-    grows = [w for _age, w in sorted(coast)]
-    print(f"aircraft tube half-width: {max(before):.0f} m fed, {grows[0]:.0f} m -> {grows[-1]:.0f} m coasting "
-          f"{coast[0][0]:.1f}..{coast[-1][0]:.1f} s")
-    assert grows[-1] > max(before) + 50.0 and all(b >= a - 1e-6 for a, b in itertools.pairwise(grows))
+    print(f"aircraft tube half-width: {max(w for w, _a in before):.0f} m fed, {coast[0][1]:.0f} m -> "
+          f"{coast[-1][1]:.0f} m coasting {coast[0][0]:.1f}..{coast[-1][0]:.1f} s")
+    assert coast[-1][1] > max(w for w, _a in before) + 50.0
+    areas = [a for _age, _w, a in coast]
+    assert all(b >= a * (1 - 1e-9) for a, b in itertools.pairwise(areas)), areas
     # dropped after track_timeout (10 s): the last tube of the track, computed or grown from the cache, is at most
     # 10 s (+ one period of stamping slack) after its last report, and a late one exists
     ages = [t_of(m.header.stamp) - last_track for m in aircraft if t_of(m.header.stamp) > last_track]
