@@ -4,6 +4,7 @@ trajectories."""
 
 import numpy as np
 import pytest
+from unit.uas_reach.tube_sampling import escapes
 
 from uas_reach.arch_systems import laub_loomis, laub_loomis_box, van_der_pol
 from uas_reach.polynomial_zonotope import PolyZonotope
@@ -81,24 +82,6 @@ def test_interval_map_and_minkowski_sum_contain_samples(pz):
     assert out.to_zonotope().contains_points(img).all()
 
 
-def rk4_escapes(ode, tube, x, dt=0.002, exact=True):
-    """States outside the time-interval sets' boxes at every RK4 step or outside the time-point sets."""
-    w, count = np.zeros((len(x), 0)), 0
-    for k in range(len(tube)):
-        n_sub = max(1, round((tube.times[k, 1] - tube.times[k, 0]) / dt))
-        h = (tube.times[k, 1] - tube.times[k, 0]) / n_sub
-        for _ in range(n_sub):
-            k1 = ode.f(x, w)
-            k2 = ode.f(x + h / 2 * k1, w)
-            k3 = ode.f(x + h / 2 * k2, w)
-            k4 = ode.f(x + h * k3, w)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            count += int((~tube.sets[k].interval_hull().contains(x).all(axis=1)).sum())
-        pt = tube.points[k]
-        count += int((~(pt.contains_points(x) if exact else pt.interval_hull().contains(x).all(axis=1))).sum())
-    return count, x
-
-
 def test_spz_tube_contains_van_der_pol_mu2_and_keeps_the_initial_state_dependence():
     ode = SymbolicODE.from_function(van_der_pol(2.0), 2, 0)
     x0 = Zonotope.box([1.55, 2.35], [1.85, 2.45])
@@ -107,7 +90,7 @@ def test_spz_tube_contains_van_der_pol_mu2_and_keeps_the_initial_state_dependenc
     seen = []
     opts = NonlinearOptions(ReachOptions(0.01, 0.8, 10), remainder="spz")
     tube = reach_nonlinear(ode, x0, NO_INPUT, opts, progress=seen.append)
-    n_out, x_end = rk4_escapes(ode, tube, x0.c + alpha @ x0.G.T)
+    n_out, x_end = escapes(ode, tube, x0.c + alpha @ x0.G.T)
     assert n_out == 0
     # the final set is a polynomial of the initial factors: for each initial state x0(α) the end state lies
     # within the independent part of PZ(α) (a necessary condition of soundness), and that part is small
@@ -123,5 +106,5 @@ def test_spz_tube_contains_laub_loomis_with_split_pieces():
     opts = NonlinearOptions(ReachOptions(0.05, 0.5, 10), remainder="spz", initial_splits=1, max_pieces=2)
     tube = reach_nonlinear(ode, x0, NO_INPUT, opts)
     x = x0.c + factors(np.random.default_rng(3), 300, 7) @ x0.G.T
-    n_out, _ = rk4_escapes(ode, tube, x, dt=0.005, exact=False)
+    n_out, _ = escapes(ode, tube, x, dt=0.005, exact=False)
     assert n_out == 0
